@@ -1,0 +1,170 @@
+"""Physical parameters of the quadcopter: the defaults are the paper's Table 1, verbatim.
+
+Beside Table 1, an environment needs a few things the paper leaves open; each is documented where it
+is declared. Derived values are properties, never stored, so they cannot disagree with their inputs.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+# Order of the parameters in the packed array that the compiled kernels take (one row per env, so
+# that domain randomisation can give each env its own mass, inertia and rotor constants).
+MODEL_FIELDS = (
+    "g", "m", "l", "k", "b", "I_M", "Ixx", "Iyy", "Izz", "Ax", "Ay", "Az",
+    "omega_min", "omega_max", "motor_tau",
+)  # fmt: skip
+G, M, L, K, B, I_M, IXX, IYY, IZZ, AX, AY, AZ, OMEGA_MIN, OMEGA_MAX, MOTOR_TAU = range(len(MODEL_FIELDS))
+MODEL_SIZE = len(MODEL_FIELDS)
+
+
+@dataclass(frozen=True)
+class QuadParams:
+    """The quadcopter's physical parameters.
+
+    Table 1 of the paper (SI units):
+
+    ======  =============  ========  ======  =============  ========
+    g       9.81           m/s^2     Ixx     4.856e-3       kg m^2
+    m       0.468          kg        Iyy     4.856e-3       kg m^2
+    l       0.225          m         Izz     8.801e-3       kg m^2
+    k       2.980e-6       N s^2     Ax      0.25           kg/s
+    b       1.140e-7       N m s^2   Ay      0.25           kg/s
+    I_M     3.357e-5       kg m^2    Az      0.25           kg/s
+    ======  =============  ========  ======  =============  ========
+
+    ``k`` is the lift constant (f_i = k w_i^2), ``b`` the rotor drag constant (tau_Mi = b w_i^2),
+    ``I_M`` the rotor inertia (the paper's I_r of Eq. 11 is the same quantity, erratum E10), ``A*``
+    the linear drag coefficients of Eq. 21 in the inertial frame.
+
+    Not in the paper, needed by an environment:
+
+    omega_min
+        Lowest rotor speed [rad/s]. 0: the paper's model has no idle floor, and ``f = k w^2`` only
+        holds for rotors that do not reverse, so speeds are never negative.
+    omega_max
+        Highest rotor speed [rad/s]. 880 rad/s gives a thrust-to-weight ratio of 2.01
+        (``4 k omega_max^2 / (m g)``), the usual margin of a small quadcopter, and is 1.42 times the
+        hover speed, room for the paper's manoeuvres (they stay within 10 % of hover).
+    motor_tau
+        Time constant [s] of a first-order lag from commanded to actual rotor speed. 0 turns it
+        off, as in the paper, where rotor speeds are set directly. The paper's conclusion names
+        unmodelled motors as a limit of its model; a few tens of milliseconds is typical.
+    """
+
+    g: float = 9.81
+    m: float = 0.468
+    l: float = 0.225
+    k: float = 2.980e-6
+    b: float = 1.140e-7
+    I_M: float = 3.357e-5
+    Ixx: float = 4.856e-3
+    Iyy: float = 4.856e-3
+    Izz: float = 8.801e-3
+    Ax: float = 0.25
+    Ay: float = 0.25
+    Az: float = 0.25
+    omega_min: float = 0.0
+    omega_max: float = 880.0
+    motor_tau: float = 0.0
+
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
+                raise ValueError(f"QuadParams.{f.name} must be a real number, got {value!r}")
+            if not math.isfinite(value):
+                raise ValueError(f"QuadParams.{f.name} must be finite, got {value!r}")
+            object.__setattr__(self, f.name, float(value))
+        for name in ("g", "m", "l", "k", "b", "Ixx", "Iyy", "Izz"):
+            if getattr(self, name) <= 0.0:
+                raise ValueError(f"QuadParams.{name} must be positive, got {getattr(self, name)!r}")
+        for name in ("I_M", "Ax", "Ay", "Az", "omega_min", "motor_tau"):
+            if getattr(self, name) < 0.0:
+                raise ValueError(f"QuadParams.{name} must be non-negative, got {getattr(self, name)!r}")
+        if self.omega_max <= self.omega_min:
+            raise ValueError(
+                f"QuadParams.omega_max ({self.omega_max}) must exceed omega_min ({self.omega_min})"
+            )
+        # A rigid body's principal moments obey the triangle inequality.
+        i = (self.Ixx, self.Iyy, self.Izz)
+        if any(i[a] > i[(a + 1) % 3] + i[(a + 2) % 3] for a in range(3)):
+            raise ValueError(
+                f"QuadParams inertia (Ixx, Iyy, Izz) = {i} violates the triangle inequality"
+                " of a rigid body"
+            )
+
+    # Derived values
+    @property
+    def hover_omega(self) -> float:
+        """Rotor speed at which four rotors carry the weight, sqrt(m g / 4 k) [rad/s] (620.61)."""
+        return math.sqrt(self.m * self.g / (4.0 * self.k))
+
+    @property
+    def hover_thrust(self) -> float:
+        """Thrust equal to the weight, m g [N]."""
+        return self.m * self.g
+
+    @property
+    def max_thrust(self) -> float:
+        """Collective thrust with every rotor at omega_max [N]."""
+        return 4.0 * self.k * self.omega_max**2
+
+    @property
+    def min_thrust(self) -> float:
+        """Collective thrust with every rotor at omega_min [N]."""
+        return 4.0 * self.k * self.omega_min**2
+
+    @property
+    def thrust_to_weight(self) -> float:
+        """max_thrust / (m g)."""
+        return self.max_thrust / self.hover_thrust
+
+    @property
+    def max_roll_torque(self) -> float:
+        """Largest |tau_phi| (rotor 4 at omega_max, rotor 2 at omega_min) [N m]; equal for pitch."""
+        return self.l * self.k * (self.omega_max**2 - self.omega_min**2)
+
+    @property
+    def max_pitch_torque(self) -> float:
+        """Largest |tau_theta| [N m]."""
+        return self.max_roll_torque
+
+    @property
+    def max_yaw_torque(self) -> float:
+        """Largest |tau_psi| (one spin pair at omega_max, the other at omega_min) [N m]."""
+        return 2.0 * self.b * (self.omega_max**2 - self.omega_min**2)
+
+    @property
+    def inertia(self) -> np.ndarray:
+        """Body inertia diag(Ixx, Iyy, Izz) of Eq. 5 [kg m^2], shape (3,)."""
+        return np.array([self.Ixx, self.Iyy, self.Izz])
+
+    @property
+    def drag(self) -> np.ndarray:
+        """Drag coefficients (Ax, Ay, Az) of Eq. 21 [kg/s], shape (3,)."""
+        return np.array([self.Ax, self.Ay, self.Az])
+
+    def replace(self, **changes: float) -> QuadParams:
+        """A copy with some fields changed (validated like a new instance)."""
+        unknown = set(changes) - {f.name for f in dataclasses.fields(self)}
+        if unknown:
+            raise ValueError(f"QuadParams has no field(s) {sorted(unknown)}")
+        return dataclasses.replace(self, **changes)
+
+    @classmethod
+    def from_dict(cls, values: dict) -> QuadParams:
+        """Build from a mapping (e.g. YAML); an unknown key raises ``ValueError`` naming it."""
+        names = {f.name for f in dataclasses.fields(cls)}
+        unknown = set(values) - names
+        if unknown:
+            raise ValueError(f"unknown QuadParams key(s) {sorted(unknown)}; known: {sorted(names)}")
+        return cls(**values)
+
+    def as_array(self) -> np.ndarray:
+        """The parameters packed in ``MODEL_FIELDS`` order, shape (MODEL_SIZE,), float64."""
+        return np.array([getattr(self, name) for name in MODEL_FIELDS], dtype=np.float64)

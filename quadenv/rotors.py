@@ -1,0 +1,231 @@
+"""Rotor forces and torques (Eqs. 6-8) and the mixer (Eq. 24) with its saturation policy.
+
+This is the only module that knows how rotor speeds become a thrust and body torques. Controllers
+produce a *wrench* ``[T, tau_phi, tau_theta, tau_psi]`` (``conventions.WRENCH_NAMES``) and call
+:func:`mix`.
+
+Yaw sign (erratum E2): ``tau_psi = b (-w1^2 + w2^2 - w3^2 + w4^2)``, not the plain sum of Eq. 8.
+This is the sign that Eq. 24 inverts; see :mod:`quadenv.conventions`.
+
+Saturation policy ``"attitude_first"``
+    A wrench whose exact inverse (Eq. 24) needs rotor speeds outside ``[omega_min, omega_max]``
+    is changed as little as possible, in this order of priority, following the paper's conclusion
+    ("the best feasible torques"):
+
+    1. roll and pitch torque: if they need more spread between opposite rotors than the speed
+       range allows, both are scaled by the *same* factor, so the direction of the tilt command
+       (their ratio) is kept;
+    2. yaw torque: clipped to what is left once roll and pitch are served;
+    3. thrust: clipped into the interval that serves the torques above.
+
+    Whenever the exact inverse is feasible it is used unchanged, so ``mix(rotor_wrench(w)) == w``
+    for every ``w`` inside the limits.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from quadenv._jit import njit, prange
+from quadenv.params import I_M, MODEL_SIZE, MOTOR_TAU, OMEGA_MAX, OMEGA_MIN, B, K, L, QuadParams
+
+SATURATION_POLICY = "attitude_first"
+
+
+@njit
+def wrench_from_omega(w, P):
+    """Thrust and body torques of one env's rotor speeds w (4,) [rad/s]: Eqs. 7 and 8 with E2."""
+    k, l, b = P[K], P[L], P[B]
+    u1, u2, u3, u4 = w[0] * w[0], w[1] * w[1], w[2] * w[2], w[3] * w[3]
+    thrust = k * (u1 + u2 + u3 + u4)  # Eq. 7
+    tau_phi = l * k * (u4 - u2)  # Eq. 8
+    tau_theta = l * k * (u3 - u1)
+    tau_psi = b * (-u1 + u2 - u3 + u4)  # Eq. 8 with erratum E2
+    return thrust, tau_phi, tau_theta, tau_psi
+
+
+@njit
+def mix_into(thrust, tau_phi, tau_theta, tau_psi, P, out):
+    """Rotor speeds for one wrench, written into out (4,); returns True where saturation acted.
+
+    Eq. 24 writes each squared speed as collective +- tilt +- yaw:
+    ``u1 = c - a - y, u3 = c + a - y, u2 = c - r + y, u4 = c + r + y`` with ``c = T / 4k``,
+    ``a = tau_theta / 2kl``, ``r = tau_phi / 2kl``, ``y = tau_psi / 4b``. The policy of the module
+    docstring acts on (a, r), then y, then c.
+    """
+    k, l, b = P[K], P[L], P[B]
+    u_min = P[OMEGA_MIN] * P[OMEGA_MIN]
+    u_max = P[OMEGA_MAX] * P[OMEGA_MAX]
+    span = u_max - u_min
+    c = thrust / (4.0 * k)
+    a = tau_theta / (2.0 * k * l)
+    r = tau_phi / (2.0 * k * l)
+    y = tau_psi / (4.0 * b)
+    saturated = False
+    # 1. roll and pitch: each opposite pair needs a spread of 2|a| (resp. 2|r|) within the span.
+    tilt = max(abs(a), abs(r))
+    if 2.0 * tilt > span:
+        scale = 0.5 * span / tilt
+        a *= scale
+        r *= scale
+        saturated = True
+    # 2. yaw: pair (1, 3) sits at c - y with half spread |a|, pair (2, 4) at c + y with |r|;
+    #    a common c exists iff |y| <= (span - |a| - |r|) / 2.
+    y_max = 0.5 * (span - abs(a) - abs(r))
+    if y > y_max:
+        y = y_max
+        saturated = True
+    elif y < -y_max:
+        y = -y_max
+        saturated = True
+    # 3. thrust: the collective level that keeps all four inside [u_min, u_max].
+    c_lo = max(u_min + abs(a) + y, u_min + abs(r) - y)
+    c_hi = min(u_max - abs(a) + y, u_max - abs(r) - y)
+    if c < c_lo:
+        c = c_lo
+        saturated = True
+    elif c > c_hi:
+        c = c_hi
+        saturated = True
+    # Eq. 24; the clip only removes rounding at the limits.
+    out[0] = math.sqrt(min(max(c - a - y, u_min), u_max))
+    out[1] = math.sqrt(min(max(c - r + y, u_min), u_max))
+    out[2] = math.sqrt(min(max(c + a - y, u_min), u_max))
+    out[3] = math.sqrt(min(max(c + r + y, u_min), u_max))
+    return saturated
+
+
+@njit
+def motor_lag_into(w, w_cmd, dt, P, w_mid, w_dot):
+    """First-order motor lag over one physics step of length dt, for one env.
+
+    ``dw/dt = (w_cmd - w) / motor_tau`` is solved exactly for a command held over the step. w (4,)
+    is advanced in place to the end of the step; w_mid (4,) receives the speed at mid-step, which
+    the integrator holds during the step (second-order accurate), and w_dot (4,) the rotor
+    acceleration there, for the ``I_M w_dot`` reaction torque of Eq. 6. With motor_tau = 0 the
+    rotors follow the command at once.
+    """
+    tau = P[MOTOR_TAU]
+    if tau <= 0.0:
+        for j in range(4):
+            w[j] = w_cmd[j]
+            w_mid[j] = w_cmd[j]
+            w_dot[j] = 0.0
+        return
+    half = math.exp(-0.5 * dt / tau)
+    full = half * half
+    for j in range(4):
+        w_mid[j] = w_cmd[j] + (w[j] - w_cmd[j]) * half
+        w_dot[j] = (w_cmd[j] - w_mid[j]) / tau
+        w[j] = w_cmd[j] + (w[j] - w_cmd[j]) * full
+
+
+@njit
+def rotor_inertia_yaw_torque(w_dot, P):
+    """Yaw reaction of accelerating rotors, the ``I_M w_dot_i`` term of Eq. 6, with E2's spin signs."""
+    return P[I_M] * (-w_dot[0] + w_dot[1] - w_dot[2] + w_dot[3])
+
+
+@njit(parallel=False)
+def _wrench_batch(omega, model, out):
+    for i in prange(omega.shape[0]):
+        Pi = model[i if model.shape[0] > 1 else 0]
+        out[i, 0], out[i, 1], out[i, 2], out[i, 3] = wrench_from_omega(omega[i], Pi)
+
+
+@njit(parallel=False)
+def _mix_batch(wrench, model, out, saturated):
+    for i in prange(wrench.shape[0]):
+        Pi = model[i if model.shape[0] > 1 else 0]
+        saturated[i] = mix_into(wrench[i, 0], wrench[i, 1], wrench[i, 2], wrench[i, 3], Pi, out[i])
+
+
+# Public, batched API ----------------------------------------------------------------------------
+def as_model(params, batch: int | None = None) -> np.ndarray:
+    """Packed parameter rows, shape (1, MODEL_SIZE) for one QuadParams or (N, MODEL_SIZE) given."""
+    if params is None:
+        params = QuadParams()
+    if isinstance(params, QuadParams):
+        return params.as_array()[None, :]
+    model = np.asarray(params, dtype=np.float64)
+    if model.ndim == 1:
+        model = model[None, :]
+    if model.ndim != 2 or model.shape[1] != MODEL_SIZE:
+        raise ValueError(
+            f"params must be a QuadParams or an array of shape (N, {MODEL_SIZE}),"
+            f" got shape {model.shape}"
+        )
+    if batch is not None and model.shape[0] not in (1, batch):
+        raise ValueError(f"params has {model.shape[0]} rows for a batch of {batch}")
+    if not np.all(np.isfinite(model)):
+        raise ValueError("params contains NaN or inf")
+    return np.ascontiguousarray(model)
+
+
+def as_batch(name: str, value, width: int) -> tuple[np.ndarray, bool]:
+    """``value`` as a contiguous float64 (N, width) array, and whether it came without a batch axis.
+
+    Raises ``ValueError`` naming ``name`` for a wrong shape or a non-finite entry.
+    """
+    array = np.asarray(value, dtype=np.float64)
+    single = array.ndim == 1
+    if single:
+        array = array[None, :]
+    if array.ndim != 2 or array.shape[1] != width:
+        raise ValueError(f"{name} must have shape ({width},) or (N, {width}), got {np.shape(value)}")
+    if not np.all(np.isfinite(array)):
+        raise ValueError(f"{name} contains NaN or inf: {value!r}")
+    return np.ascontiguousarray(array), single
+
+
+def check_omega(omega: np.ndarray) -> None:
+    if np.any(omega < 0.0):
+        raise ValueError(f"omega (rotor speeds) must be non-negative, got {omega!r}")
+
+
+def rotor_wrench(omega, params: QuadParams | None = None) -> np.ndarray:
+    """Thrust [N] and body torques [N m] of rotor speeds ``omega`` [rad/s]: Eqs. 6-8 with E2.
+
+    omega: shape (4,) or (N, 4). Returns ``[T, tau_phi, tau_theta, tau_psi]`` of the same leading
+    shape.
+    """
+    omega, single = as_batch("omega", omega, 4)
+    check_omega(omega)
+    model = as_model(params, omega.shape[0])
+    out = np.empty((omega.shape[0], 4))
+    _wrench_batch(omega, model, out)
+    return out[0] if single else out
+
+
+def mixer_inverse(wrench, params: QuadParams | None = None) -> np.ndarray:
+    """Squared rotor speeds of Eq. 24, the exact inverse of :func:`rotor_wrench`, unsaturated.
+
+    A negative or too large entry means that no rotor speeds realise the wrench.
+    Shape (4,) or (N, 4).
+    """
+    wrench, single = as_batch("wrench", wrench, 4)
+    model = as_model(params, wrench.shape[0])
+    k, l, b = model[:, K], model[:, L], model[:, B]
+    thrust, tau_phi, tau_theta, tau_psi = wrench.T
+    c, a, r, y = thrust / (4 * k), tau_theta / (2 * k * l), tau_phi / (2 * k * l), tau_psi / (4 * b)
+    u = np.stack([c - a - y, c - r + y, c + a - y, c + r + y], axis=-1)  # Eq. 24
+    return u[0] if single else u
+
+
+def mix(wrench, params: QuadParams | None = None, *, return_saturated: bool = False):
+    """Rotor speeds [rad/s] that realise ``wrench = [T, tau_phi, tau_theta, tau_psi]``.
+
+    Eq. 24 where feasible, otherwise the ``"attitude_first"`` saturation policy of the module
+    docstring. wrench: shape (4,) or (N, 4). With ``return_saturated``, also a bool per row telling
+    where saturation changed the wrench.
+    """
+    wrench, single = as_batch("wrench", wrench, 4)
+    model = as_model(params, wrench.shape[0])
+    out = np.empty((wrench.shape[0], 4))
+    saturated = np.empty(wrench.shape[0], dtype=np.bool_)
+    _mix_batch(wrench, model, out, saturated)
+    if single:
+        out, saturated = out[0], saturated[0]
+    return (out, saturated) if return_saturated else out
