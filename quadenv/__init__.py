@@ -33,7 +33,32 @@ _LAZY = {
     "mixer_inverse": "quadenv.rotors",
 }
 
-__all__ = ["QuadParams", "__version__", "conventions", *_LAZY]
+__all__ = ["ENV_IDS", "QuadParams", "__version__", "conventions", "register_envs", *_LAZY]
+
+# id -> (class name in quadenv.envs, episode steps at the default 100 Hz)
+_ENVS = {
+    "quadenv/Hover-v0": ("Hover", 1000),
+    "quadenv/Checkpoint-v0": ("Checkpoint", 2000),
+}
+ENV_IDS = tuple(_ENVS)
+
+
+def register_envs() -> None:
+    """Register the environments with Gymnasium (done on import; repeated calls do nothing)."""
+    from gymnasium.envs.registration import register, registry
+
+    for env_id, (name, steps) in _ENVS.items():
+        if env_id in registry:
+            continue
+        register(
+            id=env_id,
+            entry_point=f"quadenv.envs:{name}Env",
+            vector_entry_point=f"quadenv.envs:{name}VectorEnv",
+            max_episode_steps=steps,
+        )
+
+
+register_envs()
 
 
 def __getattr__(name: str):

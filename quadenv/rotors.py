@@ -67,9 +67,16 @@ def mix_into(thrust, tau_phi, tau_theta, tau_psi, P, out):
     # 1. roll and pitch: each opposite pair needs a spread of 2|a| (resp. 2|r|) within the span.
     tilt = max(abs(a), abs(r))
     if 2.0 * tilt > span:
-        scale = 0.5 * span / tilt
-        a *= scale
-        r *= scale
+        if math.isinf(tilt):
+            # tau / (2 k l) overflowed (|tau| > ~1e302 N m): scale the torques themselves, as
+            # inf * 0 would give NaN speeds.
+            tau_max = max(abs(tau_theta), abs(tau_phi))
+            a = 0.5 * span * (tau_theta / tau_max)
+            r = 0.5 * span * (tau_phi / tau_max)
+        else:
+            scale = 0.5 * span / tilt
+            a *= scale
+            r *= scale
         saturated = True
     # 2. yaw: pair (1, 3) sits at c - y with half spread |a|, pair (2, 4) at c + y with |r|;
     #    a common c exists iff |y| <= (span - |a| - |r|) / 2.
@@ -149,7 +156,12 @@ def as_model(params, batch: int | None = None) -> np.ndarray:
         params = QuadParams()
     if isinstance(params, QuadParams):
         return params.as_array()[None, :]
-    model = np.asarray(params, dtype=np.float64)
+    try:
+        model = np.asarray(params, dtype=np.float64)
+    except (TypeError, ValueError) as error:
+        raise ValueError(
+            f"params must be a QuadParams or an array of shape (N, {MODEL_SIZE}), got {params!r}"
+        ) from error
     if model.ndim == 1:
         model = model[None, :]
     if model.ndim != 2 or model.shape[1] != MODEL_SIZE:
@@ -169,7 +181,10 @@ def as_batch(name: str, value, width: int) -> tuple[np.ndarray, bool]:
 
     Raises ``ValueError`` naming ``name`` for a wrong shape or a non-finite entry.
     """
-    array = np.asarray(value, dtype=np.float64)
+    try:
+        array = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError) as error:
+        raise ValueError(f"{name} must be an array of numbers, got {value!r}") from error
     single = array.ndim == 1
     if single:
         array = array[None, :]

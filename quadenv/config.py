@@ -1,0 +1,80 @@
+"""Frozen configuration dataclasses built from mappings (keyword arguments or YAML).
+
+Unknown keys raise ``ValueError`` naming the key, so a typo in a config file never passes
+silently. Nested dataclass fields accept mappings; tuple fields accept lists.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import typing
+from pathlib import Path
+from typing import Any, TypeVar
+
+T = TypeVar("T")
+
+
+def from_mapping(cls: type[T], values: Any, where: str | None = None) -> T:
+    """Build dataclass ``cls`` from ``values`` (an instance of it, a mapping, or None for defaults)."""
+    where = where or cls.__name__
+    if values is None:
+        return cls()
+    if isinstance(values, cls):
+        return values
+    if not isinstance(values, typing.Mapping):
+        raise ValueError(f"{where} must be a {cls.__name__} or a mapping, got {values!r}")
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    unknown = sorted(set(values) - set(fields))
+    if unknown:
+        raise ValueError(f"unknown {where} key(s) {unknown}; known: {sorted(fields)}")
+    hints = typing.get_type_hints(cls)
+    kwargs = {}
+    for name, value in values.items():
+        hint = hints.get(name)
+        if dataclasses.is_dataclass(hint) and not isinstance(value, hint):
+            value = from_mapping(hint, value, f"{where}.{name}")
+        elif isinstance(value, list):
+            value = tuple(tuple(v) if isinstance(v, list) else v for v in value)
+        kwargs[name] = value
+    return cls(**kwargs)
+
+
+def load_yaml(path: str | Path) -> dict:
+    """A YAML file as a dict (needs PyYAML: ``pip install "quadenv[train]"``)."""
+    try:
+        import yaml
+    except ImportError as exc:  # pragma: no cover
+        raise ImportError("reading YAML configs needs PyYAML: pip install pyyaml") from exc
+    with open(path) as f:
+        data = yaml.safe_load(f) or {}
+    if not isinstance(data, dict):
+        raise ValueError(f"{path}: a config file must hold a mapping, got {type(data).__name__}")
+    return data
+
+
+def check_vector(name: str, value, size: int = 3) -> tuple[float, ...]:
+    """A finite vector of ``size`` floats, as a tuple; ``ValueError`` naming ``name`` otherwise."""
+    import numpy as np
+
+    array = np.asarray(value, dtype=np.float64)
+    if array.shape != (size,) or not np.all(np.isfinite(array)):
+        raise ValueError(f"{name} must be {size} finite numbers, got {value!r}")
+    return tuple(float(v) for v in array)
+
+
+def check_number(name: str, value, *, low: float | None = None, high: float | None = None,
+                 low_open: bool = False) -> float:  # fmt: skip
+    """A finite float within bounds; ``ValueError`` naming ``name`` otherwise."""
+    import math
+
+    numeric = isinstance(value, (int, float)) or hasattr(value, "__float__")
+    if isinstance(value, bool) or not numeric:
+        raise ValueError(f"{name} must be a number, got {value!r}")
+    value = float(value)
+    if not math.isfinite(value):
+        raise ValueError(f"{name} must be finite, got {value!r}")
+    if low is not None and (value < low or (low_open and value == low)):
+        raise ValueError(f"{name} must be {'>' if low_open else '>='} {low}, got {value!r}")
+    if high is not None and value > high:
+        raise ValueError(f"{name} must be <= {high}, got {value!r}")
+    return value

@@ -1,0 +1,80 @@
+"""Disturbances and variation: wind and gusts, observation noise, motor lag, domain randomisation.
+
+All off by default, so the default env is the paper's model. One frozen dataclass configures
+them, from keyword arguments (``gymnasium.make(id, disturbances={...})``) or YAML.
+
+Wind
+    The air moves at ``wind_velocity + gust(t)`` [m/s, inertial]. The drag of Eq. 21 acts on the
+    velocity relative to the air, ``-A (xi_dot - v_air)``, so the wind enters the dynamics as the
+    external force ``F = diag(Ax, Ay, Az) v_air`` (the paper's "random and unmodelled forces").
+    A vehicle at rest in a steady wind of 1 m/s feels 0.25 N, a 5 % of its weight.
+Gusts
+    Each component of ``gust`` is an Ornstein-Uhlenbeck process with stationary standard
+    deviation ``gust_std`` [m/s] and correlation time ``gust_timescale`` [s], drawn from its
+    stationary law at reset and updated exactly once per control step:
+    ``g <- g exp(-dt / tau) + gust_std sqrt(1 - exp(-2 dt / tau)) N(0, 1)``.
+Observation noise
+    Gaussian, standard deviation ``observation_noise_std`` (in the units of each entry), added to
+    every physical observation entry (not to ``last_action`` or ``checkpoint_progress``).
+Motor lag
+    ``motor_tau`` [s] overrides ``QuadParams.motor_tau`` of the simulated vehicle (None keeps it).
+Domain randomisation
+    At every reset the simulated vehicle's mass, inertia (one factor for Ixx, Iyy, Izz), k and b
+    are drawn as ``nominal * (1 + U(-f, f))`` with the fractions ``mass_range``, ``inertia_range``,
+    ``k_range`` and ``b_range``. The controller side (action mapping, mixer, rate loop) keeps the
+    nominal values, as a real flight controller would.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from quadenv.config import check_number, check_vector, from_mapping
+
+
+@dataclass(frozen=True)
+class Disturbances:
+    """Wind, gusts, observation noise, motor lag and domain randomisation (module docstring)."""
+
+    wind_velocity: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    gust_std: float = 0.0
+    gust_timescale: float = 1.0
+    observation_noise_std: float = 0.0
+    motor_tau: float | None = None
+    mass_range: float = 0.0
+    inertia_range: float = 0.0
+    k_range: float = 0.0
+    b_range: float = 0.0
+
+    def __post_init__(self) -> None:
+        set_ = object.__setattr__
+        set_(self, "wind_velocity", check_vector("Disturbances.wind_velocity", self.wind_velocity))
+        set_(self, "gust_std", check_number("Disturbances.gust_std", self.gust_std, low=0.0))
+        set_(
+            self,
+            "gust_timescale",
+            check_number("Disturbances.gust_timescale", self.gust_timescale, low=0.0, low_open=True),
+        )
+        set_(
+            self,
+            "observation_noise_std",
+            check_number("Disturbances.observation_noise_std", self.observation_noise_std, low=0.0),
+        )
+        if self.motor_tau is not None:
+            set_(self, "motor_tau", check_number("Disturbances.motor_tau", self.motor_tau, low=0.0))
+        for name in ("mass_range", "inertia_range", "k_range", "b_range"):
+            # below 1, so that a randomised mass, inertia or rotor constant stays positive
+            value = check_number(f"Disturbances.{name}", getattr(self, name), low=0.0, high=0.9)
+            set_(self, name, value)
+
+    @property
+    def has_wind(self) -> bool:
+        return any(v != 0.0 for v in self.wind_velocity) or self.gust_std > 0.0
+
+    @property
+    def randomises(self) -> bool:
+        return any(getattr(self, n) > 0.0 for n in ("mass_range", "inertia_range", "k_range", "b_range"))
+
+    @classmethod
+    def from_dict(cls, values) -> Disturbances:
+        return from_mapping(cls, values, "disturbances")

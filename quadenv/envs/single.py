@@ -1,0 +1,417 @@
+"""The single environments: thin ``gymnasium.Env`` adapters over a :class:`QuadBatch` of one."""
+
+from __future__ import annotations
+
+from collections import deque
+from typing import ClassVar
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from quadenv.envs.batch import QuadBatch
+from quadenv.tasks.checkpoint import CheckpointTask
+from quadenv.tasks.hover import HoverTask
+
+TRAIL_LENGTH = 200  # positions kept for the rendered trail (2 s at 100 Hz)
+
+
+def check_action(action, shape: tuple[int, ...]) -> np.ndarray:
+    """The action as float64 of ``shape``; ``ValueError`` saying what was received otherwise."""
+    array = np.asarray(action, dtype=np.float64)
+    if array.shape != shape:
+        raise ValueError(f"action must have shape {shape}, got shape {array.shape}: {action!r}")
+    if not np.isfinite(array).all():
+        raise ValueError(f"action must be finite, got {action!r}")
+    return array
+
+
+def make_task(cls, task, task_kwargs: dict):
+    """The task from an instance, a mapping, or keyword arguments (unknown keys raise)."""
+    if task is not None and task_kwargs:
+        raise ValueError(f"pass the task as task= or as keywords, not both: {task_kwargs}")
+    if task is None:
+        return cls.from_dict(task_kwargs)
+    return task if isinstance(task, cls) else cls.from_dict(task)
+
+
+class QuadEnv(gym.Env):
+    """Shared machinery of :class:`HoverEnv` and :class:`CheckpointEnv` (see their env cards)."""
+
+    metadata: ClassVar[dict] = {"render_modes": ["rgb_array"], "render_fps": 100}
+
+    def __init__(self, task, *, render_mode: str | None = None, **config) -> None:
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            modes = self.metadata["render_modes"]
+            raise ValueError(f"render_mode must be one of {modes} or None, got {render_mode!r}")
+        self._batch = QuadBatch(1, task, **config)
+        b = self._batch
+        self.task = task
+        self.render_mode = render_mode
+        self.metadata = {**self.metadata, "render_fps": round(1.0 / b.dt)}
+        self.action_space = spaces.Box(-1.0, 1.0, (4,), np.float32)
+        self.observation_space = spaces.Box(-np.inf, np.inf, (b.obs_size,), np.float32)
+        self._renderer = None
+        self._trail: deque = deque(maxlen=TRAIL_LENGTH)
+
+    # The configuration, for controllers that act through this env (baselines).
+    @property
+    def params(self):
+        return self._batch.params
+
+    @property
+    def action_mode(self) -> str:
+        return self._batch.action_mode
+
+    @property
+    def rate_loop(self):
+        return self._batch.rate_loop
+
+    @property
+    def dt(self) -> float:
+        return self._batch.dt
+
+    @property
+    def disturbances(self):
+        return self._batch.disturbances
+
+    @property
+    def observation_layout(self) -> dict[str, slice]:
+        return dict(self._batch.observation_layout)
+
+    @property
+    def state(self) -> np.ndarray:
+        """The physical 12-state (a copy; layout of :mod:`quadenv.conventions`)."""
+        return self._batch.state[0].copy()
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        b = self._batch
+        b.reset_env(0, self.np_random, options)
+        b.observe(np.zeros(1, dtype=np.int64))
+        self._trail.clear()
+        self._trail.append(b.state[0, 0:3].copy())
+        return b.obs[0].copy(), b.info(0)
+
+    def step(self, action):
+        b = self._batch
+        b.step(check_action(action, (4,))[None, :])
+        if self.render_mode is not None:
+            self._trail.append(b.state[0, 0:3].copy())
+        return b.obs[0].copy(), float(b.reward[0]), bool(b.code[0] != 0), False, b.info(0)
+
+    def render(self):
+        if self.render_mode is None:
+            gym.logger.warn("render() called without a render_mode; pass render_mode='rgb_array'")
+            return None
+        from quadenv.render import Renderer
+
+        if self._renderer is None:
+            self._renderer = Renderer()
+        b = self._batch
+        goals = b.goals[0, : b.goal_meta[0, 1]]
+        if b.is_checkpoint:
+            return self._renderer.draw(
+                b.state[0], checkpoints=goals, current_checkpoint=int(b.goal_meta[0, 0]),
+                trail=np.array(self._trail), wind=b.force[0] if b.disturbances.has_wind else None,
+            )  # fmt: skip
+        return self._renderer.draw(
+            b.state[0], target=goals[0], trail=np.array(self._trail),
+            wind=b.force[0] if b.disturbances.has_wind else None,
+        )  # fmt: skip
+
+    def close(self) -> None:
+        self._renderer = None
+
+
+class HoverEnv(QuadEnv):
+    """
+    ## Description
+
+    The quadcopter of Luukkonen, "Modelling and control of quadcopter" (Aalto University, 2011),
+    starts near a target with the kind of perturbation of the paper's Section 4 and must hold the
+    target position, level and at yaw 0. The physics is the paper's model with its errata fixed
+    (Newton-Euler, Eqs. 9-12 with the drag of Eq. 21 and the rotor gyroscopic term; yaw torque
+    sign of erratum E2), Table 1 parameters, integrated with RK4 at the physics step
+    ``dt / substeps``; rotor commands are held over each control period of ``dt`` = 10 ms
+    (100 Hz, the rate of a small flight controller's outer loop, at which one RK4 step is far more
+    accurate than the paper's Euler at 0.1 ms: docs/integration.md).
+
+    ## Action Space
+
+    ``Box(-1, 1, (4,), float32)`` in every ``action_mode``; out-of-range actions are clipped, NaN or
+    inf actions and wrong shapes raise ``ValueError``.
+
+    | Num | rotor_speeds | thrust_torque | thrust_rates | Min | Max |
+    |-----|--------------|---------------|--------------|-----|-----|
+    | 0 | rotor 1 speed | collective thrust T | collective thrust T | -1 | 1 |
+    | 1 | rotor 2 speed | roll torque tau_phi | roll rate set-point p_c | -1 | 1 |
+    | 2 | rotor 3 speed | pitch torque tau_theta | pitch rate set-point q_c | -1 | 1 |
+    | 3 | rotor 4 speed | yaw torque tau_psi | yaw rate set-point r_c | -1 | 1 |
+
+    The mappings (:mod:`quadenv.actions`): ``rotor_speeds``: ``omega_i = omega_min + (a_i + 1)/2
+    (omega_max - omega_min)``, 0 to 880 rad/s. ``thrust_torque`` (default): ``T = T_min + (a_0 +
+    1)/2 (T_max - T_min)``, 0 to 9.23 N, where a_0 = 0 is 1.005 times the weight, and ``tau =
+    a_1:4 tau_max``, tau_max = (0.519, 0.519, 0.177) N m, through the Eq. 24 mixer and its
+    ``attitude_first`` saturation (roll and pitch kept first, then yaw, then thrust).
+    ``thrust_rates``: thrust as above and body-rate set-points ``a_1:4 rate_max``, rate_max = (6, 6,
+    3) rad/s, tracked at every physics step by the inner loop ``tau = I K (nu_c - nu) + nu x I nu``,
+    K = (20, 20, 10) 1/s (:class:`quadenv.actions.RateLoop`).
+
+    ## Observation Space
+
+    ``Box(-inf, inf, (18,), float32)``, 22 entries with ``include_last_action=True``. The attitude is
+    the rotation matrix, which has no discontinuity; Euler angles follow from it exactly.
+    Names and slices: ``env.unwrapped.observation_layout``.
+
+    | Num | Name | Observation | Min | Max | Unit |
+    |-----|------|-------------|-----|-----|------|
+    | 0 | target_error | x_target - x | -Inf | Inf | m |
+    | 1 | target_error | y_target - y | -Inf | Inf | m |
+    | 2 | target_error | z_target - z | -Inf | Inf | m |
+    | 3 | velocity | vx (inertial) | -Inf | Inf | m/s |
+    | 4 | velocity | vy (inertial) | -Inf | Inf | m/s |
+    | 5 | velocity | vz (inertial) | -Inf | Inf | m/s |
+    | 6 | rotation | R_IB[0, 0] | -Inf | Inf | - |
+    | 7 | rotation | R_IB[0, 1] | -Inf | Inf | - |
+    | 8 | rotation | R_IB[0, 2] | -Inf | Inf | - |
+    | 9 | rotation | R_IB[1, 0] | -Inf | Inf | - |
+    | 10 | rotation | R_IB[1, 1] | -Inf | Inf | - |
+    | 11 | rotation | R_IB[1, 2] | -Inf | Inf | - |
+    | 12 | rotation | R_IB[2, 0] | -Inf | Inf | - |
+    | 13 | rotation | R_IB[2, 1] | -Inf | Inf | - |
+    | 14 | rotation | R_IB[2, 2] | -Inf | Inf | - |
+    | 15 | rates | body roll rate p | -Inf | Inf | rad/s |
+    | 16 | rates | body pitch rate q | -Inf | Inf | rad/s |
+    | 17 | rates | body yaw rate r | -Inf | Inf | rad/s |
+    | 18 | last_action | previous action a_0 (optional) | -1 | 1 | - |
+    | 19 | last_action | previous action a_1 (optional) | -1 | 1 | - |
+    | 20 | last_action | previous action a_2 (optional) | -1 | 1 | - |
+    | 21 | last_action | previous action a_3 (optional) | -1 | 1 | - |
+
+    R_IB maps body to inertial vectors (Eq. 3). ``info`` holds ``state`` (the full 12-state,
+    float64), ``reward_terms`` and, where the episode ended, ``termination_reason``.
+
+    ## Rewards
+
+    The weighted sum of named terms, each logged weighted in ``info["reward_terms"]`` (they sum to
+    the reward); weights by ``reward={...}``:
+
+    | Term | Per step | Weight |
+    |------|----------|--------|
+    | alive | 1 | 1.0 |
+    | position | -distance to the target [m] | 0.5 |
+    | attitude | -(1 - cos of the rotation angle from level, yaw 0) | 0.2 |
+    | rates | -norm of the body rates [rad/s] | 0.02 |
+    | effort | -squared distance of the action from the hover action | 0.02 |
+    | crash | -1 on a crash termination | 10.0 |
+    | progress, reach | (checkpoint terms) | 0 |
+
+    An episode that holds the target to within a few centimetres earns close to 1 per step, 1000
+    over 10 s; the alive term outweighs the position term within 2 m, so surviving always pays.
+
+    ## Starting State
+
+    Position uniform within 1 m of the target per axis, each Euler angle uniform within +-10
+    degrees, each velocity component within +-0.1 m/s, each body rate within +-0.1 rad/s, all from
+    ``np_random``; rotors spinning at hover speed. ``reset(options={"state": s})`` starts from a
+    given 12-state, ``options={"target": (x, y, z)}`` sets the target.
+
+    ## Episode End
+
+    ### Termination
+    1. ``out_of_bounds``: the vehicle leaves the box of +-4 m around the target;
+    2. ``tilt``: the tilt (angle between body z and inertial z) exceeds ``tilt_limit_deg`` = 75
+       degrees, well before theta = 90 degrees, where W_eta is singular (erratum E1);
+    3. ``non_finite``: the integration produced a non-finite state; the last finite state is kept,
+       so the observation is never NaN.
+
+    ### Truncation
+    The time limit: 1000 steps (10 s), the length of the paper's Section 4 simulation. The single
+    env gets it from ``gymnasium.make``'s ``TimeLimit``; the vector env counts it inside.
+
+    ## Arguments
+
+    ``gymnasium.make("quadenv/Hover-v0", action_mode="thrust_torque", params=None, dt=0.01,
+    substeps=1, integrator="rk4", include_last_action=False, disturbances=None, rate_loop=None,
+    drag=True, gyroscopic=True, render_mode=None, **task)``
+
+    * ``action_mode``: ``"rotor_speeds"``, ``"thrust_torque"`` or ``"thrust_rates"``.
+    * ``params``: :class:`quadenv.QuadParams` or a mapping of its fields (default Table 1).
+    * ``dt``: control period [s]; ``substeps``: physics steps per control period;
+      ``integrator``: ``"rk4"`` or ``"euler"``.
+    * ``disturbances``: :class:`quadenv.disturbances.Disturbances` or a mapping: wind and gusts,
+      observation noise, motor lag, domain randomisation (all off by default).
+    * ``rate_loop``: :class:`quadenv.actions.RateLoop` of the ``thrust_rates`` mode.
+    * ``drag``, ``gyroscopic``: switch Eq. 21's drag and Eq. 11's rotor term.
+    * task keywords (:class:`quadenv.tasks.HoverTask`): ``target``, ``start``,
+      ``arena_half_extent``, ``tilt_limit_deg``, ``reward``; or ``task=HoverTask(...)``.
+    * ``render_mode``: ``"rgb_array"`` (and ``"human"`` through Gymnasium's wrapper).
+
+    ## Version History
+
+    * v0: initial release.
+    """
+
+    def __init__(
+        self,
+        *,
+        task: HoverTask | dict | None = None,
+        render_mode: str | None = None,
+        action_mode: str = "thrust_torque",
+        params=None,
+        dt: float = 0.01,
+        substeps: int = 1,
+        integrator: str = "rk4",
+        include_last_action: bool = False,
+        disturbances=None,
+        rate_loop=None,
+        drag: bool = True,
+        gyroscopic: bool = True,
+        **task_kwargs,
+    ) -> None:
+        super().__init__(
+            make_task(HoverTask, task, task_kwargs), render_mode=render_mode,
+            action_mode=action_mode, params=params, dt=dt, substeps=substeps, integrator=integrator,
+            include_last_action=include_last_action, disturbances=disturbances,
+            rate_loop=rate_loop, drag=drag, gyroscopic=gyroscopic,
+        )  # fmt: skip
+
+
+class CheckpointEnv(QuadEnv):
+    """
+    ## Description
+
+    Fly through a sequence of checkpoints in order, as in the paper's Figure 14. The current
+    checkpoint switches to the next when the vehicle comes within ``reach_radius`` = 0.2 m of it;
+    reaching the last one is success. Physics, control period and action modes as in
+    :class:`HoverEnv` (the paper's model with its errata fixed, RK4, 100 Hz control).
+
+    The default course is an L at 1 m altitude like Figure 14's (our numbers, which the figure
+    lacks): from (0, 0, 1) through (1.5, 0, 1), (3, 0, 1), (3, 1.5, 1) to (3, 3, 1).
+    ``layout="random"`` draws a course of ``num_checkpoints`` = 4 legs of 1 to 2 m from
+    ``np_random`` at every reset; ``checkpoints=[[x, y, z], ...]`` fixes a course of one's own.
+
+    ## Action Space
+
+    ``Box(-1, 1, (4,), float32)`` in every ``action_mode``; out-of-range actions are clipped, NaN or
+    inf actions and wrong shapes raise ``ValueError``.
+
+    | Num | rotor_speeds | thrust_torque | thrust_rates | Min | Max |
+    |-----|--------------|---------------|--------------|-----|-----|
+    | 0 | rotor 1 speed | collective thrust T | collective thrust T | -1 | 1 |
+    | 1 | rotor 2 speed | roll torque tau_phi | roll rate set-point p_c | -1 | 1 |
+    | 2 | rotor 3 speed | pitch torque tau_theta | pitch rate set-point q_c | -1 | 1 |
+    | 3 | rotor 4 speed | yaw torque tau_psi | yaw rate set-point r_c | -1 | 1 |
+
+    The mappings are those of :class:`HoverEnv` (:mod:`quadenv.actions`).
+
+    ## Observation Space
+
+    ``Box(-inf, inf, (22,), float32)``, 26 entries with ``include_last_action=True``. Names and
+    slices: ``env.unwrapped.observation_layout``.
+
+    | Num | Name | Observation | Min | Max | Unit |
+    |-----|------|-------------|-----|-----|------|
+    | 0 | checkpoint_error | x_c - x (current checkpoint) | -Inf | Inf | m |
+    | 1 | checkpoint_error | y_c - y | -Inf | Inf | m |
+    | 2 | checkpoint_error | z_c - z | -Inf | Inf | m |
+    | 3 | next_checkpoint_error | x_n - x (the one after; the current at the last) | -Inf | Inf | m |
+    | 4 | next_checkpoint_error | y_n - y | -Inf | Inf | m |
+    | 5 | next_checkpoint_error | z_n - z | -Inf | Inf | m |
+    | 6 | checkpoint_progress | index of the current checkpoint / number of checkpoints | 0 | 1 | - |
+    | 7 | velocity | vx (inertial) | -Inf | Inf | m/s |
+    | 8 | velocity | vy (inertial) | -Inf | Inf | m/s |
+    | 9 | velocity | vz (inertial) | -Inf | Inf | m/s |
+    | 10 | rotation | R_IB[0, 0] | -Inf | Inf | - |
+    | 11 | rotation | R_IB[0, 1] | -Inf | Inf | - |
+    | 12 | rotation | R_IB[0, 2] | -Inf | Inf | - |
+    | 13 | rotation | R_IB[1, 0] | -Inf | Inf | - |
+    | 14 | rotation | R_IB[1, 1] | -Inf | Inf | - |
+    | 15 | rotation | R_IB[1, 2] | -Inf | Inf | - |
+    | 16 | rotation | R_IB[2, 0] | -Inf | Inf | - |
+    | 17 | rotation | R_IB[2, 1] | -Inf | Inf | - |
+    | 18 | rotation | R_IB[2, 2] | -Inf | Inf | - |
+    | 19 | rates | body roll rate p | -Inf | Inf | rad/s |
+    | 20 | rates | body pitch rate q | -Inf | Inf | rad/s |
+    | 21 | rates | body yaw rate r | -Inf | Inf | rad/s |
+    | 22 | last_action | previous action a_0 (optional) | -1 | 1 | - |
+    | 23 | last_action | previous action a_1 (optional) | -1 | 1 | - |
+    | 24 | last_action | previous action a_2 (optional) | -1 | 1 | - |
+    | 25 | last_action | previous action a_3 (optional) | -1 | 1 | - |
+
+    ``info`` holds ``state``, ``reward_terms``, ``checkpoint_index``, ``is_success`` and, where the
+    episode ended, ``termination_reason``.
+
+    ## Rewards
+
+    Weighted named terms as in :class:`HoverEnv`, logged weighted in ``info["reward_terms"]``:
+
+    | Term | Per step | Weight |
+    |------|----------|--------|
+    | progress | decrease of the distance to the current checkpoint over the step [m] | 10.0 |
+    | reach | 1 when a checkpoint is reached | 10.0 |
+    | alive | 1 | 0.05 |
+    | position | -distance to the current checkpoint [m] | 0.05 |
+    | attitude | -(1 - cos of the rotation angle from level, yaw 0) | 0.1 |
+    | rates | -norm of the body rates [rad/s] | 0.02 |
+    | effort | -squared distance of the action from the hover action | 0.02 |
+    | crash | -1 on a crash termination | 10.0 |
+
+    Flying the default course (6 m) earns about 60 in progress and 40 in reach bonuses.
+
+    ## Starting State
+
+    At rest and level at (0, 0, 1), perturbed within 0.1 m per axis, 5 degrees per Euler angle,
+    0.1 m/s and 0.1 rad/s per component (the paper's method assumes a level, still start).
+    ``reset(options={"state": s})`` starts from a given 12-state, ``options={"checkpoints": (K, 3)}``
+    flies a given course.
+
+    ## Episode End
+
+    ### Termination
+    1. ``success``: the last checkpoint is reached (``info["is_success"] = True``);
+    2. ``out_of_bounds``: the vehicle leaves the bounding box of start and course grown by 2 m;
+    3. ``tilt``: the tilt exceeds ``tilt_limit_deg`` = 75 degrees (below 90, where W_eta is
+       singular, erratum E1);
+    4. ``non_finite``: the integration produced a non-finite state (the last finite one is kept).
+
+    ### Truncation
+    The time limit: 2000 steps (20 s).
+
+    ## Arguments
+
+    ``gymnasium.make("quadenv/Checkpoint-v0", action_mode="thrust_torque", ..., **task)`` with the
+    arguments of :class:`HoverEnv` and the task keywords of :class:`quadenv.tasks.CheckpointTask`:
+    ``start_position``, ``start``, ``layout`` (``"L"`` or ``"random"``), ``checkpoints``,
+    ``num_checkpoints``, ``leg_length``, ``max_climb``, ``reach_radius``, ``arena_margin``,
+    ``tilt_limit_deg``, ``reward``; or ``task=CheckpointTask(...)``.
+
+    ## Version History
+
+    * v0: initial release.
+    """
+
+    def __init__(
+        self,
+        *,
+        task: CheckpointTask | dict | None = None,
+        render_mode: str | None = None,
+        action_mode: str = "thrust_torque",
+        params=None,
+        dt: float = 0.01,
+        substeps: int = 1,
+        integrator: str = "rk4",
+        include_last_action: bool = False,
+        disturbances=None,
+        rate_loop=None,
+        drag: bool = True,
+        gyroscopic: bool = True,
+        **task_kwargs,
+    ) -> None:
+        super().__init__(
+            make_task(CheckpointTask, task, task_kwargs), render_mode=render_mode,
+            action_mode=action_mode, params=params, dt=dt, substeps=substeps, integrator=integrator,
+            include_last_action=include_last_action, disturbances=disturbances,
+            rate_loop=rate_loop, drag=drag, gyroscopic=gyroscopic,
+        )  # fmt: skip

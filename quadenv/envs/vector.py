@@ -1,0 +1,280 @@
+"""The native vector environments: a ``gymnasium.vector.VectorEnv`` over one :class:`QuadBatch`.
+
+``gymnasium.make_vec("quadenv/Hover-v0", num_envs=N)`` builds them (``vector_entry_point``). The
+N envs step in one compiled pass (on all cores from 256 envs up); autoreset, step counting and
+truncation happen inside.
+
+Seeding: ``reset(seed=s)`` seeds env i with ``s + i`` (as Gymnasium's ``SyncVectorEnv`` does), so
+env i of a vector env seeded s follows, step for step, a single env (``gymnasium.make``) seeded
+``s + i`` that is reset whenever its episode ends. ``reset(seed=[s_0, ..., s_N-1])`` gives each its
+own seed.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from gymnasium import spaces
+from gymnasium.utils import seeding
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from quadenv.envs.batch import QuadBatch
+from quadenv.envs.single import CheckpointEnv, HoverEnv, check_action, make_task
+from quadenv.tasks.checkpoint import CheckpointTask
+from quadenv.tasks.hover import HoverTask
+from quadenv.tasks.terms import REWARD_TERMS, TERMINATION_REASONS
+
+_REASONS = np.array(TERMINATION_REASONS, dtype=object)
+
+
+class QuadVectorEnv(VectorEnv):
+    """N independent copies of a quadenv task in one batch (see the env card of the task)."""
+
+    def __init__(self, task, num_envs: int, *, max_episode_steps: int | None = None,
+                 autoreset_mode: str | AutoresetMode = AutoresetMode.NEXT_STEP,
+                 render_mode: str | None = None, **config) -> None:  # fmt: skip
+        if render_mode is not None:
+            raise ValueError("the vector env does not render; render a single env instead")
+        self.autoreset_mode = AutoresetMode(autoreset_mode)
+        if self.autoreset_mode == AutoresetMode.DISABLED:
+            raise ValueError("autoreset_mode must be NEXT_STEP or SAME_STEP")
+        if max_episode_steps is not None and (
+            isinstance(max_episode_steps, bool) or not isinstance(max_episode_steps, (int, np.integer))
+            or max_episode_steps < 1
+        ):  # fmt: skip
+            raise ValueError(f"max_episode_steps must be a positive integer, got {max_episode_steps!r}")
+        self._batch = b = QuadBatch(num_envs, task, **config)
+        self.task = task
+        self.num_envs = b.num_envs
+        self.max_episode_steps = max_episode_steps
+        self.render_mode = None
+        self.metadata = {
+            "autoreset_mode": self.autoreset_mode,
+            "render_modes": [],
+            "render_fps": round(1.0 / b.dt),
+        }
+        self.single_action_space = spaces.Box(-1.0, 1.0, (4,), np.float32)
+        self.single_observation_space = spaces.Box(-np.inf, np.inf, (b.obs_size,), np.float32)
+        self.action_space = batch_space(self.single_action_space, self.num_envs)
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+        self._elapsed = np.zeros(self.num_envs, dtype=np.int64)
+        self._needs_reset = np.zeros(self.num_envs, dtype=np.bool_)
+        self._all = np.arange(self.num_envs)
+
+    @property
+    def params(self):
+        return self._batch.params
+
+    @property
+    def action_mode(self) -> str:
+        return self._batch.action_mode
+
+    @property
+    def rate_loop(self):
+        return self._batch.rate_loop
+
+    @property
+    def dt(self) -> float:
+        return self._batch.dt
+
+    @property
+    def disturbances(self):
+        return self._batch.disturbances
+
+    @property
+    def observation_layout(self) -> dict[str, slice]:
+        return dict(self._batch.observation_layout)
+
+    @property
+    def state(self) -> np.ndarray:
+        """The physical states (N, 12), a copy."""
+        return self._batch.state.copy()
+
+    # ------------------------------------------------------------------------------------------
+    def _options_for(self, options: dict | None, i: int) -> dict | None:
+        """Env i's reset options: a batched option (leading axis N) gives each env its row."""
+        if not options:
+            return None
+        per_env = {}
+        single_dims = {"state": 1, "target": 1, "checkpoints": 2}
+        for key, value in options.items():
+            array = np.asarray(value, dtype=np.float64)
+            batched = key in single_dims and array.ndim == single_dims[key] + 1
+            if batched and array.shape[0] != self.num_envs:
+                raise ValueError(f"options[{key!r}] has {array.shape[0]} rows for {self.num_envs} envs")
+            per_env[key] = array[i] if batched else value
+        return per_env
+
+    def reset(self, *, seed: int | list | None = None, options: dict | None = None):
+        options = dict(options or {})
+        mask = options.pop("reset_mask", None)
+        if mask is None:
+            mask = np.ones(self.num_envs, dtype=np.bool_)
+        else:
+            mask = np.asarray(mask)
+            if mask.shape != (self.num_envs,) or mask.dtype != np.bool_:
+                raise ValueError(
+                    f"options['reset_mask'] must be a bool array of shape ({self.num_envs},)"
+                )
+        if seed is None:
+            seeds = [None] * self.num_envs
+        elif isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
+            seeds = [int(seed) + i for i in range(self.num_envs)]
+            self._np_random, self._np_random_seed = seeding.np_random(int(seed))
+        else:
+            seeds = list(seed)
+            if len(seeds) != self.num_envs:
+                raise ValueError(f"seed must be an int or a list of {self.num_envs} seeds, got {seed!r}")
+        b = self._batch
+        index = np.flatnonzero(mask)
+        for i in index:
+            rng = b.rngs[i]
+            if seeds[i] is not None or rng is None:
+                rng, _ = seeding.np_random(seeds[i])
+            b.reset_env(int(i), rng, self._options_for(options, int(i)))
+        b.observe(index)
+        self._elapsed[index] = 0
+        self._needs_reset[index] = False
+        return b.obs.copy(), self._infos(index)
+
+    def step(self, actions):
+        actions = check_action(actions, (self.num_envs, 4))
+        b = self._batch
+        resetting = np.flatnonzero(self._needs_reset) if self._needs_reset.any() else None
+        if resetting is not None and self.autoreset_mode == AutoresetMode.NEXT_STEP:
+            b.active[resetting] = False
+        b.step(actions)
+        terminated = b.code != 0
+        self._elapsed += 1
+        if self.max_episode_steps is not None:
+            truncated = (self._elapsed >= self.max_episode_steps) & ~terminated
+        else:
+            truncated = np.zeros(self.num_envs, dtype=np.bool_)
+        reward = b.reward.copy()
+        info_index = self._all
+        if resetting is not None and self.autoreset_mode == AutoresetMode.NEXT_STEP:
+            b.active[resetting] = True
+            for i in resetting:
+                b.reset_env(int(i), b.rngs[i])
+            b.observe(resetting)
+            self._elapsed[resetting] = 0
+            reward[resetting] = 0.0
+            terminated[resetting] = False
+            truncated[resetting] = False
+        done = terminated | truncated
+        infos = self._infos(info_index)
+        if self.autoreset_mode == AutoresetMode.SAME_STEP and done.any():
+            finished = np.flatnonzero(done)
+            final_obs = np.full(self.num_envs, None, dtype=object)
+            for i in finished:
+                final_obs[i] = b.obs[i].copy()
+            final_info = self._infos(finished)
+            for i in finished:
+                b.reset_env(int(i), b.rngs[i])
+            b.observe(finished)
+            self._elapsed[finished] = 0
+            infos = self._infos(self._all)
+            infos["final_obs"] = final_obs
+            infos["_final_obs"] = done.copy()
+            infos["final_info"] = final_info
+            infos["_final_info"] = done.copy()
+            self._needs_reset[:] = False
+        else:
+            self._needs_reset = done
+        return b.obs.copy(), reward, terminated, truncated, infos
+
+    def _infos(self, index: np.ndarray) -> dict:
+        """Gymnasium's vector info: arrays over all envs with ``_key`` masks for ``index``."""
+        b, n = self._batch, self.num_envs
+        mask = np.zeros(n, dtype=np.bool_)
+        mask[index] = True
+        terms = {name: b.terms[:, j].copy() for j, name in enumerate(REWARD_TERMS)}
+        terms.update({f"_{name}": mask.copy() for name in REWARD_TERMS})
+        infos = {"state": b.state.copy(), "_state": mask.copy(), "reward_terms": terms,
+                 "_reward_terms": mask.copy()}  # fmt: skip
+        ended = mask & (b.code != 0)
+        if ended.any():
+            reasons = np.full(n, None, dtype=object)
+            reasons[ended] = _REASONS[b.code[ended]]
+            infos["termination_reason"] = reasons
+            infos["_termination_reason"] = ended
+        if b.is_checkpoint:
+            infos["checkpoint_index"] = b.goal_meta[:, 0].copy()
+            infos["_checkpoint_index"] = mask.copy()
+            infos["is_success"] = b.code == 1
+            infos["_is_success"] = mask.copy()
+        if b.disturbances.has_wind:
+            infos["wind_force"] = b.force.copy()
+            infos["_wind_force"] = mask.copy()
+        return infos
+
+    def close_extras(self, **kwargs) -> None:
+        pass
+
+
+class HoverVectorEnv(QuadVectorEnv):
+    __doc__ = "Vector version of :class:`quadenv.envs.HoverEnv` (same card).\n" + (
+        HoverEnv.__doc__ or ""
+    )
+
+    def __init__(
+        self,
+        num_envs: int = 1,
+        *,
+        task: HoverTask | dict | None = None,
+        max_episode_steps: int | None = None,
+        autoreset_mode: str | AutoresetMode = AutoresetMode.NEXT_STEP,
+        render_mode: str | None = None,
+        action_mode: str = "thrust_torque",
+        params=None,
+        dt: float = 0.01,
+        substeps: int = 1,
+        integrator: str = "rk4",
+        include_last_action: bool = False,
+        disturbances=None,
+        rate_loop=None,
+        drag: bool = True,
+        gyroscopic: bool = True,
+        **task_kwargs,
+    ) -> None:
+        super().__init__(
+            make_task(HoverTask, task, task_kwargs), num_envs, max_episode_steps=max_episode_steps,
+            autoreset_mode=autoreset_mode, render_mode=render_mode, action_mode=action_mode,
+            params=params, dt=dt, substeps=substeps, integrator=integrator,
+            include_last_action=include_last_action, disturbances=disturbances, rate_loop=rate_loop,
+            drag=drag, gyroscopic=gyroscopic,
+        )  # fmt: skip
+
+
+class CheckpointVectorEnv(QuadVectorEnv):
+    __doc__ = "Vector version of :class:`quadenv.envs.CheckpointEnv` (same card).\n" + (
+        CheckpointEnv.__doc__ or ""
+    )
+
+    def __init__(
+        self,
+        num_envs: int = 1,
+        *,
+        task: CheckpointTask | dict | None = None,
+        max_episode_steps: int | None = None,
+        autoreset_mode: str | AutoresetMode = AutoresetMode.NEXT_STEP,
+        render_mode: str | None = None,
+        action_mode: str = "thrust_torque",
+        params=None,
+        dt: float = 0.01,
+        substeps: int = 1,
+        integrator: str = "rk4",
+        include_last_action: bool = False,
+        disturbances=None,
+        rate_loop=None,
+        drag: bool = True,
+        gyroscopic: bool = True,
+        **task_kwargs,
+    ) -> None:
+        super().__init__(
+            make_task(CheckpointTask, task, task_kwargs), num_envs,
+            max_episode_steps=max_episode_steps, autoreset_mode=autoreset_mode,
+            render_mode=render_mode, action_mode=action_mode, params=params, dt=dt,
+            substeps=substeps, integrator=integrator, include_last_action=include_last_action,
+            disturbances=disturbances, rate_loop=rate_loop, drag=drag, gyroscopic=gyroscopic,
+        )  # fmt: skip

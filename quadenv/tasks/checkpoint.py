@@ -1,0 +1,127 @@
+"""Checkpoint: fly through a sequence of checkpoints in order (the paper's Figure 14)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from quadenv.config import check_number, check_vector, from_mapping
+from quadenv.tasks.base import RewardWeights, StartDistribution, check_tilt_limit
+
+LAYOUTS = ("L", "random")
+
+# The default course: an L in the horizontal plane at 1 m altitude, like Figure 14's (which has no
+# numbers): two 1.5 m legs along x, then two along y.
+L_COURSE = ((1.5, 0.0, 1.0), (3.0, 0.0, 1.0), (3.0, 1.5, 1.0), (3.0, 3.0, 1.0))
+
+
+def _checkpoint_weights() -> RewardWeights:
+    return RewardWeights(
+        alive=0.05, position=0.05, progress=10.0, reach=10.0, attitude=0.1, rates=0.02,
+        effort=0.02, crash=10.0,
+    )  # fmt: skip
+
+
+def check_checkpoints(name: str, checkpoints) -> np.ndarray:
+    array = np.asarray(checkpoints, dtype=np.float64)
+    if array.ndim != 2 or array.shape[1] != 3 or array.shape[0] < 1:
+        raise ValueError(f"{name} must have shape (K, 3) with K >= 1, got {np.shape(checkpoints)}")
+    if not np.all(np.isfinite(array)):
+        raise ValueError(f"{name} contains NaN or inf")
+    return array
+
+
+@dataclass(frozen=True)
+class CheckpointTask:
+    """Configuration of the checkpoint task.
+
+    start_position: nominal start [m] (at rest, level); start: its perturbation (small by default:
+    the paper's method assumes a level, still start).
+    layout: ``"L"`` (the default course ``L_COURSE``) or ``"random"`` (``num_checkpoints`` legs
+    of length within ``leg_length`` [m], headings turning by at most 90 degrees between legs and
+    climbing at most ``max_climb`` [m] per leg, drawn from ``np_random`` at every reset).
+    checkpoints: a fixed course (K, 3) [m]; overrides ``layout``.
+    reach_radius: the current checkpoint counts as reached within this distance [m].
+    arena_margin: the flight volume is the bounding box of start and course grown by this [m].
+    """
+
+    start_position: tuple[float, float, float] = (0.0, 0.0, 1.0)
+    start: StartDistribution = field(
+        default_factory=lambda: StartDistribution(position=0.1, angle_deg=5.0, velocity=0.1, rate=0.1)
+    )
+    layout: str = "L"
+    checkpoints: tuple | None = None
+    num_checkpoints: int = 4
+    leg_length: tuple[float, float] = (1.0, 2.0)
+    max_climb: float = 0.5
+    reach_radius: float = 0.2
+    arena_margin: float = 2.0
+    tilt_limit_deg: float = 75.0
+    reward: RewardWeights = field(default_factory=_checkpoint_weights)
+
+    def __post_init__(self) -> None:
+        set_ = object.__setattr__
+        set_(self, "start_position", check_vector("start_position", self.start_position))
+        if self.layout not in LAYOUTS:
+            raise ValueError(f"layout must be one of {LAYOUTS}, got {self.layout!r}")
+        if self.checkpoints is not None:
+            course = check_checkpoints("checkpoints", self.checkpoints)
+            set_(self, "checkpoints", tuple(tuple(row) for row in course.tolist()))
+        if (
+            isinstance(self.num_checkpoints, bool)
+            or not isinstance(self.num_checkpoints, int)
+            or (self.num_checkpoints < 1)
+        ):
+            raise ValueError(f"num_checkpoints must be a positive integer, got {self.num_checkpoints!r}")
+        lo, hi = check_vector("leg_length", self.leg_length, 2)
+        if not 0.0 < lo <= hi:
+            raise ValueError(f"leg_length must be (min, max) with 0 < min <= max, got {self.leg_length}")
+        set_(self, "leg_length", (lo, hi))
+        set_(self, "max_climb", check_number("max_climb", self.max_climb, low=0.0))
+        for name in ("reach_radius", "arena_margin"):
+            set_(self, name, check_number(name, getattr(self, name), low=0.0, low_open=True))
+        set_(self, "tilt_limit_deg", check_tilt_limit(self.tilt_limit_deg))
+
+    @classmethod
+    def from_dict(cls, values) -> CheckpointTask:
+        return from_mapping(cls, values, "checkpoint task")
+
+    @property
+    def max_checkpoints(self) -> int:
+        if self.checkpoints is not None:
+            return len(self.checkpoints)
+        return len(L_COURSE) if self.layout == "L" else self.num_checkpoints
+
+    def goals(self, rng: np.random.Generator, checkpoints=None) -> np.ndarray:
+        """The course for an episode (K, 3): given, fixed, or drawn from ``rng``."""
+        if checkpoints is not None:
+            return check_checkpoints("options['checkpoints']", checkpoints)
+        if self.checkpoints is not None:
+            return np.array(self.checkpoints)
+        if self.layout == "L":
+            return np.array(L_COURSE)
+        return self.random_course(rng)
+
+    def random_course(self, rng: np.random.Generator) -> np.ndarray:
+        points = np.empty((self.num_checkpoints, 3))
+        position = np.array(self.start_position)
+        heading = rng.uniform(-np.pi, np.pi)
+        for j in range(self.num_checkpoints):
+            if j > 0:
+                heading += rng.uniform(-np.pi / 2, np.pi / 2)
+            length = rng.uniform(*self.leg_length)
+            climb = rng.uniform(-self.max_climb, self.max_climb)
+            horizontal = np.sqrt(max(length**2 - climb**2, 0.0))
+            position = position + np.array(
+                [horizontal * np.cos(heading), horizontal * np.sin(heading), climb]
+            )
+            points[j] = position
+        return points
+
+    def bounds(self, goals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        points = np.vstack([goals, np.asarray(self.start_position)[None, :]])
+        return points.min(axis=0) - self.arena_margin, points.max(axis=0) + self.arena_margin
+
+    def sample_start(self, rng: np.random.Generator, goals: np.ndarray) -> np.ndarray:
+        return self.start.sample(rng, self.start_position)
