@@ -236,11 +236,17 @@ class QuadBatch:
             for i in np.flatnonzero(self.active):
                 self._add_noise(i)
 
+    def vehicle_params(self, i: int) -> QuadParams:
+        """The simulated vehicle of env i this episode (differs from ``params`` under domain
+        randomisation or a disturbance motor lag)."""
+        return QuadParams(**dict(zip(MODEL_FIELDS, self.model[i].tolist())))
+
     # Per-env info ----------------------------------------------------------------------------
     def info(self, i: int) -> dict:
         """The info dict of env i after its last reset or step."""
         info = {
             "state": self.state[i].copy(),
+            "rotor_speeds": self.rotor[i].copy(),
             "reward_terms": dict(zip(REWARD_TERMS, self.terms[i].tolist())),
         }
         code = int(self.code[i])

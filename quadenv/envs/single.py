@@ -80,6 +80,11 @@ class QuadEnv(gym.Env):
         return dict(self._batch.observation_layout)
 
     @property
+    def vehicle_params(self):
+        """The simulated vehicle this episode (see :class:`quadenv.disturbances.Disturbances`)."""
+        return self._batch.vehicle_params(0)
+
+    @property
     def state(self) -> np.ndarray:
         """The physical 12-state (a copy; layout of :mod:`quadenv.conventions`)."""
         return self._batch.state[0].copy()

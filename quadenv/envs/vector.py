@@ -190,8 +190,8 @@ class QuadVectorEnv(VectorEnv):
         mask[index] = True
         terms = {name: b.terms[:, j].copy() for j, name in enumerate(REWARD_TERMS)}
         terms.update({f"_{name}": mask.copy() for name in REWARD_TERMS})
-        infos = {"state": b.state.copy(), "_state": mask.copy(), "reward_terms": terms,
-                 "_reward_terms": mask.copy()}  # fmt: skip
+        infos = {"state": b.state.copy(), "_state": mask.copy(), "rotor_speeds": b.rotor.copy(),
+                 "_rotor_speeds": mask.copy(), "reward_terms": terms, "_reward_terms": mask.copy()}  # fmt: skip
         ended = mask & (b.code != 0)
         if ended.any():
             reasons = np.full(n, None, dtype=object)

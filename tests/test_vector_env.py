@@ -1,0 +1,162 @@
+"""The native vector env: equal to N single envs, autoreset modes, seeding, info layout."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.vector import AutoresetMode
+
+import quadenv  # noqa: F401
+from quadenv.envs import CheckpointVectorEnv, HoverVectorEnv
+
+N = 5
+
+
+def actions(rng, n):
+    # wide enough that some episodes crash, so termination and autoreset are exercised
+    return rng.uniform(-0.6, 0.6, (n, 4)).astype(np.float32)
+
+
+@pytest.mark.parametrize("env_id", ["quadenv/Hover-v0", "quadenv/Checkpoint-v0"])
+@pytest.mark.parametrize("mode", ["thrust_torque", "thrust_rates", "rotor_speeds"])
+def test_vector_env_equals_single_envs_step_for_step(env_id, mode):
+    kwargs = {"action_mode": mode, "max_episode_steps": 40, "disturbances": {"gust_std": 0.3}}
+    if env_id.endswith("Checkpoint-v0"):
+        kwargs["layout"] = "random"
+    venv = gym.make_vec(env_id, num_envs=N, **kwargs)
+    assert isinstance(venv.unwrapped, (HoverVectorEnv, CheckpointVectorEnv))
+    singles = [gym.make(env_id, **kwargs) for _ in range(N)]
+    seed = 11
+    vobs, _ = venv.reset(seed=seed)
+    sobs = [env.reset(seed=seed + i)[0] for i, env in enumerate(singles)]
+    np.testing.assert_array_equal(vobs, np.array(sobs))
+    rng = np.random.default_rng(0)
+    pending = [False] * N  # a single env whose episode ended is reset at the next step
+    episodes_ended = 0
+    for _ in range(120):
+        act = actions(rng, N)
+        vobs, vrew, vterm, vtrunc, vinfo = venv.step(act)
+        for i, env in enumerate(singles):
+            if pending[i]:
+                obs, _ = env.reset()
+                rew, term, trunc, state = 0.0, False, False, env.unwrapped.state
+                pending[i] = False
+            else:
+                obs, rew, term, trunc, info = env.step(act[i])
+                state = info["state"]
+                pending[i] = term or trunc
+                episodes_ended += term or trunc
+            np.testing.assert_array_equal(vobs[i], obs)
+            assert vrew[i] == rew and vterm[i] == term and vtrunc[i] == trunc
+            np.testing.assert_array_equal(vinfo["state"][i], state)
+    assert episodes_ended >= N  # autoreset really happened
+
+
+def test_same_step_autoreset_reports_final_observation():
+    kwargs = {"max_episode_steps": 10}
+    venv = gym.make_vec("quadenv/Hover-v0", num_envs=3, autoreset_mode=AutoresetMode.SAME_STEP, **kwargs)
+    assert venv.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP
+    single = gym.make("quadenv/Hover-v0", **kwargs)
+    venv.reset(seed=0)
+    single.reset(seed=0)
+    act = np.zeros((3, 4), dtype=np.float32)
+    for _t in range(10):
+        obs, _, term, trunc, info = venv.step(act)
+        sobs, _, _, strunc, _ = single.step(act[0])
+    assert trunc.all() and not term.any() and strunc
+    assert info["_final_obs"].all()
+    np.testing.assert_array_equal(info["final_obs"][0], sobs)
+    # the returned observation is already the next episode's first one
+    np.testing.assert_array_equal(obs[0], single.reset()[0])
+    # and the next step continues it, not the finished one
+    obs, rew, term, trunc, _ = venv.step(act)
+    assert not trunc.any() and rew[0] != 0.0
+
+
+def test_next_step_autoreset_ignores_the_action():
+    venv = gym.make_vec("quadenv/Hover-v0", num_envs=2, max_episode_steps=3)
+    venv.reset(seed=0)
+    act = np.zeros((2, 4), dtype=np.float32)
+    for _ in range(3):
+        _, _, _, trunc, _ = venv.step(act)
+    assert trunc.all()
+    obs, rew, term, trunc, _ = venv.step(np.ones((2, 4), dtype=np.float32))
+    assert (rew == 0).all() and not term.any() and not trunc.any()
+    fresh = gym.make_vec("quadenv/Hover-v0", num_envs=2, max_episode_steps=3)
+    # the reset continues each env's generator: same as a single env reset twice
+    single = gym.make("quadenv/Hover-v0")
+    single.reset(seed=1)
+    np.testing.assert_array_equal(obs[1], single.reset()[0])
+    assert fresh.num_envs == 2
+
+
+def test_seeds_and_reset_mask():
+    venv = gym.make_vec("quadenv/Hover-v0", num_envs=3)
+    a, _ = venv.reset(seed=[5, 6, 7])
+    b, _ = venv.reset(seed=5)
+    np.testing.assert_array_equal(a, b)
+    c, _ = venv.reset(seed=5)
+    np.testing.assert_array_equal(b, c)
+    venv.step(np.zeros((3, 4), dtype=np.float32))
+    moved = venv.unwrapped.state
+    mask = np.array([True, False, False])
+    d, info = venv.reset(seed=5, options={"reset_mask": mask})
+    np.testing.assert_array_equal(d[0], a[0])
+    np.testing.assert_array_equal(venv.unwrapped.state[1:], moved[1:])
+    assert info["_state"].tolist() == [True, False, False]
+    with pytest.raises(ValueError, match="seed"):
+        venv.reset(seed=[1, 2])
+
+
+def test_batched_reset_options():
+    venv = gym.make_vec("quadenv/Hover-v0", num_envs=2)
+    states = np.zeros((2, 12))
+    states[1, 0] = 0.5
+    _, info = venv.reset(seed=0, options={"state": states, "target": (0.0, 0.0, 0.0)})
+    np.testing.assert_array_equal(info["state"], states)
+    with pytest.raises(ValueError, match="rows"):
+        venv.reset(options={"state": np.zeros((3, 12))})
+
+
+def test_vector_info_layout_and_termination_reason():
+    venv = gym.make_vec("quadenv/Checkpoint-v0", num_envs=2, action_mode="rotor_speeds")
+    venv.reset(seed=0)
+    off = -np.ones((2, 4), dtype=np.float32)
+    for _ in range(200):
+        _, _, term, _, info = venv.step(off)
+        if term.any():
+            break
+    assert term.all()
+    assert info["termination_reason"].tolist() == ["out_of_bounds", "out_of_bounds"]
+    assert info["_termination_reason"].all()
+    assert set(info["reward_terms"]) >= {"alive", "crash", "_crash"}
+    assert info["is_success"].dtype == np.bool_ and not info["is_success"].any()
+
+
+def test_bad_vector_actions_raise():
+    venv = gym.make_vec("quadenv/Hover-v0", num_envs=2)
+    venv.reset(seed=0)
+    with pytest.raises(ValueError, match="shape"):
+        venv.step(np.zeros(4, dtype=np.float32))
+    bad = np.zeros((2, 4))
+    bad[1, 2] = np.nan
+    with pytest.raises(ValueError, match="finite"):
+        venv.step(bad)
+
+
+def test_large_batch_runs_in_parallel_and_matches_small_batches():
+    """The threaded kernel gives the same numbers as the serial one (envs are independent)."""
+    big = gym.make_vec("quadenv/Hover-v0", num_envs=300)
+    small = gym.make_vec("quadenv/Hover-v0", num_envs=3)
+    from quadenv.envs import kernel
+
+    assert big.unwrapped._batch._kernel is kernel.step_batch_parallel
+    obs_big, _ = big.reset(seed=0)
+    obs_small, _ = small.reset(seed=0)
+    rng = np.random.default_rng(1)
+    for _ in range(20):
+        act = actions(rng, 300)
+        obs_big, *_ = big.step(act)
+        obs_small, *_ = small.step(act[:3])
+    np.testing.assert_array_equal(obs_big[:3], obs_small)
