@@ -26,7 +26,9 @@ def njit(*args, parallel: bool = False, **kwargs):
     """``numba.njit`` with quadenv's settings (cached, no fast-math), or the identity without numba.
 
     fast-math stays off: it would let the compiler reorder floating-point sums, and compiled and
-    interpreted results must agree to rounding.
+    interpreted results must agree to rounding. The per-env building blocks are marked
+    ``inline="always"``: inlined into the batch loops, numba drops the reference counting of the
+    array views they take, which otherwise costs more than the physics (docs/performance.md).
     """
     if not ENABLED:
         if args and callable(args[0]):

@@ -15,8 +15,9 @@ T and tau_B come from :func:`quadenv.rotors.wrench_from_omega` (Eqs. 7-8 with th
 erratum E2). The Euler-Lagrange form of :mod:`quadenv.lagrange` is an independent derivation of
 the same angular motion and the tests hold the two together.
 
-Everything here is written once, for one env, and compiled by numba; the public functions loop it
-over a leading batch axis. Rotor speeds are held constant over a step (zero-order hold), as a
+Everything here is written once, for one env, on tuples of floats (which the compiler keeps in
+registers: no array views, no allocation), and compiled by numba; the public functions loop it over
+a leading batch axis. Rotor commands are held constant over a step (zero-order hold), as a
 controller running at the step rate would hold them.
 """
 
@@ -27,122 +28,182 @@ import math
 import numpy as np
 
 from quadenv._jit import njit, prange
-from quadenv.params import AX, AY, AZ, I_M, IXX, IYY, IZZ, G, M, QuadParams
-from quadenv.rotors import as_batch, as_model, check_omega, wrench_from_omega
+from quadenv.params import AX, AY, AZ, I_M, IXX, IYY, IZZ, MOTOR_TAU, G, M, QuadParams
+from quadenv.rotors import (
+    as_batch,
+    as_model,
+    check_omega,
+    rotor_inertia_yaw_torque,
+    rotor_lag,
+    wrench_from_omega,
+)
 
 INTEGRATORS = ("rk4", "euler")
 RK4, EULER = 0, 1
 
 
-@njit
-def derivative_into(s, w, P, force, torque, drag, gyroscopic, out):
-    """Newton-Euler derivative of one env's state s (12,) at rotor speeds w (4,), into out (12,).
+@njit(inline="always")
+def derivative(s, w, w_dot, P, pi, force, torque, drag, gyroscopic):
+    """Newton-Euler derivative of one env's state: a 12-tuple, for the state s (12-tuple).
 
-    force (3,) [N, inertial] and torque (3,) [N m, body] are external inputs; ``drag`` and
-    ``gyroscopic`` switch Eq. 21's drag and Eq. 11's rotor term.
+    w, w_dot: rotor speeds [rad/s] and accelerations [rad/s^2] (4-tuples; the accelerations give
+    the ``I_M w_dot`` reaction torque of Eq. 6, zero unless a motor lag is on). P: packed
+    parameter rows, pi: this env's row. force (3-tuple) [N, inertial] and torque (3-tuple)
+    [N m, body] are external inputs; ``drag`` and ``gyroscopic`` switch Eq. 21's drag and Eq. 11's
+    rotor term.
     """
-    m = P[M]
-    thrust, tau_phi, tau_theta, tau_psi = wrench_from_omega(w, P)
+    m = P[pi, M]
+    thrust, tau_phi, tau_theta, tau_psi = wrench_from_omega(w, P, pi)
+    tau_psi += rotor_inertia_yaw_torque(w_dot, P, pi)
     s_phi, c_phi = math.sin(s[3]), math.cos(s[3])
     s_the, c_the = math.sin(s[4]), math.cos(s[4])
     s_psi, c_psi = math.sin(s[5]), math.cos(s[5])
     vx, vy, vz = s[6], s[7], s[8]
     p, q, r = s[9], s[10], s[11]
-
-    out[0] = vx
-    out[1] = vy
-    out[2] = vz
     # Eq. 4: eta_dot = W_eta^-1 nu
     t_the = s_the / c_the
-    out[3] = p + (s_phi * q + c_phi * r) * t_the
-    out[4] = c_phi * q - s_phi * r
-    out[5] = (s_phi * q + c_phi * r) / c_the
+    yaw_part = s_phi * q + c_phi * r
+    phi_dot = p + yaw_part * t_the
+    theta_dot = c_phi * q - s_phi * r
+    psi_dot = yaw_part / c_the
     # Eq. 10 with Eq. 21: thrust along the third column of R (Eq. 3), gravity, drag
     thrust_m = thrust / m
     ax = thrust_m * (c_psi * s_the * c_phi + s_psi * s_phi) + force[0] / m
     ay = thrust_m * (s_psi * s_the * c_phi - c_psi * s_phi) + force[1] / m
-    az = thrust_m * (c_the * c_phi) - P[G] + force[2] / m
+    az = thrust_m * (c_the * c_phi) - P[pi, G] + force[2] / m
     if drag:
-        ax -= P[AX] * vx / m
-        ay -= P[AY] * vy / m
-        az -= P[AZ] * vz / m
-    out[6] = ax
-    out[7] = ay
-    out[8] = az
+        ax -= P[pi, AX] * vx / m
+        ay -= P[pi, AY] * vy / m
+        az -= P[pi, AZ] * vz / m
     # Eq. 11: Euler's equations with the rotor gyroscopic torque
-    ixx, iyy, izz = P[IXX], P[IYY], P[IZZ]
+    ixx, iyy, izz = P[pi, IXX], P[pi, IYY], P[pi, IZZ]
     gx = 0.0
     gy = 0.0
     if gyroscopic:
         w_gamma = w[0] - w[1] + w[2] - w[3]
-        gx = P[I_M] * q * w_gamma  # Gamma = I_M (nu x e_z) omega_Gamma = I_M (q, -p, 0) omega_Gamma
-        gy = -P[I_M] * p * w_gamma
-    out[9] = ((iyy - izz) * q * r - gx + tau_phi + torque[0]) / ixx
-    out[10] = ((izz - ixx) * p * r - gy + tau_theta + torque[1]) / iyy
-    out[11] = ((ixx - iyy) * p * q + tau_psi + torque[2]) / izz
+        gx = P[pi, I_M] * q * w_gamma  # Gamma = I_M (nu x e_z) omega_Gamma = I_M (q, -p, 0) omega_Gamma
+        gy = -P[pi, I_M] * p * w_gamma
+    p_dot = ((iyy - izz) * q * r - gx + tau_phi + torque[0]) / ixx
+    q_dot = ((izz - ixx) * p * r - gy + tau_theta + torque[1]) / iyy
+    r_dot = ((ixx - iyy) * p * q + tau_psi + torque[2]) / izz
+    return (vx, vy, vz, phi_dot, theta_dot, psi_dot, ax, ay, az, p_dot, q_dot, r_dot)
+
+
+@njit(inline="always")
+def _axpy(x, h, k):
+    """x + h k for 12-tuples."""
+    return (
+        x[0] + h * k[0], x[1] + h * k[1], x[2] + h * k[2], x[3] + h * k[3],
+        x[4] + h * k[4], x[5] + h * k[5], x[6] + h * k[6], x[7] + h * k[7],
+        x[8] + h * k[8], x[9] + h * k[9], x[10] + h * k[10], x[11] + h * k[11],
+    )  # fmt: skip
+
+
+@njit(inline="always")
+def _rk4_sum(x, h, k1, k2, k3, k4):
+    """x + h/6 (k1 + 2 k2 + 2 k3 + k4) for 12-tuples."""
+    c = h / 6.0
+    return (
+        x[0] + c * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0]),
+        x[1] + c * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1]),
+        x[2] + c * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2]),
+        x[3] + c * (k1[3] + 2.0 * k2[3] + 2.0 * k3[3] + k4[3]),
+        x[4] + c * (k1[4] + 2.0 * k2[4] + 2.0 * k3[4] + k4[4]),
+        x[5] + c * (k1[5] + 2.0 * k2[5] + 2.0 * k3[5] + k4[5]),
+        x[6] + c * (k1[6] + 2.0 * k2[6] + 2.0 * k3[6] + k4[6]),
+        x[7] + c * (k1[7] + 2.0 * k2[7] + 2.0 * k3[7] + k4[7]),
+        x[8] + c * (k1[8] + 2.0 * k2[8] + 2.0 * k3[8] + k4[8]),
+        x[9] + c * (k1[9] + 2.0 * k2[9] + 2.0 * k3[9] + k4[9]),
+        x[10] + c * (k1[10] + 2.0 * k2[10] + 2.0 * k3[10] + k4[10]),
+        x[11] + c * (k1[11] + 2.0 * k2[11] + 2.0 * k3[11] + k4[11]),
+    )
 
 
 @njit
-def integrate_into(s, w, P, force, torque, drag, gyroscopic, h, substeps, method, work):
-    """Advance one env's state s (12,) in place by ``substeps`` steps of length h, w held.
+def integrate(s, w0, w_cmd, P, pi, force, torque, drag, gyroscopic, h, substeps, method):
+    """One env's state s (12-tuple) after ``substeps`` steps of length h; returns (state, rotors).
 
-    method: ``RK4`` (classical fourth order) or ``EULER`` (explicit, the paper's). work: scratch of
-    shape (5, 12).
+    The rotors start at w0 and follow the held command w_cmd through the exact first-order lag
+    (:func:`quadenv.rotors.rotor_lag`; at once with motor_tau = 0), evaluated at each stage's own
+    time, so the scheme keeps its order with the lag on. method: ``RK4`` (classical fourth order)
+    or ``EULER`` (explicit, the paper's).
     """
-    k1, k2, k3, k4, tmp = work[0], work[1], work[2], work[3], work[4]
+    w = w0
     for _ in range(substeps):
-        derivative_into(s, w, P, force, torque, drag, gyroscopic, k1)
+        wa, da = rotor_lag(w, w_cmd, P, pi, 0.0)
+        k1 = derivative(s, wa, da, P, pi, force, torque, drag, gyroscopic)
         if method == EULER:
-            for j in range(12):
-                s[j] += h * k1[j]
+            s = _axpy(s, h, k1)
+            w, _ = rotor_lag(w, w_cmd, P, pi, h)
             continue
-        for j in range(12):
-            tmp[j] = s[j] + 0.5 * h * k1[j]
-        derivative_into(tmp, w, P, force, torque, drag, gyroscopic, k2)
-        for j in range(12):
-            tmp[j] = s[j] + 0.5 * h * k2[j]
-        derivative_into(tmp, w, P, force, torque, drag, gyroscopic, k3)
-        for j in range(12):
-            tmp[j] = s[j] + h * k3[j]
-        derivative_into(tmp, w, P, force, torque, drag, gyroscopic, k4)
-        for j in range(12):
-            s[j] += h / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
+        wb, db = rotor_lag(w, w_cmd, P, pi, 0.5 * h)
+        k2 = derivative(_axpy(s, 0.5 * h, k1), wb, db, P, pi, force, torque, drag, gyroscopic)
+        k3 = derivative(_axpy(s, 0.5 * h, k2), wb, db, P, pi, force, torque, drag, gyroscopic)
+        wc, dc = rotor_lag(w, w_cmd, P, pi, h)
+        k4 = derivative(_axpy(s, h, k3), wc, dc, P, pi, force, torque, drag, gyroscopic)
+        s = _rk4_sum(s, h, k1, k2, k3, k4)
+        w = wc
+    return s, w
+
+
+@njit(inline="always")
+def load_state(A, i):
+    """Row i of an (N, >=12) array as a 12-tuple."""
+    return (
+        A[i, 0], A[i, 1], A[i, 2], A[i, 3], A[i, 4], A[i, 5],
+        A[i, 6], A[i, 7], A[i, 8], A[i, 9], A[i, 10], A[i, 11],
+    )  # fmt: skip
+
+
+@njit(inline="always")
+def store_state(A, i, s):
+    for j in range(12):
+        A[i, j] = s[j]
 
 
 def _derivative_batch_py(state, omega, model, force, torque, drag, gyroscopic, out):
     for i in prange(state.shape[0]):
-        derivative_into(
-            state[i],
-            omega[i],
-            model[i if model.shape[0] > 1 else 0],
-            force[i if force.shape[0] > 1 else 0],
-            torque[i if torque.shape[0] > 1 else 0],
+        fi = i if force.shape[0] > 1 else 0
+        ti = i if torque.shape[0] > 1 else 0
+        ds = derivative(
+            load_state(state, i),
+            (omega[i, 0], omega[i, 1], omega[i, 2], omega[i, 3]),
+            (0.0, 0.0, 0.0, 0.0),
+            model,
+            i if model.shape[0] > 1 else 0,
+            (force[fi, 0], force[fi, 1], force[fi, 2]),
+            (torque[ti, 0], torque[ti, 1], torque[ti, 2]),
             drag,
             gyroscopic,
-            out[i],
         )
+        store_state(out, i, ds)
 
 
-def _integrate_batch_py(state, omega, model, force, torque, drag, gyroscopic, h, n, method, work):
+def _integrate_batch_py(state, omega, model, force, torque, drag, gyroscopic, h, substeps, method):
     for i in prange(state.shape[0]):
-        integrate_into(
-            state[i],
-            omega[i],
-            model[i if model.shape[0] > 1 else 0],
-            force[i if force.shape[0] > 1 else 0],
-            torque[i if torque.shape[0] > 1 else 0],
+        fi = i if force.shape[0] > 1 else 0
+        ti = i if torque.shape[0] > 1 else 0
+        w = (omega[i, 0], omega[i, 1], omega[i, 2], omega[i, 3])
+        s, _ = integrate(
+            load_state(state, i),
+            w,
+            w,
+            model,
+            i if model.shape[0] > 1 else 0,
+            (force[fi, 0], force[fi, 1], force[fi, 2]),
+            (torque[ti, 0], torque[ti, 1], torque[ti, 2]),
             drag,
             gyroscopic,
             h,
-            n,
+            substeps,
             method,
-            work[i],
         )
+        store_state(state, i, s)
 
 
 derivative_batch = njit(_derivative_batch_py)
 integrate_batch = njit(_integrate_batch_py)
-# The same loops over threads, for large batches (the loop bodies are independent envs).
+# The same loop over threads, for large batches (the loop bodies are independent envs).
 integrate_batch_parallel = njit(parallel=True)(_integrate_batch_py)
 
 
@@ -228,8 +289,12 @@ def step(
     if isinstance(substeps, bool) or not isinstance(substeps, (int, np.integer)) or substeps < 1:
         raise ValueError(f"substeps must be a positive integer, got {substeps!r}")
     state, single, omega, model, force, torque = _inputs(state, omega, params, force, torque)
+    if np.any(model[:, MOTOR_TAU] > 0.0):
+        raise ValueError(
+            "params.motor_tau > 0: step() holds the rotor speeds; the motor lag needs the rotor"
+            " state that the environments carry (quadenv.disturbances.Disturbances.motor_tau)"
+        )
     out = state.copy()
-    work = np.empty((out.shape[0], 5, 12))
     integrate_batch(
         out,
         omega,
@@ -241,7 +306,6 @@ def step(
         float(dt) / substeps,
         int(substeps),
         INTEGRATORS.index(method),
-        work,
     )
     return out[0] if single else out
 

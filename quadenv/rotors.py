@@ -34,10 +34,14 @@ from quadenv.params import I_M, MODEL_SIZE, MOTOR_TAU, OMEGA_MAX, OMEGA_MIN, B, 
 SATURATION_POLICY = "attitude_first"
 
 
-@njit
-def wrench_from_omega(w, P):
-    """Thrust and body torques of one env's rotor speeds w (4,) [rad/s]: Eqs. 7 and 8 with E2."""
-    k, l, b = P[K], P[L], P[B]
+@njit(inline="always")
+def wrench_from_omega(w, P, pi):
+    """Thrust and body torques of one env's rotor speeds w (4-tuple) [rad/s]: Eqs. 7, 8 with E2.
+
+    P: packed parameter rows (rows, MODEL_SIZE), pi: the row of this env. Returns
+    ``(T, tau_phi, tau_theta, tau_psi)``.
+    """
+    k, l, b = P[pi, K], P[pi, L], P[pi, B]
     u1, u2, u3, u4 = w[0] * w[0], w[1] * w[1], w[2] * w[2], w[3] * w[3]
     thrust = k * (u1 + u2 + u3 + u4)  # Eq. 7
     tau_phi = l * k * (u4 - u2)  # Eq. 8
@@ -47,17 +51,17 @@ def wrench_from_omega(w, P):
 
 
 @njit
-def mix_into(thrust, tau_phi, tau_theta, tau_psi, P, out):
-    """Rotor speeds for one wrench, written into out (4,); returns True where saturation acted.
+def mix_one(thrust, tau_phi, tau_theta, tau_psi, P, pi):
+    """Rotor speeds (4-tuple) for one wrench, and whether saturation acted.
 
     Eq. 24 writes each squared speed as collective +- tilt +- yaw:
     ``u1 = c - a - y, u3 = c + a - y, u2 = c - r + y, u4 = c + r + y`` with ``c = T / 4k``,
     ``a = tau_theta / 2kl``, ``r = tau_phi / 2kl``, ``y = tau_psi / 4b``. The policy of the module
     docstring acts on (a, r), then y, then c.
     """
-    k, l, b = P[K], P[L], P[B]
-    u_min = P[OMEGA_MIN] * P[OMEGA_MIN]
-    u_max = P[OMEGA_MAX] * P[OMEGA_MAX]
+    k, l, b = P[pi, K], P[pi, L], P[pi, B]
+    u_min = P[pi, OMEGA_MIN] * P[pi, OMEGA_MIN]
+    u_max = P[pi, OMEGA_MAX] * P[pi, OMEGA_MAX]
     span = u_max - u_min
     c = thrust / (4.0 * k)
     a = tau_theta / (2.0 * k * l)
@@ -97,56 +101,65 @@ def mix_into(thrust, tau_phi, tau_theta, tau_psi, P, out):
         c = c_hi
         saturated = True
     # Eq. 24; the clip only removes rounding at the limits.
-    out[0] = math.sqrt(min(max(c - a - y, u_min), u_max))
-    out[1] = math.sqrt(min(max(c - r + y, u_min), u_max))
-    out[2] = math.sqrt(min(max(c + a - y, u_min), u_max))
-    out[3] = math.sqrt(min(max(c + r + y, u_min), u_max))
-    return saturated
+    w = (
+        math.sqrt(min(max(c - a - y, u_min), u_max)),
+        math.sqrt(min(max(c - r + y, u_min), u_max)),
+        math.sqrt(min(max(c + a - y, u_min), u_max)),
+        math.sqrt(min(max(c + r + y, u_min), u_max)),
+    )
+    return w, saturated
 
 
-@njit
-def motor_lag_into(w, w_cmd, dt, P, w_mid, w_dot):
-    """First-order motor lag over one physics step of length dt, for one env.
+@njit(inline="always")
+def rotor_lag(w0, w_cmd, P, pi, t):
+    """Rotor speeds and accelerations (two 4-tuples) t seconds into a held command w_cmd.
 
-    ``dw/dt = (w_cmd - w) / motor_tau`` is solved exactly for a command held over the step. w (4,)
-    is advanced in place to the end of the step; w_mid (4,) receives the speed at mid-step, which
-    the integrator holds during the step (second-order accurate), and w_dot (4,) the rotor
-    acceleration there, for the ``I_M w_dot`` reaction torque of Eq. 6. With motor_tau = 0 the
-    rotors follow the command at once.
+    The first-order motor lag ``dw/dt = (w_cmd - w) / motor_tau`` solved exactly from the speeds
+    w0 at t = 0; with motor_tau = 0 the rotors follow the command at once (the paper's model).
     """
-    tau = P[MOTOR_TAU]
+    tau = P[pi, MOTOR_TAU]
     if tau <= 0.0:
-        for j in range(4):
-            w[j] = w_cmd[j]
-            w_mid[j] = w_cmd[j]
-            w_dot[j] = 0.0
-        return
-    half = math.exp(-0.5 * dt / tau)
-    full = half * half
-    for j in range(4):
-        w_mid[j] = w_cmd[j] + (w[j] - w_cmd[j]) * half
-        w_dot[j] = (w_cmd[j] - w_mid[j]) / tau
-        w[j] = w_cmd[j] + (w[j] - w_cmd[j]) * full
+        return w_cmd, (0.0, 0.0, 0.0, 0.0)
+    e = math.exp(-t / tau)
+    w = (
+        w_cmd[0] + (w0[0] - w_cmd[0]) * e,
+        w_cmd[1] + (w0[1] - w_cmd[1]) * e,
+        w_cmd[2] + (w0[2] - w_cmd[2]) * e,
+        w_cmd[3] + (w0[3] - w_cmd[3]) * e,
+    )
+    w_dot = (
+        (w_cmd[0] - w[0]) / tau,
+        (w_cmd[1] - w[1]) / tau,
+        (w_cmd[2] - w[2]) / tau,
+        (w_cmd[3] - w[3]) / tau,
+    )
+    return w, w_dot
 
 
-@njit
-def rotor_inertia_yaw_torque(w_dot, P):
-    """Yaw reaction of accelerating rotors, the ``I_M w_dot_i`` term of Eq. 6, with E2's spin signs."""
-    return P[I_M] * (-w_dot[0] + w_dot[1] - w_dot[2] + w_dot[3])
+@njit(inline="always")
+def rotor_inertia_yaw_torque(w_dot, P, pi):
+    """Yaw reaction of accelerating rotors, the ``I_M w_dot_i`` term of Eq. 6, with E2's spins."""
+    return P[pi, I_M] * (-w_dot[0] + w_dot[1] - w_dot[2] + w_dot[3])
 
 
-@njit(parallel=False)
-def _wrench_batch(omega, model, out):
+def _wrench_batch_py(omega, model, out):
     for i in prange(omega.shape[0]):
-        Pi = model[i if model.shape[0] > 1 else 0]
-        out[i, 0], out[i, 1], out[i, 2], out[i, 3] = wrench_from_omega(omega[i], Pi)
+        w = (omega[i, 0], omega[i, 1], omega[i, 2], omega[i, 3])
+        out[i, 0], out[i, 1], out[i, 2], out[i, 3] = wrench_from_omega(
+            w, model, i if model.shape[0] > 1 else 0
+        )
 
 
-@njit(parallel=False)
-def _mix_batch(wrench, model, out, saturated):
+def _mix_batch_py(wrench, model, out, saturated):
     for i in prange(wrench.shape[0]):
-        Pi = model[i if model.shape[0] > 1 else 0]
-        saturated[i] = mix_into(wrench[i, 0], wrench[i, 1], wrench[i, 2], wrench[i, 3], Pi, out[i])
+        w, saturated[i] = mix_one(
+            wrench[i, 0], wrench[i, 1], wrench[i, 2], wrench[i, 3], model, i if model.shape[0] > 1 else 0
+        )
+        out[i, 0], out[i, 1], out[i, 2], out[i, 3] = w
+
+
+_wrench_batch = njit(_wrench_batch_py)
+_mix_batch = njit(_mix_batch_py)
 
 
 # Public, batched API ----------------------------------------------------------------------------

@@ -13,7 +13,7 @@ from quadenv import actions as act
 from quadenv.config import from_mapping
 from quadenv.disturbances import Disturbances
 from quadenv.envs import kernel as kn
-from quadenv.params import MODEL_FIELDS, MODEL_SIZE, QuadParams
+from quadenv.params import MODEL_FIELDS, QuadParams
 from quadenv.tasks.base import cos_deg
 from quadenv.tasks.checkpoint import CheckpointTask
 from quadenv.tasks.hover import HoverTask
@@ -23,6 +23,7 @@ from quadenv.tasks.terms import REWARD_TERMS, TERMINATION_REASONS
 PARALLEL_MIN_ENVS = 256
 
 _IDX = {name: MODEL_FIELDS.index(name) for name in MODEL_FIELDS}
+_TERMS = slice(kn.B_TERMS, kn.B_TERMS + len(REWARD_TERMS))
 
 
 def observation_layout(task, include_last_action: bool) -> dict[str, slice]:
@@ -103,8 +104,8 @@ class QuadBatch:
         self.model = np.tile(true.as_array(), (n, 1))
 
         self.action_hover = self._hover_action()
+        self.nominal = self.params.as_array()[None, :]  # what the flight controller knows
         self.fconf = np.zeros(kn.F_SIZE)
-        self.fconf[kn.F_NOMINAL : kn.F_NOMINAL + MODEL_SIZE] = self.params.as_array()
         self.fconf[kn.F_RATE_GAIN : kn.F_RATE_GAIN + 3] = self.rate_loop.gain
         self.fconf[kn.F_RATE_MAX : kn.F_RATE_MAX + 3] = self.rate_loop.rate_max
         self.fconf[kn.F_ACTION_HOVER : kn.F_ACTION_HOVER + 4] = self.action_hover
@@ -122,22 +123,41 @@ class QuadBatch:
         self.iconf[kn.I_LAST_ACTION] = int(self.include_last_action)
 
         capacity = task.max_checkpoints if self.is_checkpoint else 1
-        self.state = np.zeros((n, 12))
-        self.rotor = np.zeros((n, 4))
+        # One float row and one integer row per env (layouts in quadenv.envs.kernel); the named
+        # arrays below are views into them.
+        self.fbuf = np.zeros((n, kn.FBUF_SIZE))
+        self.ibuf = np.zeros((n, kn.IBUF_SIZE), dtype=np.int64)
+        self._bind_views()
+        self.active[:] = 1
         self.action = np.zeros((n, 4))
         self.goals = np.zeros((n, capacity, 3))
-        self.goal_meta = np.zeros((n, 2), dtype=np.int64)
-        self.track = np.zeros((n, kn.TRACK_SIZE))
         self.obs = np.zeros((n, self.obs_size), dtype=np.float32)
-        self.reward = np.zeros(n)
-        self.terms = np.zeros((n, len(REWARD_TERMS)))
-        self.code = np.zeros(n, dtype=np.int64)
-        self.scratch = np.zeros((n, kn.SCRATCH_SIZE))
-        self.active = np.ones(n, dtype=np.bool_)
         self.gust = np.zeros((n, 3))
         self.force = np.zeros((n, 3)) if self.disturbances.has_wind else np.zeros((1, 3))
         self.rngs: list[np.random.Generator | None] = [None] * n
+        self._has_wind = self.disturbances.has_wind
+        self._noise = self.disturbances.observation_noise_std > 0.0
+        self.draws_per_step = self._has_wind or self._noise  # the step uses the generators
         self._kernel = kn.step_batch_parallel if n >= PARALLEL_MIN_ENVS else kn.step_batch
+
+    _VIEWS = ("state", "rotor", "reward", "terms", "goal_index", "code", "active")
+
+    def _bind_views(self) -> None:
+        self.state = self.fbuf[:, kn.B_STATE : kn.B_STATE + 12]
+        self.rotor = self.fbuf[:, kn.B_ROTOR : kn.B_ROTOR + 4]
+        self.reward = self.fbuf[:, kn.B_REWARD]
+        self.terms = self.fbuf[:, kn.B_TERMS : kn.B_TERMS + len(REWARD_TERMS)]
+        self.goal_index = self.ibuf[:, kn.J_GOAL]
+        self.code = self.ibuf[:, kn.J_CODE]
+        self.active = self.ibuf[:, kn.J_ACTIVE]
+
+    def __getstate__(self) -> dict:
+        # pickle would turn the views into copies; they are rebuilt on load
+        return {k: v for k, v in self.__dict__.items() if k not in self._VIEWS}
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._bind_views()
 
     # ------------------------------------------------------------------------------------------
     def _hover_action(self) -> np.ndarray:
@@ -188,11 +208,13 @@ class QuadBatch:
         self.rotor[i] = self.params.hover_omega  # a vehicle that starts in the air spins at hover
         self.action[i] = self.action_hover
         self.goals[i, : goals.shape[0]] = goals
-        self.goal_meta[i] = (0, goals.shape[0])
+        self.ibuf[i, kn.J_GOAL] = 0
+        self.ibuf[i, kn.J_GOALS] = goals.shape[0]
         lo, hi = self.task.bounds(goals)
-        self.track[i, kn.K_LO : kn.K_LO + 3] = lo
-        self.track[i, kn.K_HI : kn.K_HI + 3] = hi
-        self.track[i, kn.K_PREV_DIST] = np.linalg.norm(goals[0] - start[0:3])
+        row = self.fbuf[i]
+        row[kn.B_LO : kn.B_LO + 3] = lo
+        row[kn.B_HI : kn.B_HI + 3] = hi
+        row[kn.B_PREV_DIST] = np.linalg.norm(goals[0] - start[0:3])
         d = self.disturbances
         if d.gust_std > 0.0:
             self.gust[i] = d.gust_std * rng.standard_normal(3)
@@ -203,9 +225,8 @@ class QuadBatch:
     def observe(self, index: np.ndarray) -> None:
         """Fill the observations of the envs in ``index`` (after their reset)."""
         index = np.asarray(index, dtype=np.int64)
-        b = self
-        kn.observe_batch(index, b.state, b.goals, b.goal_meta, b.iconf, b.action, b.obs)
-        if self.disturbances.observation_noise_std > 0.0:
+        kn.observe_batch(index, self.fbuf, self.ibuf, self.goals, self.iconf, self.action, self.obs)
+        if self._noise:
             for i in index:
                 self._add_noise(i)
 
@@ -225,14 +246,17 @@ class QuadBatch:
         np.multiply(drag, air, out=self.force)  # the drag of Eq. 21 on the air-relative velocity
 
     def step(self, actions) -> None:
-        """Advance the active envs by one control period; fills obs, reward, terms, code."""
-        np.copyto(self.action, actions)
-        if self.disturbances.has_wind:
+        """Advance the active envs by one control period; fills obs, reward, terms, code.
+
+        ``actions`` (N, 4) must be finite (the callers check); a non-finite one leaves its env
+        unchanged with code ``INVALID_ACTION``.
+        """
+        self.action[...] = actions
+        if self._has_wind:
             self._update_wind()
-        self._kernel(self.active, self.state, self.rotor, self.action, self.model, self.fconf,
-                     self.iconf, self.force, self.goals, self.goal_meta, self.track, self.obs,
-                     self.reward, self.terms, self.code, self.scratch)  # fmt: skip
-        if self.disturbances.observation_noise_std > 0.0:
+        self._kernel(self.fbuf, self.ibuf, self.action, self.model, self.nominal, self.fconf,
+                     self.iconf, self.force, self.goals, self.obs)  # fmt: skip
+        if self._noise:
             for i in np.flatnonzero(self.active):
                 self._add_noise(i)
 
@@ -244,17 +268,18 @@ class QuadBatch:
     # Per-env info ----------------------------------------------------------------------------
     def info(self, i: int) -> dict:
         """The info dict of env i after its last reset or step."""
+        row = self.fbuf[i]
         info = {
-            "state": self.state[i].copy(),
-            "rotor_speeds": self.rotor[i].copy(),
-            "reward_terms": dict(zip(REWARD_TERMS, self.terms[i].tolist())),
+            "state": row[kn.B_STATE : kn.B_STATE + 12].copy(),
+            "rotor_speeds": row[kn.B_ROTOR : kn.B_ROTOR + 4].copy(),
+            "reward_terms": dict(zip(REWARD_TERMS, row[_TERMS].tolist())),
         }
         code = int(self.code[i])
         if code != kn.RUNNING:
             info["termination_reason"] = TERMINATION_REASONS[code]
         if self.is_checkpoint:
-            info["checkpoint_index"] = int(self.goal_meta[i, 0])
+            info["checkpoint_index"] = int(self.goal_index[i])
             info["is_success"] = code == kn.SUCCESS
-        if self.disturbances.has_wind:
+        if self._has_wind:
             info["wind_force"] = self.force[i].copy()
         return info

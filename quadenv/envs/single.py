@@ -10,6 +10,7 @@ import numpy as np
 from gymnasium import spaces
 
 from quadenv.envs.batch import QuadBatch
+from quadenv.envs.kernel import INVALID_ACTION, J_GOALS
 from quadenv.tasks.checkpoint import CheckpointTask
 from quadenv.tasks.hover import HoverTask
 
@@ -100,7 +101,14 @@ class QuadEnv(gym.Env):
 
     def step(self, action):
         b = self._batch
-        b.step(check_action(action, (4,))[None, :])
+        array = np.asarray(action, dtype=np.float64)
+        if array.shape != (4,):
+            raise ValueError(f"action must have shape (4,), got shape {array.shape}: {action!r}")
+        if b.draws_per_step:  # validate before any random draw, so a bad action changes nothing
+            check_action(array, (4,))
+        b.step(array)
+        if b.code[0] == INVALID_ACTION:  # the kernel left the env unchanged
+            raise ValueError(f"action must be finite, got {action!r}")
         if self.render_mode is not None:
             self._trail.append(b.state[0, 0:3].copy())
         return b.obs[0].copy(), float(b.reward[0]), bool(b.code[0] != 0), False, b.info(0)
@@ -114,10 +122,10 @@ class QuadEnv(gym.Env):
         if self._renderer is None:
             self._renderer = Renderer()
         b = self._batch
-        goals = b.goals[0, : b.goal_meta[0, 1]]
+        goals = b.goals[0, : b.ibuf[0, J_GOALS]]
         if b.is_checkpoint:
             return self._renderer.draw(
-                b.state[0], checkpoints=goals, current_checkpoint=int(b.goal_meta[0, 0]),
+                b.state[0], checkpoints=goals, current_checkpoint=int(b.goal_index[0]),
                 trail=np.array(self._trail), wind=b.force[0] if b.disturbances.has_wind else None,
             )  # fmt: skip
         return self._renderer.draw(

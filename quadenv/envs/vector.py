@@ -190,8 +190,14 @@ class QuadVectorEnv(VectorEnv):
         mask[index] = True
         terms = {name: b.terms[:, j].copy() for j, name in enumerate(REWARD_TERMS)}
         terms.update({f"_{name}": mask.copy() for name in REWARD_TERMS})
-        infos = {"state": b.state.copy(), "_state": mask.copy(), "rotor_speeds": b.rotor.copy(),
-                 "_rotor_speeds": mask.copy(), "reward_terms": terms, "_reward_terms": mask.copy()}  # fmt: skip
+        infos = {
+            "state": b.state.copy(),
+            "_state": mask.copy(),
+            "rotor_speeds": b.rotor.copy(),
+            "_rotor_speeds": mask.copy(),
+            "reward_terms": terms,
+            "_reward_terms": mask.copy(),
+        }
         ended = mask & (b.code != 0)
         if ended.any():
             reasons = np.full(n, None, dtype=object)
@@ -199,7 +205,7 @@ class QuadVectorEnv(VectorEnv):
             infos["termination_reason"] = reasons
             infos["_termination_reason"] = ended
         if b.is_checkpoint:
-            infos["checkpoint_index"] = b.goal_meta[:, 0].copy()
+            infos["checkpoint_index"] = b.goal_index.copy()
             infos["_checkpoint_index"] = mask.copy()
             infos["is_success"] = b.code == 1
             infos["_is_success"] = mask.copy()

@@ -1,0 +1,137 @@
+"""The ``quadenv`` command line.
+
+Each subcommand is a pair of functions: ``add_<name>(subparsers)`` declares its arguments and
+``run_<name>(args)`` does the work, importing what it needs only then, so ``quadenv --help`` stays
+instant (no numpy, numba, torch or SB3 at import). To add a subcommand, write the pair and list
+``add_<name>`` in ``SUBCOMMANDS``.
+
+    quadenv section3             the paper's Section 3 open-loop flight as a table
+    quadenv reproduce ...        the paper's figures and numbers (baselines.reproduce)
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+
+PAPER_SECTION3 = (
+    "Paper (Section 3, Figures 2-4; errata E3, E11): climb about 0.083 m in the first 0.5 s,"
+    " phi about 25 deg after the roll (t = 1.0 s), theta about 22 deg after the pitch (t = 1.5 s),"
+    " psi +10.6 deg during the pitch and -4.5 deg during the yaw manoeuvre;"
+    " the vehicle drifts towards -y and +x and sinks."
+)
+
+
+def fail(command: str, message: str) -> int:
+    """Report a usage error of a subcommand on stderr; the exit status to return."""
+    print(f"quadenv {command}: error: {message}", file=sys.stderr)
+    return 2
+
+
+# section3 -----------------------------------------------------------------------------------------
+def add_section3(subparsers) -> None:
+    p = subparsers.add_parser(
+        "section3",
+        help="fly the paper's Section 3 open-loop example and print the state against time",
+        description="Fly the rotor-speed schedule of the paper's Section 3 (Figures 2-4) from hover"
+        " and print position and attitude every --every seconds.",
+    )
+    p.add_argument(
+        "--dt", type=float, default=1e-4, help="integration step [s] (default: 1e-4, the paper's)"
+    )
+    p.add_argument(
+        "--method",
+        choices=("euler", "rk4"),
+        default="euler",
+        help="integrator (default: euler, the paper's)",
+    )
+    p.add_argument(
+        "--climb",
+        choices=("figure", "sine"),
+        default="figure",
+        help="climb schedule of the first 0.5 s: Figure 2 read off, or a pure sine (default: figure)",
+    )
+    p.add_argument("--every", type=float, default=0.25, help="print interval [s] (default: 0.25)")
+    p.set_defaults(func=run_section3)
+
+
+def run_section3(args: argparse.Namespace) -> int:
+    import math
+
+    from baselines.open_loop import simulate_section3
+
+    stride = args.every / args.dt if args.dt > 0 else 0.0
+    if not (args.every > 0 and abs(stride - round(stride)) < 1e-6 and round(stride) >= 1):
+        return fail(
+            "section3", f"--every ({args.every}) must be a positive multiple of --dt ({args.dt})"
+        )
+    try:
+        t, states, _ = simulate_section3(dt=args.dt, method=args.method, climb=args.climb)
+    except ValueError as error:
+        return fail("section3", str(error))
+    print(f"Section 3 open-loop flight: {args.method} at dt = {args.dt:g} s, climb = {args.climb}")
+    header = ("t [s]", "x [m]", "y [m]", "z [m]", "phi [deg]", "theta [deg]", "psi [deg]")
+    print("".join(f"{h:>12}" for h in header))
+    for i in range(0, len(t), round(stride)):
+        s = states[i]
+        angles = [math.degrees(a) for a in s[3:6]]
+        print(
+            f"{t[i]:12.2f}"
+            + "".join(f"{v:12.4f}" for v in s[0:3])
+            + "".join(f"{a:12.2f}" for a in angles)
+        )
+    print(PAPER_SECTION3)
+    return 0
+
+
+# reproduce ----------------------------------------------------------------------------------------
+def add_reproduce(subparsers) -> None:
+    subparsers.add_parser(
+        "reproduce",
+        add_help=False,  # its arguments, --help included, belong to baselines.reproduce
+        help="reproduce the paper's figures and numbers (arguments go to baselines.reproduce)",
+    ).set_defaults(func=run_reproduce, passes_extra_args=True)
+
+
+def run_reproduce(args: argparse.Namespace) -> int:
+    import importlib
+
+    try:
+        module = importlib.import_module("baselines.reproduce")
+    except ModuleNotFoundError as error:
+        if error.name != "baselines.reproduce":
+            raise  # a dependency of the module is missing: show the real error
+        return fail("reproduce", "baselines.reproduce is not available in this installation")
+    return module.main(list(args.extra)) or 0
+
+
+SUBCOMMANDS = (add_section3, add_reproduce)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="quadenv",
+        description="Gymnasium environments, baselines and training for the quadcopter of"
+        " Luukkonen (2011).",
+    )
+    subparsers = parser.add_subparsers(title="commands", metavar="COMMAND")
+    for add in SUBCOMMANDS:
+        add(subparsers)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args, extra = parser.parse_known_args(argv)
+    if not hasattr(args, "func"):
+        parser.print_help()
+        return 2
+    if extra and not getattr(args, "passes_extra_args", False):
+        parser.error(f"unrecognized arguments: {' '.join(extra)}")
+    args.extra = extra
+    return args.func(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
