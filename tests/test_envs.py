@@ -133,7 +133,7 @@ def test_free_fall_ends_out_of_bounds_as_termination():
     state[0:3] = env.unwrapped.task.target
     env.reset(seed=0, options={"state": state})
     off = -np.ones(4, dtype=np.float32)  # every rotor at omega_min = 0
-    for step in range(1, 200):  # noqa: B007 (read after the loop)
+    for step in range(1, 200):
         _, _, terminated, truncated, info = env.step(off)
         if terminated:
             break

@@ -168,13 +168,15 @@ def _step_one(i, fbuf, ibuf, action, model, nominal, fconf, iconf, force, goals,
     gyro = iconf[I_GYRO] != 0
     method = iconf[I_METHOD]
     s, w = s0, w0
-    if mode == THRUST_RATES:  # the inner loop acts at every physics step
-        for _ in range(iconf[I_SUBSTEPS]):
+    # the inner rate loop acts at every physics step; the other modes hold one command
+    rates = mode == THRUST_RATES
+    outer = iconf[I_SUBSTEPS] if rates else 1
+    inner = 1 if rates else iconf[I_SUBSTEPS]
+    cmd = w0 if rates else _command(a, nominal, mode)
+    for _ in range(outer):
+        if rates:
             cmd = _rate_loop_command(a, s, nominal, fconf)
-            s, w = integrate(s, w, cmd, model, pi, f, zero3, drag, gyro, h, 1, method)
-    else:
-        cmd = _command(a, nominal, mode)
-        s, w = integrate(s, w, cmd, model, pi, f, zero3, drag, gyro, h, iconf[I_SUBSTEPS], method)
+        s, w = integrate(s, w, cmd, model, pi, f, zero3, drag, gyro, h, inner, method)
 
     # Termination ---------------------------------------------------------------------------
     c = RUNNING
