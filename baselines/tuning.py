@@ -1,0 +1,225 @@
+"""Stability analysis of the integrated PD at hover, and the search that found :data:`SHIPPED`.
+
+The closed loop is the integrated PD (:class:`~baselines.controllers.IntegratedPD`) sampled every
+``dt`` with its rotor speeds held (the env's zero-order hold), the model of
+:func:`quadenv.dynamics.step` in between and, where the plant has one, the first-order motor lag
+that the env simulates. Its state is the vehicle's 12-state, the controller's memory (previous
+velocity, previous commanded roll and pitch) and, with a motor lag, the four rotor speeds.
+:func:`hover_jacobian` linearises one control period of that loop at hover by central differences;
+its eigenvalues z give decay rates ``-ln|z| / dt`` [1/s] (negative: unstable).
+
+At hover the linearised loop splits into four independent blocks: x with pitch, y with roll, z,
+and yaw (:func:`decay_rates` reports each).
+
+``python -m baselines.tuning`` reruns the search of :func:`search_gains`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from baselines.controllers import IntegratedPD, IntegratedPDGains
+from baselines.trajectory import TrajectorySample
+from quadenv.dynamics import step
+from quadenv.lagrange import W_eta_inv
+from quadenv.params import QuadParams
+from quadenv.rotors import mix
+
+# Indices of each block in the loop state [s (12), v_prev (3), eta_c_prev (2), rotor combinations].
+_BLOCKS = {"x": [0, 6, 4, 10, 12, 16], "y": [1, 7, 3, 9, 13, 15], "z": [2, 8, 14], "psi": [5, 11]}
+# Rotor speed deviations as the combinations that drive each block (collective, roll, pitch, yaw).
+_ROTOR_COMBINATIONS = np.array([[1, 1, 1, 1], [0, -1, 0, 1], [-1, 0, 1, 0], [-1, 1, -1, 1]], float)
+_ROTOR_BLOCK = {"z": 17, "y": 18, "x": 19, "psi": 20}
+
+
+def plant_variants(params: QuadParams | None = None) -> dict[str, QuadParams]:
+    """The vehicles the gains must stay stable on: nominal, mass +-20 %, inertia x0.5 and x2,
+    and a 30 ms motor lag (the controller always uses the nominal parameters)."""
+    p = params or QuadParams()
+    inertia = ("Ixx", "Iyy", "Izz")
+    return {
+        "nominal": p,
+        "mass x0.8": p.replace(m=0.8 * p.m),
+        "mass x1.2": p.replace(m=1.2 * p.m),
+        "inertia x0.5": p.replace(**{n: 0.5 * getattr(p, n) for n in inertia}),
+        "inertia x2": p.replace(**{n: 2.0 * getattr(p, n) for n in inertia}),
+        "motor lag 30 ms": p.replace(motor_tau=0.03),
+    }
+
+
+def _hold(n: int) -> TrajectorySample:
+    zero = np.zeros((n, 3))
+    return TrajectorySample(zero, zero, zero, zero, zero)
+
+
+def closed_loop_step(controller, state, rotor, reference, plant: QuadParams, substeps: int = 1):
+    """One control period: the controller's wrench, the mixer (nominal parameters), the plant.
+
+    state (N, 12), rotor (N, 4) [rad/s]: the rotor speeds (used with a motor lag). Returns the new
+    state, the new rotor speeds and where the mixer saturated (N,).
+    """
+    eta = state[:, 3:6]
+    eta_dot = np.einsum("nij,nj->ni", W_eta_inv(eta), state[:, 9:12])
+    wrench = controller(state[:, 0:3], state[:, 6:9], eta, eta_dot, reference)
+    command, saturated = mix(wrench, controller.params, return_saturated=True)
+    h = controller.dt / substeps
+    if plant.motor_tau <= 0.0:
+        return step(state, command, controller.dt, plant, substeps=substeps), command, saturated
+    rigid = plant.replace(motor_tau=0.0)  # step() holds rotor speeds; the lag is applied here
+    for _ in range(substeps):  # the env's motor lag: exact over the step, mid-step speed held
+        half = np.exp(-0.5 * h / plant.motor_tau)
+        mid = command + (rotor - command) * half
+        rotor_dot = (command - mid) / plant.motor_tau
+        yaw = plant.I_M * (rotor_dot @ np.array([-1.0, 1.0, -1.0, 1.0]))
+        torque = np.stack([np.zeros_like(yaw), np.zeros_like(yaw), yaw], axis=-1)
+        state = step(state, mid, h, rigid, torque=torque)
+        rotor = command + (rotor - command) * half * half
+    return state, rotor, saturated
+
+
+def hover_jacobian(
+    gains: IntegratedPDGains,
+    params: QuadParams | None = None,
+    plant: QuadParams | None = None,
+    *,
+    dt: float = 0.01,
+    substeps: int = 1,
+    phi_formula: str = "corrected",
+    h: float = 1e-6,
+) -> np.ndarray:
+    """Jacobian of one control period of the closed loop at hover, shape (n, n).
+
+    n = 17, or 21 with a motor lag (the rotor speeds as the combinations of ``_ROTOR_COMBINATIONS``).
+    params: what the controller knows (default Table 1); plant: the simulated vehicle (default the
+    same).
+    """
+    params = params or QuadParams()
+    plant = plant or params
+    lag = plant.motor_tau > 0.0
+    n = 21 if lag else 17
+    z = np.zeros((2 * n, n))
+    z[0::2] += h * np.eye(n)
+    z[1::2] -= h * np.eye(n)
+    controller = IntegratedPD(params, gains, dt=dt, phi_formula=phi_formula, num_envs=2 * n)
+    controller.set_memory(z[:, 12:15], z[:, 15:17])
+    rotor = np.full((2 * n, 4), params.hover_omega)
+    if lag:
+        rotor = rotor + z[:, 17:21] @ np.linalg.inv(_ROTOR_COMBINATIONS).T
+    state, rotor, _ = closed_loop_step(controller, z[:, :12], rotor, _hold(2 * n), plant, substeps)
+    velocity_prev, eta_c_prev = controller.memory()
+    parts = [state, velocity_prev, eta_c_prev]
+    if lag:
+        parts.append((rotor - params.hover_omega) @ _ROTOR_COMBINATIONS.T)
+    z_next = np.concatenate(parts, axis=1)
+    return ((z_next[0::2] - z_next[1::2]) / (2.0 * h)).T
+
+
+def decay_rates(gains: IntegratedPDGains, params=None, plant=None, **kwargs) -> dict[str, float]:
+    """Decay rate [1/s] of the slowest mode of each block (x, y, z, psi); negative: unstable."""
+    plant = plant or params or QuadParams()
+    jac = hover_jacobian(gains, params, plant, **kwargs)
+    dt = kwargs.get("dt", 0.01)
+    rates = {}
+    for name, idx in _BLOCKS.items():
+        idx = idx + ([_ROTOR_BLOCK[name]] if jac.shape[0] > 17 else [])
+        radius = np.abs(np.linalg.eigvals(jac[np.ix_(idx, idx)])).max()
+        rates[name] = float(-np.log(radius) / dt)
+    return rates
+
+
+def worst_decay_rate(gains: IntegratedPDGains, params: QuadParams | None = None, **kwargs) -> float:
+    """The smallest decay rate over every block and every plant of :func:`plant_variants`."""
+    return min(
+        min(decay_rates(gains, params, plant, **kwargs).values())
+        for plant in plant_variants(params).values()
+    )
+
+
+def step_test(gains: IntegratedPDGains, params: QuadParams | None = None, *, dt: float = 0.01,
+              duration: float = 5.0) -> bool:  # fmt: skip
+    """Whether the loop flies from (1, 1, 1) m, eta = (10, 10, 30) degrees, at rest, to hover at
+    the origin within ``duration`` (every coordinate within 5 cm) without ever saturating a rotor."""
+    params = params or QuadParams()
+    controller = IntegratedPD(params, gains, dt=dt)
+    state = np.zeros((1, 12))
+    state[0, 0:3] = 1.0
+    state[0, 3:6] = np.radians([10.0, 10.0, 30.0])
+    rotor = np.full((1, 4), params.hover_omega)
+    for _ in range(round(duration / dt)):
+        state, rotor, saturated = closed_loop_step(controller, state, rotor, _hold(1), params)
+        if saturated[0] or not np.all(np.isfinite(state)) or np.abs(state).max() > 100.0:
+            return False
+    return bool(np.abs(state[0, 0:3]).max() < 0.05)
+
+
+SEARCH_NAMES = ("k_p", "k_d", "k_dd", "att_p", "att_d", "z_p", "z_d", "z_dd", "yaw_p", "yaw_d")
+SEARCH_LOW = (0.1, 0.1, 0.01, 1.0, 0.3, 0.1, 0.1, 0.01, 0.5, 0.3)
+SEARCH_HIGH = (50.0, 30.0, 1.0, 1000.0, 100.0, 50.0, 30.0, 0.95, 500.0, 100.0)
+
+
+def gains_from_vector(v) -> IntegratedPDGains:
+    """Gains from the 10 search variables (x and y share theirs; roll and pitch share theirs)."""
+    k_p, k_d, k_dd, att_p, att_d, z_p, z_d, z_dd, yaw_p, yaw_d = (float(x) for x in v)
+    return IntegratedPDGains(
+        position_p=(k_p, k_p, z_p),
+        position_d=(k_d, k_d, z_d),
+        position_dd=(k_dd, k_dd, z_dd),
+        attitude_p=(att_p, att_p, yaw_p),
+        attitude_d=(att_d, att_d, yaw_d),
+    )
+
+
+def search_gains(seed: int = 0, n_random: int = 2000, n_refine: int = 3000, verbose: bool = False):
+    """Random search, then a shrinking local search, in the logarithms of the gains.
+
+    Objective: :func:`worst_decay_rate` (all blocks, all :func:`plant_variants`), to maximise;
+    constraint: :func:`step_test`. Returns (gains, objective).
+    """
+    rng = np.random.default_rng(seed)
+    low, high = np.log(SEARCH_LOW), np.log(SEARCH_HIGH)
+    best_value, best = -np.inf, None
+
+    def consider(x):
+        nonlocal best_value, best
+        gains = gains_from_vector(np.exp(x))
+        value = worst_decay_rate(gains)
+        if value > best_value and step_test(gains):
+            best_value, best = value, x
+
+    for _ in range(n_random):
+        consider(rng.uniform(low, high))
+    if best is None:
+        raise RuntimeError("no random gains passed the step test; raise n_random")
+    scale = 0.3
+    for i in range(n_refine):
+        consider(np.clip(best + rng.normal(0.0, scale, best.shape), low, high))
+        if (i + 1) % 500 == 0:
+            scale *= 0.6
+            if verbose:
+                print(f"  refine {i + 1}: worst decay rate {best_value:.3f} 1/s")
+    return gains_from_vector(np.exp(best)), best_value
+
+
+def main(argv=None) -> int:
+    import argparse
+
+    parser = argparse.ArgumentParser(
+        prog="python -m baselines.tuning",
+        description="Rerun the search for integrated-PD gains (corrected phi formula).",
+    )
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--random", type=int, default=2000, help="random candidates (default 2000)")
+    parser.add_argument("--refine", type=int, default=3000, help="local candidates (default 3000)")
+    args = parser.parse_args(argv)
+    gains, value = search_gains(args.seed, args.random, args.refine, verbose=True)
+    print(f"worst-case decay rate {value:.3f} 1/s with")
+    for name, v in zip(SEARCH_NAMES, (gains.position_p[0], gains.position_d[0], gains.position_dd[0],
+                                      gains.attitude_p[0], gains.attitude_d[0], gains.position_p[2],
+                                      gains.position_d[2], gains.position_dd[2], gains.attitude_p[2],
+                                      gains.attitude_d[2])):  # fmt: skip
+        print(f"  {name:6s} {v:9.3f}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
