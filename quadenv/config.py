@@ -52,6 +52,27 @@ def load_yaml(path: str | Path) -> dict:
     return data
 
 
+ENV_CONFIG_KEYS = ("id", "kwargs")
+
+
+def env_config(config: str | Path | typing.Mapping) -> tuple[str, dict]:
+    """``(id, kwargs)`` of an env config: a mapping or a YAML file with ``id`` and ``kwargs``.
+
+    ``gymnasium.make(*env_config("configs/envs/hover-windy.yaml"))`` builds the env; unknown keys
+    (here, or in ``kwargs`` when the env is built) raise ``ValueError`` naming them.
+    """
+    values = load_yaml(config) if isinstance(config, (str, Path)) else dict(config)
+    unknown = sorted(set(values) - set(ENV_CONFIG_KEYS))
+    if unknown:
+        raise ValueError(f"unknown env config key(s) {unknown}; known: {list(ENV_CONFIG_KEYS)}")
+    if "id" not in values:
+        raise ValueError("an env config needs an 'id', e.g. quadenv/Hover-v0")
+    kwargs = values.get("kwargs") or {}
+    if not isinstance(kwargs, typing.Mapping):
+        raise ValueError(f"env config 'kwargs' must be a mapping, got {kwargs!r}")
+    return str(values["id"]), dict(kwargs)
+
+
 def check_vector(name: str, value, size: int = 3) -> tuple[float, ...]:
     """A finite vector of ``size`` floats, as a tuple; ``ValueError`` naming ``name`` otherwise."""
     import numpy as np
