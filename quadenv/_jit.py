@@ -22,7 +22,7 @@ except ImportError:  # pragma: no cover
     ENABLED = False
 
 
-def njit(*args, parallel: bool = False, **kwargs):
+def njit(*args, **kwargs):
     """``numba.njit`` with quadenv's settings (cached, no fast-math), or the identity without numba.
 
     fast-math stays off: it would let the compiler reorder floating-point sums, and compiled and
@@ -34,15 +34,7 @@ def njit(*args, parallel: bool = False, **kwargs):
         if args and callable(args[0]):
             return args[0]
         return lambda f: f
-    options = {"cache": True, "error_model": "numpy", "parallel": parallel, **kwargs}
+    options = {"cache": True, "error_model": "numpy", **kwargs}
     if args and callable(args[0]):
         return _numba.njit(**options)(args[0])
     return _numba.njit(*args, **options)
-
-
-prange = _numba.prange if ENABLED else range
-
-
-def num_threads() -> int:
-    """Threads a parallel kernel uses (1 without numba)."""
-    return _numba.get_num_threads() if ENABLED else 1

@@ -27,12 +27,13 @@ import math
 
 import numpy as np
 
-from quadenv._jit import njit, prange
+from quadenv._jit import njit
 from quadenv.params import AX, AY, AZ, I_M, IXX, IYY, IZZ, MOTOR_TAU, G, M, QuadParams
 from quadenv.rotors import (
     as_batch,
     as_model,
     check_omega,
+    load_params,
     rotor_inertia_yaw_torque,
     rotor_lag,
     wrench_from_omega,
@@ -43,21 +44,35 @@ RK4, EULER = 0, 1
 
 
 @njit(inline="always")
-def derivative(s, w, w_dot, P, pi, force, torque, drag, gyroscopic):
+def sincos_angles(s):
+    """(sin phi, cos phi, sin theta, cos theta, sin psi, cos psi) of a state."""
+    return (
+        math.sin(s[3]), math.cos(s[3]), math.sin(s[4]), math.cos(s[4]),
+        math.sin(s[5]), math.cos(s[5]),
+    )  # fmt: skip
+
+
+@njit(inline="always")
+def derivative(s, w, w_dot, prm, force, torque, drag, gyroscopic):
     """Newton-Euler derivative of one env's state: a 12-tuple, for the state s (12-tuple).
 
     w, w_dot: rotor speeds [rad/s] and accelerations [rad/s^2] (4-tuples; the accelerations give
-    the ``I_M w_dot`` reaction torque of Eq. 6, zero unless a motor lag is on). P: packed
-    parameter rows, pi: this env's row. force (3-tuple) [N, inertial] and torque (3-tuple)
-    [N m, body] are external inputs; ``drag`` and ``gyroscopic`` switch Eq. 21's drag and Eq. 11's
-    rotor term.
+    the ``I_M w_dot`` reaction torque of Eq. 6, zero unless a motor lag is on). prm: the
+    parameters as a tuple (:func:`quadenv.rotors.load_params`). force (3-tuple) [N, inertial]
+    and torque (3-tuple) [N m, body] are external inputs; ``drag`` and ``gyroscopic`` switch
+    Eq. 21's drag and Eq. 11's rotor term.
     """
-    m = P[pi, M]
-    thrust, tau_phi, tau_theta, tau_psi = wrench_from_omega(w, P, pi)
-    tau_psi += rotor_inertia_yaw_torque(w_dot, P, pi)
-    s_phi, c_phi = math.sin(s[3]), math.cos(s[3])
-    s_the, c_the = math.sin(s[4]), math.cos(s[4])
-    s_psi, c_psi = math.sin(s[5]), math.cos(s[5])
+    return derivative_sc(s, sincos_angles(s), w, w_dot, prm, force, torque, drag, gyroscopic)
+
+
+@njit(inline="always")
+def derivative_sc(s, sc, w, w_dot, prm, force, torque, drag, gyroscopic):
+    """:func:`derivative` given the sines and cosines of the state's Euler angles (``sc``, as from
+    :func:`sincos_angles`)."""
+    m = prm[M]
+    thrust, tau_phi, tau_theta, tau_psi = wrench_from_omega(w, prm)
+    tau_psi += rotor_inertia_yaw_torque(w_dot, prm)
+    s_phi, c_phi, s_the, c_the, s_psi, c_psi = sc
     vx, vy, vz = s[6], s[7], s[8]
     p, q, r = s[9], s[10], s[11]
     # Eq. 4: eta_dot = W_eta^-1 nu
@@ -70,19 +85,19 @@ def derivative(s, w, w_dot, P, pi, force, torque, drag, gyroscopic):
     thrust_m = thrust / m
     ax = thrust_m * (c_psi * s_the * c_phi + s_psi * s_phi) + force[0] / m
     ay = thrust_m * (s_psi * s_the * c_phi - c_psi * s_phi) + force[1] / m
-    az = thrust_m * (c_the * c_phi) - P[pi, G] + force[2] / m
+    az = thrust_m * (c_the * c_phi) - prm[G] + force[2] / m
     if drag:
-        ax -= P[pi, AX] * vx / m
-        ay -= P[pi, AY] * vy / m
-        az -= P[pi, AZ] * vz / m
+        ax -= prm[AX] * vx / m
+        ay -= prm[AY] * vy / m
+        az -= prm[AZ] * vz / m
     # Eq. 11: Euler's equations with the rotor gyroscopic torque
-    ixx, iyy, izz = P[pi, IXX], P[pi, IYY], P[pi, IZZ]
+    ixx, iyy, izz = prm[IXX], prm[IYY], prm[IZZ]
     gx = 0.0
     gy = 0.0
     if gyroscopic:
         w_gamma = w[0] - w[1] + w[2] - w[3]
-        gx = P[pi, I_M] * q * w_gamma  # Gamma = I_M (nu x e_z) omega_Gamma = I_M (q, -p, 0) omega_Gamma
-        gy = -P[pi, I_M] * p * w_gamma
+        gx = prm[I_M] * q * w_gamma  # Gamma = I_M (nu x e_z) omega_Gamma = I_M (q, -p, 0) omega_Gamma
+        gy = -prm[I_M] * p * w_gamma
     p_dot = ((iyy - izz) * q * r - gx + tau_phi + torque[0]) / ixx
     q_dot = ((izz - ixx) * p * r - gy + tau_theta + torque[1]) / iyy
     r_dot = ((ixx - iyy) * p * q + tau_psi + torque[2]) / izz
@@ -120,7 +135,7 @@ def _rk4_sum(x, h, k1, k2, k3, k4):
 
 
 @njit
-def integrate(s, w0, w_cmd, P, pi, force, torque, drag, gyroscopic, h, substeps, method):
+def integrate(s, w0, w_cmd, prm, force, torque, drag, gyroscopic, h, substeps, method):
     """One env's state s (12-tuple) after ``substeps`` steps of length h; returns (state, rotors).
 
     The rotors start at w0 and follow the held command w_cmd through the exact first-order lag
@@ -130,17 +145,17 @@ def integrate(s, w0, w_cmd, P, pi, force, torque, drag, gyroscopic, h, substeps,
     """
     w = w0
     for _ in range(substeps):
-        wa, da = rotor_lag(w, w_cmd, P, pi, 0.0)
-        k1 = derivative(s, wa, da, P, pi, force, torque, drag, gyroscopic)
+        wa, da = rotor_lag(w, w_cmd, prm, 0.0)
+        k1 = derivative(s, wa, da, prm, force, torque, drag, gyroscopic)
         if method == EULER:
             s = _axpy(s, h, k1)
-            w, _ = rotor_lag(w, w_cmd, P, pi, h)
+            w, _ = rotor_lag(w, w_cmd, prm, h)
             continue
-        wb, db = rotor_lag(w, w_cmd, P, pi, 0.5 * h)
-        k2 = derivative(_axpy(s, 0.5 * h, k1), wb, db, P, pi, force, torque, drag, gyroscopic)
-        k3 = derivative(_axpy(s, 0.5 * h, k2), wb, db, P, pi, force, torque, drag, gyroscopic)
-        wc, dc = rotor_lag(w, w_cmd, P, pi, h)
-        k4 = derivative(_axpy(s, h, k3), wc, dc, P, pi, force, torque, drag, gyroscopic)
+        wb, db = rotor_lag(w, w_cmd, prm, 0.5 * h)
+        k2 = derivative(_axpy(s, 0.5 * h, k1), wb, db, prm, force, torque, drag, gyroscopic)
+        k3 = derivative(_axpy(s, 0.5 * h, k2), wb, db, prm, force, torque, drag, gyroscopic)
+        wc, dc = rotor_lag(w, w_cmd, prm, h)
+        k4 = derivative(_axpy(s, h, k3), wc, dc, prm, force, torque, drag, gyroscopic)
         s = _rk4_sum(s, h, k1, k2, k3, k4)
         w = wc
     return s, w
@@ -162,15 +177,14 @@ def store_state(A, i, s):
 
 
 def _derivative_batch_py(state, omega, model, force, torque, drag, gyroscopic, out):
-    for i in prange(state.shape[0]):
+    for i in range(state.shape[0]):
         fi = i if force.shape[0] > 1 else 0
         ti = i if torque.shape[0] > 1 else 0
         ds = derivative(
             load_state(state, i),
             (omega[i, 0], omega[i, 1], omega[i, 2], omega[i, 3]),
             (0.0, 0.0, 0.0, 0.0),
-            model,
-            i if model.shape[0] > 1 else 0,
+            load_params(model, i if model.shape[0] > 1 else 0),
             (force[fi, 0], force[fi, 1], force[fi, 2]),
             (torque[ti, 0], torque[ti, 1], torque[ti, 2]),
             drag,
@@ -180,7 +194,7 @@ def _derivative_batch_py(state, omega, model, force, torque, drag, gyroscopic, o
 
 
 def _integrate_batch_py(state, omega, model, force, torque, drag, gyroscopic, h, substeps, method):
-    for i in prange(state.shape[0]):
+    for i in range(state.shape[0]):
         fi = i if force.shape[0] > 1 else 0
         ti = i if torque.shape[0] > 1 else 0
         w = (omega[i, 0], omega[i, 1], omega[i, 2], omega[i, 3])
@@ -188,8 +202,7 @@ def _integrate_batch_py(state, omega, model, force, torque, drag, gyroscopic, h,
             load_state(state, i),
             w,
             w,
-            model,
-            i if model.shape[0] > 1 else 0,
+            load_params(model, i if model.shape[0] > 1 else 0),
             (force[fi, 0], force[fi, 1], force[fi, 2]),
             (torque[ti, 0], torque[ti, 1], torque[ti, 2]),
             drag,
@@ -202,9 +215,23 @@ def _integrate_batch_py(state, omega, model, force, torque, drag, gyroscopic, h,
 
 
 derivative_batch = njit(_derivative_batch_py)
-integrate_batch = njit(_integrate_batch_py)
-# The same loop over threads, for large batches (the loop bodies are independent envs).
-integrate_batch_parallel = njit(parallel=True)(_integrate_batch_py)
+integrate_batch = njit(nogil=True)(_integrate_batch_py)
+
+
+def integrate_batch_parallel(state, omega, model, force, torque, drag, gyroscopic, h, substeps, method,
+                             runner=None):  # fmt: skip
+    """:func:`integrate_batch` with the batch split over the cores (quadenv._threads)."""
+    from quadenv._threads import BlockRunner
+
+    runner = runner or BlockRunner(state.shape[0])
+
+    def args(rows):
+        m = model[rows] if model.shape[0] > 1 else model
+        f = force[rows] if force.shape[0] > 1 else force
+        t = torque[rows] if torque.shape[0] > 1 else torque
+        return (state[rows], omega[rows], m, f, t, drag, gyroscopic, h, substeps, method)
+
+    runner.run(integrate_batch, args)
 
 
 # Public, batched API ----------------------------------------------------------------------------

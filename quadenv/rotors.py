@@ -28,20 +28,34 @@ import math
 
 import numpy as np
 
-from quadenv._jit import njit, prange
+from quadenv._jit import njit
 from quadenv.params import I_M, MODEL_SIZE, MOTOR_TAU, OMEGA_MAX, OMEGA_MIN, B, K, L, QuadParams
 
 SATURATION_POLICY = "attitude_first"
 
 
 @njit(inline="always")
-def wrench_from_omega(w, P, pi):
+def load_params(model, row):
+    """Row ``row`` of packed parameters (rows, MODEL_SIZE) as a tuple, in ``MODEL_FIELDS`` order.
+
+    The per-env functions take their parameters as a tuple: passing values rather than an array
+    keeps reference counting out of the compiled hot loop.
+    """
+    return (
+        model[row, 0], model[row, 1], model[row, 2], model[row, 3], model[row, 4],
+        model[row, 5], model[row, 6], model[row, 7], model[row, 8], model[row, 9],
+        model[row, 10], model[row, 11], model[row, 12], model[row, 13], model[row, 14],
+    )  # fmt: skip
+
+
+@njit(inline="always")
+def wrench_from_omega(w, prm):
     """Thrust and body torques of one env's rotor speeds w (4-tuple) [rad/s]: Eqs. 7, 8 with E2.
 
-    P: packed parameter rows (rows, MODEL_SIZE), pi: the row of this env. Returns
-    ``(T, tau_phi, tau_theta, tau_psi)``.
+    prm: the env's parameters as a tuple in ``MODEL_FIELDS`` order (:func:`load_params`).
+    Returns ``(T, tau_phi, tau_theta, tau_psi)``.
     """
-    k, l, b = P[pi, K], P[pi, L], P[pi, B]
+    k, l, b = prm[K], prm[L], prm[B]
     u1, u2, u3, u4 = w[0] * w[0], w[1] * w[1], w[2] * w[2], w[3] * w[3]
     thrust = k * (u1 + u2 + u3 + u4)  # Eq. 7
     tau_phi = l * k * (u4 - u2)  # Eq. 8
@@ -51,7 +65,7 @@ def wrench_from_omega(w, P, pi):
 
 
 @njit
-def mix_one(thrust, tau_phi, tau_theta, tau_psi, P, pi):
+def mix_one(thrust, tau_phi, tau_theta, tau_psi, prm):
     """Rotor speeds (4-tuple) for one wrench, and whether saturation acted.
 
     Eq. 24 writes each squared speed as collective +- tilt +- yaw:
@@ -59,9 +73,9 @@ def mix_one(thrust, tau_phi, tau_theta, tau_psi, P, pi):
     ``a = tau_theta / 2kl``, ``r = tau_phi / 2kl``, ``y = tau_psi / 4b``. The policy of the module
     docstring acts on (a, r), then y, then c.
     """
-    k, l, b = P[pi, K], P[pi, L], P[pi, B]
-    u_min = P[pi, OMEGA_MIN] * P[pi, OMEGA_MIN]
-    u_max = P[pi, OMEGA_MAX] * P[pi, OMEGA_MAX]
+    k, l, b = prm[K], prm[L], prm[B]
+    u_min = prm[OMEGA_MIN] * prm[OMEGA_MIN]
+    u_max = prm[OMEGA_MAX] * prm[OMEGA_MAX]
     span = u_max - u_min
     c = thrust / (4.0 * k)
     a = tau_theta / (2.0 * k * l)
@@ -111,13 +125,13 @@ def mix_one(thrust, tau_phi, tau_theta, tau_psi, P, pi):
 
 
 @njit(inline="always")
-def rotor_lag(w0, w_cmd, P, pi, t):
+def rotor_lag(w0, w_cmd, prm, t):
     """Rotor speeds and accelerations (two 4-tuples) t seconds into a held command w_cmd.
 
     The first-order motor lag ``dw/dt = (w_cmd - w) / motor_tau`` solved exactly from the speeds
     w0 at t = 0; with motor_tau = 0 the rotors follow the command at once (the paper's model).
     """
-    tau = P[pi, MOTOR_TAU]
+    tau = prm[MOTOR_TAU]
     if tau <= 0.0:
         return w_cmd, (0.0, 0.0, 0.0, 0.0)
     e = math.exp(-t / tau)
@@ -137,24 +151,22 @@ def rotor_lag(w0, w_cmd, P, pi, t):
 
 
 @njit(inline="always")
-def rotor_inertia_yaw_torque(w_dot, P, pi):
+def rotor_inertia_yaw_torque(w_dot, prm):
     """Yaw reaction of accelerating rotors, the ``I_M w_dot_i`` term of Eq. 6, with E2's spins."""
-    return P[pi, I_M] * (-w_dot[0] + w_dot[1] - w_dot[2] + w_dot[3])
+    return prm[I_M] * (-w_dot[0] + w_dot[1] - w_dot[2] + w_dot[3])
 
 
 def _wrench_batch_py(omega, model, out):
-    for i in prange(omega.shape[0]):
+    for i in range(omega.shape[0]):
         w = (omega[i, 0], omega[i, 1], omega[i, 2], omega[i, 3])
-        out[i, 0], out[i, 1], out[i, 2], out[i, 3] = wrench_from_omega(
-            w, model, i if model.shape[0] > 1 else 0
-        )
+        prm = load_params(model, i if model.shape[0] > 1 else 0)
+        out[i, 0], out[i, 1], out[i, 2], out[i, 3] = wrench_from_omega(w, prm)
 
 
 def _mix_batch_py(wrench, model, out, saturated):
-    for i in prange(wrench.shape[0]):
-        w, saturated[i] = mix_one(
-            wrench[i, 0], wrench[i, 1], wrench[i, 2], wrench[i, 3], model, i if model.shape[0] > 1 else 0
-        )
+    for i in range(wrench.shape[0]):
+        prm = load_params(model, i if model.shape[0] > 1 else 0)
+        w, saturated[i] = mix_one(wrench[i, 0], wrench[i, 1], wrench[i, 2], wrench[i, 3], prm)
         out[i, 0], out[i, 1], out[i, 2], out[i, 3] = w
 
 

@@ -147,11 +147,9 @@ def test_bad_vector_actions_raise():
 
 def test_large_batch_runs_in_parallel_and_matches_small_batches():
     """The threaded kernel gives the same numbers as the serial one (envs are independent)."""
-    big = gym.make_vec("quadenv/Hover-v0", num_envs=300)
+    big = gym.make_vec("quadenv/Hover-v0", num_envs=300, num_threads=3)
     small = gym.make_vec("quadenv/Hover-v0", num_envs=3)
-    from quadenv.envs import kernel
-
-    assert big.unwrapped._batch._kernel is kernel.step_batch_parallel
+    assert big.unwrapped._batch.runner.parallel and len(big.unwrapped._batch.runner.blocks) == 3
     obs_big, _ = big.reset(seed=0)
     obs_small, _ = small.reset(seed=0)
     rng = np.random.default_rng(1)

@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from quadenv import actions as act
+from quadenv._threads import BlockRunner
 from quadenv.config import from_mapping
 from quadenv.disturbances import Disturbances
 from quadenv.envs import kernel as kn
@@ -18,9 +19,6 @@ from quadenv.tasks.base import cos_deg
 from quadenv.tasks.checkpoint import CheckpointTask
 from quadenv.tasks.hover import HoverTask
 from quadenv.tasks.terms import REWARD_TERMS, TERMINATION_REASONS
-
-# A batch at least this large runs its kernel on all cores.
-PARALLEL_MIN_ENVS = 256
 
 _IDX = {name: MODEL_FIELDS.index(name) for name in MODEL_FIELDS}
 _TERMS = slice(kn.B_TERMS, kn.B_TERMS + len(REWARD_TERMS))
@@ -69,6 +67,7 @@ class QuadBatch:
         rate_loop: act.RateLoop | dict | None = None,
         drag: bool = True,
         gyroscopic: bool = True,
+        num_threads: int | None = None,
     ) -> None:
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
             raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
@@ -138,7 +137,14 @@ class QuadBatch:
         self._has_wind = self.disturbances.has_wind
         self._noise = self.disturbances.observation_noise_std > 0.0
         self.draws_per_step = self._has_wind or self._noise  # the step uses the generators
-        self._kernel = kn.step_batch_parallel if n >= PARALLEL_MIN_ENVS else kn.step_batch
+        self.runner = BlockRunner(n, num_threads)
+
+    def _kernel_args(self, rows: slice) -> tuple:
+        """The kernel's arguments for a block of envs (views, no copies)."""
+        model = self.model[rows] if self.model.shape[0] > 1 else self.model
+        force = self.force[rows] if self.force.shape[0] > 1 else self.force
+        return (self.fbuf[rows], self.ibuf[rows], self.action[rows], model, self.nominal,
+                self.fconf, self.iconf, force, self.goals[rows], self.obs[rows])  # fmt: skip
 
     _VIEWS = ("state", "rotor", "reward", "terms", "goal_index", "code", "active")
 
@@ -254,8 +260,11 @@ class QuadBatch:
         self.action[...] = actions
         if self._has_wind:
             self._update_wind()
-        self._kernel(self.fbuf, self.ibuf, self.action, self.model, self.nominal, self.fconf,
-                     self.iconf, self.force, self.goals, self.obs)  # fmt: skip
+        if self.runner.parallel:
+            self.runner.run(kn.step_batch, self._kernel_args)
+        else:
+            kn.step_batch(self.fbuf, self.ibuf, self.action, self.model, self.nominal, self.fconf,
+                          self.iconf, self.force, self.goals, self.obs)  # fmt: skip
         if self._noise:
             for i in np.flatnonzero(self.active):
                 self._add_noise(i)
@@ -269,12 +278,13 @@ class QuadBatch:
     def info(self, i: int) -> dict:
         """The info dict of env i after its last reset or step."""
         row = self.fbuf[i]
+        physical = row[: kn.B_ROTOR + 4].copy()  # one copy; the entries are views of it
         info = {
-            "state": row[kn.B_STATE : kn.B_STATE + 12].copy(),
-            "rotor_speeds": row[kn.B_ROTOR : kn.B_ROTOR + 4].copy(),
+            "state": physical[kn.B_STATE : kn.B_STATE + 12],
+            "rotor_speeds": physical[kn.B_ROTOR : kn.B_ROTOR + 4],
             "reward_terms": dict(zip(REWARD_TERMS, row[_TERMS].tolist())),
         }
-        code = int(self.code[i])
+        code = int(self.ibuf[i, kn.J_CODE])
         if code != kn.RUNNING:
             info["termination_reason"] = TERMINATION_REASONS[code]
         if self.is_checkpoint:

@@ -11,11 +11,11 @@ from __future__ import annotations
 
 import math
 
-from quadenv._jit import njit, prange
+from quadenv._jit import njit
 from quadenv.actions import ROTOR_SPEEDS, THRUST_RATES
-from quadenv.dynamics import integrate, load_state, store_state
+from quadenv.dynamics import integrate, load_state, sincos_angles, store_state
 from quadenv.params import IXX, IYY, IZZ, OMEGA_MAX, OMEGA_MIN, B, K, L
-from quadenv.rotors import mix_one
+from quadenv.rotors import load_params, mix_one
 from quadenv.tasks.terms import REWARD_TERMS, TERMINATION_REASONS
 
 NUM_TERMS = len(REWARD_TERMS)
@@ -57,29 +57,29 @@ INVALID_ACTION = -1  # a non-finite action: the env was left unchanged
 
 
 @njit
-def _thrust(a0, nominal):
+def _thrust(a0, nom):
     """Collective thrust of a normalised action a_0 (quadenv.actions)."""
-    t_min = 4.0 * nominal[0, K] * nominal[0, OMEGA_MIN] ** 2
-    t_max = 4.0 * nominal[0, K] * nominal[0, OMEGA_MAX] ** 2
+    t_min = 4.0 * nom[K] * nom[OMEGA_MIN] ** 2
+    t_max = 4.0 * nom[K] * nom[OMEGA_MAX] ** 2
     return t_min + 0.5 * (a0 + 1.0) * (t_max - t_min)
 
 
 @njit
-def _rate_loop_command(a, s, nominal, fconf):
+def _rate_loop_command(a, s, nom, gain, rate_max):
     """Rotor command of the inner rate loop: tau = I K (nu_c - nu) + nu x I nu (RateLoop)."""
     p, q, r = s[9], s[10], s[11]
-    ixx, iyy, izz = nominal[0, IXX], nominal[0, IYY], nominal[0, IZZ]
-    tx = ixx * fconf[F_RATE_GAIN] * (a[1] * fconf[F_RATE_MAX] - p) + (izz - iyy) * q * r
-    ty = iyy * fconf[F_RATE_GAIN + 1] * (a[2] * fconf[F_RATE_MAX + 1] - q) + (ixx - izz) * p * r
-    tz = izz * fconf[F_RATE_GAIN + 2] * (a[3] * fconf[F_RATE_MAX + 2] - r) + (iyy - ixx) * p * q
-    w, _ = mix_one(_thrust(a[0], nominal), tx, ty, tz, nominal, 0)
+    ixx, iyy, izz = nom[IXX], nom[IYY], nom[IZZ]
+    tx = ixx * gain[0] * (a[1] * rate_max[0] - p) + (izz - iyy) * q * r
+    ty = iyy * gain[1] * (a[2] * rate_max[1] - q) + (ixx - izz) * p * r
+    tz = izz * gain[2] * (a[3] * rate_max[2] - r) + (iyy - ixx) * p * q
+    w, _ = mix_one(_thrust(a[0], nom), tx, ty, tz, nom)
     return w
 
 
 @njit
-def _command(a, nominal, mode):
+def _command(a, nom, mode):
     """Rotor command of the ``rotor_speeds`` or ``thrust_torque`` mapping (quadenv.actions)."""
-    lo, hi = nominal[0, OMEGA_MIN], nominal[0, OMEGA_MAX]
+    lo, hi = nom[OMEGA_MIN], nom[OMEGA_MAX]
     if mode == ROTOR_SPEEDS:
         return (
             lo + 0.5 * (a[0] + 1.0) * (hi - lo),
@@ -87,170 +87,194 @@ def _command(a, nominal, mode):
             lo + 0.5 * (a[2] + 1.0) * (hi - lo),
             lo + 0.5 * (a[3] + 1.0) * (hi - lo),
         )
-    k, l, b = nominal[0, K], nominal[0, L], nominal[0, B]
+    k, l, b = nom[K], nom[L], nom[B]
     span = hi * hi - lo * lo
     w, _ = mix_one(
-        _thrust(a[0], nominal), a[1] * l * k * span, a[2] * l * k * span, a[3] * 2.0 * b * span,
-        nominal, 0,
-    )  # fmt: skip
+        _thrust(a[0], nom), a[1] * l * k * span, a[2] * l * k * span, a[3] * 2.0 * b * span, nom
+    )
     return w
 
 
 @njit
-def observe_into(s, goals, ibuf, i, iconf, a, obs):
-    """Write env i's observation into obs[i] (float32); returns trace(R_IB) for the attitude term.
+def _attitude(sc):
+    """R_IB of Eq. 3 (a 9-tuple, row-major) from the sines and cosines of the Euler angles."""
+    s_phi, c_phi, s_the, c_the, s_psi, c_psi = sc
+    return (
+        c_psi * c_the,
+        c_psi * s_the * s_phi - s_psi * c_phi,
+        c_psi * s_the * c_phi + s_psi * s_phi,
+        s_psi * c_the,
+        s_psi * s_the * s_phi + c_psi * c_phi,
+        s_psi * s_the * c_phi - c_psi * s_phi,
+        -s_the,
+        c_the * s_phi,
+        c_the * c_phi,
+    )
 
-    Layout (names in quadenv.envs.batch.observation_layout): goal error(s), [next goal error,
-    progress], velocity, R_IB row-major, body rates, [last action].
-    """
-    s_phi, c_phi = math.sin(s[3]), math.cos(s[3])
-    s_the, c_the = math.sin(s[4]), math.cos(s[4])
-    s_psi, c_psi = math.sin(s[5]), math.cos(s[5])
-    g = ibuf[i, J_GOAL]
+
+@njit(inline="always")
+def _write_observation(obs, i, s, R, goal, nxt, progress, a, task, last_action):
+    """Env i's observation into obs[i] (float32). Layout (names in
+    quadenv.envs.batch.observation_layout): goal error, [next goal error, progress], velocity,
+    R_IB row-major, body rates, [last action]."""
     for j in range(3):
-        obs[i, j] = goals[i, g, j] - s[j]
+        obs[i, j] = goal[j] - s[j]
     n = 3
-    if iconf[I_TASK] == TASK_CHECKPOINT:
-        nxt = min(g + 1, ibuf[i, J_GOALS] - 1)
+    if task == TASK_CHECKPOINT:
         for j in range(3):
-            obs[i, 3 + j] = goals[i, nxt, j] - s[j]
-        obs[i, 6] = g / ibuf[i, J_GOALS]
+            obs[i, 3 + j] = nxt[j] - s[j]
+        obs[i, 6] = progress
         n = 7
-    obs[i, n] = s[6]
-    obs[i, n + 1] = s[7]
-    obs[i, n + 2] = s[8]
-    # R_IB of Eq. 3, row-major
-    r00 = c_psi * c_the
-    r11 = s_psi * s_the * s_phi + c_psi * c_phi
-    r22 = c_the * c_phi
-    obs[i, n + 3] = r00
-    obs[i, n + 4] = c_psi * s_the * s_phi - s_psi * c_phi
-    obs[i, n + 5] = c_psi * s_the * c_phi + s_psi * s_phi
-    obs[i, n + 6] = s_psi * c_the
-    obs[i, n + 7] = r11
-    obs[i, n + 8] = s_psi * s_the * c_phi - c_psi * s_phi
-    obs[i, n + 9] = -s_the
-    obs[i, n + 10] = c_the * s_phi
-    obs[i, n + 11] = r22
-    obs[i, n + 12] = s[9]
-    obs[i, n + 13] = s[10]
-    obs[i, n + 14] = s[11]
-    if iconf[I_LAST_ACTION] != 0:
+    for j in range(3):
+        obs[i, n + j] = s[6 + j]
+    for j in range(9):
+        obs[i, n + 3 + j] = R[j]
+    for j in range(3):
+        obs[i, n + 12 + j] = s[9 + j]
+    if last_action:
         for j in range(4):
             obs[i, n + 15 + j] = a[j]
-    return r00 + r11 + r22
 
 
 @njit
-def _step_one(i, fbuf, ibuf, action, model, nominal, fconf, iconf, force, goals, obs):
-    for j in range(4):
-        if not math.isfinite(action[i, j]):
-            ibuf[i, J_CODE] = INVALID_ACTION
-            return
-    # out-of-range actions are clipped
-    a = (
-        min(max(action[i, 0], -1.0), 1.0),
-        min(max(action[i, 1], -1.0), 1.0),
-        min(max(action[i, 2], -1.0), 1.0),
-        min(max(action[i, 3], -1.0), 1.0),
-    )
-    for j in range(4):
-        action[i, j] = a[j]
-    s0 = load_state(fbuf, i)
-    w0 = (fbuf[i, B_ROTOR], fbuf[i, B_ROTOR + 1], fbuf[i, B_ROTOR + 2], fbuf[i, B_ROTOR + 3])
-    pi = i if model.shape[0] > 1 else 0
-    fi = i if force.shape[0] > 1 else 0
-    f = (force[fi, 0], force[fi, 1], force[fi, 2])
+def _physics(s0, w0, a, prm, nom, force, mode, substeps, method, drag, gyro, h, gain, rate_max):
+    """One control period of one env: the action's rotor command, then ``substeps`` physics steps
+    (the rate loop, in ``thrust_rates`` mode, at each of them). Returns (state, rotor speeds)."""
     zero3 = (0.0, 0.0, 0.0)
-    mode = iconf[I_MODE]
-    h = fconf[F_H]
-    drag = iconf[I_DRAG] != 0
-    gyro = iconf[I_GYRO] != 0
-    method = iconf[I_METHOD]
-    s, w = s0, w0
-    # the inner rate loop acts at every physics step; the other modes hold one command
     rates = mode == THRUST_RATES
-    outer = iconf[I_SUBSTEPS] if rates else 1
-    inner = 1 if rates else iconf[I_SUBSTEPS]
-    cmd = w0 if rates else _command(a, nominal, mode)
+    outer = substeps if rates else 1
+    inner = 1 if rates else substeps  # one call site: integrate is compiled once
+    cmd = w0 if rates else _command(a, nom, mode)
+    s, w = s0, w0
     for _ in range(outer):
         if rates:
-            cmd = _rate_loop_command(a, s, nominal, fconf)
-        s, w = integrate(s, w, cmd, model, pi, f, zero3, drag, gyro, h, inner, method)
+            cmd = _rate_loop_command(a, s, nom, gain, rate_max)
+        s, w = integrate(s, w, cmd, prm, force, zero3, drag, gyro, h, inner, method)
+    return s, w
 
-    # Termination ---------------------------------------------------------------------------
+
+@njit
+def _outcome(s, R, lo, hi, cos_tilt, goal, prev_dist, reach, is_last):
+    """Termination code, distance to the goal, progress and whether the goal was reached."""
     c = RUNNING
-    for j in range(12):
-        if not math.isfinite(s[j]):
-            c = NON_FINITE
-    if c == NON_FINITE:  # keep the last finite state, so the observation is never NaN
-        s, w = s0, w0
-    store_state(fbuf, i, s)
-    for j in range(4):
-        fbuf[i, B_ROTOR + j] = w[j]
-    if c == RUNNING:
-        for j in range(3):
-            if s[j] < fbuf[i, B_LO + j] or s[j] > fbuf[i, B_HI + j]:
-                c = OUT_OF_BOUNDS
-    if c == RUNNING and math.cos(s[3]) * math.cos(s[4]) < fconf[F_COS_TILT]:  # R_IB[2, 2]
+    for j in range(3):
+        if s[j] < lo[j] or s[j] > hi[j]:
+            c = OUT_OF_BOUNDS
+    if c == RUNNING and R[8] < cos_tilt:  # R_IB[2, 2] = cos(tilt)
         c = TILT
-
-    # Goal -------------------------------------------------------------------------------------
-    g = ibuf[i, J_GOAL]  # the current goal
-    ex, ey, ez = goals[i, g, 0] - s[0], goals[i, g, 1] - s[1], goals[i, g, 2] - s[2]
+    ex, ey, ez = goal[0] - s[0], goal[1] - s[1], goal[2] - s[2]
     dist = math.sqrt(ex * ex + ey * ey + ez * ez)
-    progress = fbuf[i, B_PREV_DIST] - dist
-    reached = 0.0
-    if c == RUNNING and fconf[F_REACH] > 0.0 and dist <= fconf[F_REACH]:
-        reached = 1.0
-        if g + 1 >= ibuf[i, J_GOALS]:
-            c = SUCCESS
-        else:
-            g += 1
-            ibuf[i, J_GOAL] = g
-            ex, ey, ez = goals[i, g, 0] - s[0], goals[i, g, 1] - s[1], goals[i, g, 2] - s[2]
-            dist = math.sqrt(ex * ex + ey * ey + ez * ez)
-    fbuf[i, B_PREV_DIST] = dist
-    ibuf[i, J_CODE] = c
+    reached = c == RUNNING and reach > 0.0 and dist <= reach
+    if reached and is_last:
+        c = SUCCESS
+    return c, dist, prev_dist - dist, reached
 
-    # Observation --------------------------------------------------------------------------------
-    trace = observe_into(s, goals, ibuf, i, iconf, a, obs)
 
-    # Reward terms (weighted) -------------------------------------------------------------------
-    crashed = c == OUT_OF_BOUNDS or c == TILT or c == NON_FINITE
+@njit
+def _terms(weights, dist, progress, reached, R, s, a, a_hover, crashed):
+    """The weighted reward terms (an 8-tuple in REWARD_TERMS order)."""
     effort = 0.0
     for j in range(4):
-        d = a[j] - fconf[F_ACTION_HOVER + j]
+        d = a[j] - a_hover[j]
         effort += d * d
-    wt = F_WEIGHTS
-    t = B_TERMS
-    fbuf[i, t + T_ALIVE] = fconf[wt + T_ALIVE]
-    fbuf[i, t + T_POSITION] = -fconf[wt + T_POSITION] * dist
-    fbuf[i, t + T_PROGRESS] = fconf[wt + T_PROGRESS] * progress
-    fbuf[i, t + T_REACH] = fconf[wt + T_REACH] * reached
-    fbuf[i, t + T_ATTITUDE] = -fconf[wt + T_ATTITUDE] * 0.5 * (3.0 - trace)  # 1 - cos(angle)
-    fbuf[i, t + T_RATES] = -fconf[wt + T_RATES] * math.sqrt(s[9] * s[9] + s[10] * s[10] + s[11] * s[11])
-    fbuf[i, t + T_EFFORT] = -fconf[wt + T_EFFORT] * effort
-    fbuf[i, t + T_CRASH] = -fconf[wt + T_CRASH] if crashed else 0.0
-    total = 0.0
-    for j in range(NUM_TERMS):
-        total += fbuf[i, t + j]
-    fbuf[i, B_REWARD] = total
+    return (
+        weights[T_ALIVE],
+        -weights[T_POSITION] * dist,
+        weights[T_PROGRESS] * progress,
+        weights[T_REACH] * (1.0 if reached else 0.0),
+        -weights[T_ATTITUDE] * 0.5 * (3.0 - (R[0] + R[4] + R[8])),  # 1 - cos(rotation angle)
+        -weights[T_RATES] * math.sqrt(s[9] * s[9] + s[10] * s[10] + s[11] * s[11]),
+        -weights[T_EFFORT] * effort,
+        -weights[T_CRASH] if crashed else 0.0,
+    )
+
+
+@njit(inline="always")
+def _goal(goals, i, g):
+    return (goals[i, g, 0], goals[i, g, 1], goals[i, g, 2])
 
 
 def _step_batch_py(fbuf, ibuf, action, model, nominal, fconf, iconf, force, goals, obs):
-    for i in prange(fbuf.shape[0]):
-        if ibuf[i, J_ACTIVE] != 0:
-            _step_one(i, fbuf, ibuf, action, model, nominal, fconf, iconf, force, goals, obs)
+    # the configuration as values, once per call
+    nom = load_params(nominal, 0)  # what the flight controller knows
+    gain = (fconf[F_RATE_GAIN], fconf[F_RATE_GAIN + 1], fconf[F_RATE_GAIN + 2])
+    rate_max = (fconf[F_RATE_MAX], fconf[F_RATE_MAX + 1], fconf[F_RATE_MAX + 2])
+    a_hover = (fconf[F_ACTION_HOVER], fconf[F_ACTION_HOVER + 1], fconf[F_ACTION_HOVER + 2],
+               fconf[F_ACTION_HOVER + 3])  # fmt: skip
+    weights = (fconf[F_WEIGHTS], fconf[F_WEIGHTS + 1], fconf[F_WEIGHTS + 2], fconf[F_WEIGHTS + 3],
+               fconf[F_WEIGHTS + 4], fconf[F_WEIGHTS + 5], fconf[F_WEIGHTS + 6],
+               fconf[F_WEIGHTS + 7])  # fmt: skip
+    h, cos_tilt, reach = fconf[F_H], fconf[F_COS_TILT], fconf[F_REACH]
+    mode, substeps, method, task = iconf[I_MODE], iconf[I_SUBSTEPS], iconf[I_METHOD], iconf[I_TASK]
+    drag, gyro, last_action = iconf[I_DRAG] != 0, iconf[I_GYRO] != 0, iconf[I_LAST_ACTION] != 0
+    for i in range(fbuf.shape[0]):
+        if ibuf[i, J_ACTIVE] == 0:
+            continue
+        finite = True
+        for j in range(4):
+            finite = finite and math.isfinite(action[i, j])
+        if not finite:
+            ibuf[i, J_CODE] = INVALID_ACTION
+            continue
+        # out-of-range actions are clipped
+        a = (min(max(action[i, 0], -1.0), 1.0), min(max(action[i, 1], -1.0), 1.0),
+             min(max(action[i, 2], -1.0), 1.0), min(max(action[i, 3], -1.0), 1.0))  # fmt: skip
+        for j in range(4):
+            action[i, j] = a[j]
+        s0 = load_state(fbuf, i)
+        w0 = (fbuf[i, B_ROTOR], fbuf[i, B_ROTOR + 1], fbuf[i, B_ROTOR + 2], fbuf[i, B_ROTOR + 3])
+        prm = load_params(model, i if model.shape[0] > 1 else 0)  # the simulated vehicle
+        fi = i if force.shape[0] > 1 else 0
+        f = (force[fi, 0], force[fi, 1], force[fi, 2])
+        s, w = _physics(s0, w0, a, prm, nom, f, mode, substeps, method, drag, gyro, h, gain,
+                        rate_max)  # fmt: skip
+        finite = True
+        for j in range(12):
+            finite = finite and math.isfinite(s[j])
+        if not finite:  # keep the last finite state, so the observation is never NaN
+            s, w = s0, w0
+        store_state(fbuf, i, s)
+        for j in range(4):
+            fbuf[i, B_ROTOR + j] = w[j]
+
+        R = _attitude(sincos_angles(s))
+        g, count = ibuf[i, J_GOAL], ibuf[i, J_GOALS]
+        lo = (fbuf[i, B_LO], fbuf[i, B_LO + 1], fbuf[i, B_LO + 2])
+        hi = (fbuf[i, B_HI], fbuf[i, B_HI + 1], fbuf[i, B_HI + 2])
+        c, dist, progress, reached = _outcome(
+            s, R, lo, hi, cos_tilt, _goal(goals, i, g), fbuf[i, B_PREV_DIST], reach, g + 1 >= count
+        )
+        if not finite:
+            c = NON_FINITE
+            reached = False
+        if reached and c == RUNNING:  # on to the next checkpoint
+            g += 1
+            ibuf[i, J_GOAL] = g
+            goal = _goal(goals, i, g)
+            dist = math.sqrt((goal[0] - s[0]) ** 2 + (goal[1] - s[1]) ** 2 + (goal[2] - s[2]) ** 2)
+        fbuf[i, B_PREV_DIST] = dist
+        ibuf[i, J_CODE] = c
+        _write_observation(obs, i, s, R, _goal(goals, i, g), _goal(goals, i, min(g + 1, count - 1)),
+                           g / count, a, task, last_action)  # fmt: skip
+        crashed = c == OUT_OF_BOUNDS or c == TILT or c == NON_FINITE
+        terms = _terms(weights, dist, progress, reached, R, s, a, a_hover, crashed)
+        total = 0.0
+        for j in range(NUM_TERMS):
+            fbuf[i, B_TERMS + j] = terms[j]
+            total += terms[j]
+        fbuf[i, B_REWARD] = total
 
 
-step_batch = njit(_step_batch_py)
-step_batch_parallel = njit(parallel=True)(_step_batch_py)
+step_batch = njit(nogil=True)(_step_batch_py)
 
 
 @njit
 def observe_batch(index, fbuf, ibuf, goals, iconf, action, obs):
     """Observations of the envs in ``index`` (after a reset), without stepping."""
     for i in index:
+        s = load_state(fbuf, i)
+        g, count = ibuf[i, J_GOAL], ibuf[i, J_GOALS]
         a = (action[i, 0], action[i, 1], action[i, 2], action[i, 3])
-        observe_into(load_state(fbuf, i), goals, ibuf, i, iconf, a, obs)
+        _write_observation(obs, i, s, _attitude(sincos_angles(s)), _goal(goals, i, g),
+                           _goal(goals, i, min(g + 1, count - 1)), g / count, a, iconf[I_TASK],
+                           iconf[I_LAST_ACTION] != 0)  # fmt: skip

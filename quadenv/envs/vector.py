@@ -18,6 +18,7 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
+from quadenv.envs import kernel as kn
 from quadenv.envs.batch import QuadBatch
 from quadenv.envs.single import CheckpointEnv, HoverEnv, check_action, make_task
 from quadenv.tasks.checkpoint import CheckpointTask
@@ -60,6 +61,8 @@ class QuadVectorEnv(VectorEnv):
         self._elapsed = np.zeros(self.num_envs, dtype=np.int64)
         self._needs_reset = np.zeros(self.num_envs, dtype=np.bool_)
         self._all = np.arange(self.num_envs)
+        self._all_true = np.ones(self.num_envs, dtype=np.bool_)
+        self._all_true.flags.writeable = False
 
     @property
     def params(self):
@@ -186,17 +189,24 @@ class QuadVectorEnv(VectorEnv):
     def _infos(self, index: np.ndarray) -> dict:
         """Gymnasium's vector info: arrays over all envs with ``_key`` masks for ``index``."""
         b, n = self._batch, self.num_envs
-        mask = np.zeros(n, dtype=np.bool_)
-        mask[index] = True
-        terms = {name: b.terms[:, j].copy() for j, name in enumerate(REWARD_TERMS)}
-        terms.update({f"_{name}": mask.copy() for name in REWARD_TERMS})
+        if len(index) == n:
+            mask = self._all_true
+        else:
+            mask = np.zeros(n, dtype=np.bool_)
+            mask[index] = True
+            mask.flags.writeable = False  # one mask serves every key
+        # one copy of the per-env rows, then views of it: a copy per key would cost more
+        rows = b.fbuf[:, : kn.B_TERMS + len(REWARD_TERMS)].copy()
+        terms_t = rows[:, kn.B_TERMS :].T
+        terms = {name: terms_t[j] for j, name in enumerate(REWARD_TERMS)}
+        terms.update({f"_{name}": mask for name in REWARD_TERMS})
         infos = {
-            "state": b.state.copy(),
-            "_state": mask.copy(),
-            "rotor_speeds": b.rotor.copy(),
-            "_rotor_speeds": mask.copy(),
+            "state": rows[:, kn.B_STATE : kn.B_STATE + 12],
+            "_state": mask,
+            "rotor_speeds": rows[:, kn.B_ROTOR : kn.B_ROTOR + 4],
+            "_rotor_speeds": mask,
             "reward_terms": terms,
-            "_reward_terms": mask.copy(),
+            "_reward_terms": mask,
         }
         ended = mask & (b.code != 0)
         if ended.any():
@@ -206,16 +216,16 @@ class QuadVectorEnv(VectorEnv):
             infos["_termination_reason"] = ended
         if b.is_checkpoint:
             infos["checkpoint_index"] = b.goal_index.copy()
-            infos["_checkpoint_index"] = mask.copy()
-            infos["is_success"] = b.code == 1
-            infos["_is_success"] = mask.copy()
+            infos["_checkpoint_index"] = mask
+            infos["is_success"] = b.code == kn.SUCCESS
+            infos["_is_success"] = mask
         if b.disturbances.has_wind:
             infos["wind_force"] = b.force.copy()
-            infos["_wind_force"] = mask.copy()
+            infos["_wind_force"] = mask
         return infos
 
     def close_extras(self, **kwargs) -> None:
-        pass
+        self._batch.runner.close()
 
 
 class HoverVectorEnv(QuadVectorEnv):
@@ -241,6 +251,7 @@ class HoverVectorEnv(QuadVectorEnv):
         rate_loop=None,
         drag: bool = True,
         gyroscopic: bool = True,
+        num_threads: int | None = None,
         **task_kwargs,
     ) -> None:
         super().__init__(
@@ -248,7 +259,7 @@ class HoverVectorEnv(QuadVectorEnv):
             autoreset_mode=autoreset_mode, render_mode=render_mode, action_mode=action_mode,
             params=params, dt=dt, substeps=substeps, integrator=integrator,
             include_last_action=include_last_action, disturbances=disturbances, rate_loop=rate_loop,
-            drag=drag, gyroscopic=gyroscopic,
+            drag=drag, gyroscopic=gyroscopic, num_threads=num_threads,
         )  # fmt: skip
 
 
@@ -275,6 +286,7 @@ class CheckpointVectorEnv(QuadVectorEnv):
         rate_loop=None,
         drag: bool = True,
         gyroscopic: bool = True,
+        num_threads: int | None = None,
         **task_kwargs,
     ) -> None:
         super().__init__(
@@ -283,4 +295,5 @@ class CheckpointVectorEnv(QuadVectorEnv):
             render_mode=render_mode, action_mode=action_mode, params=params, dt=dt,
             substeps=substeps, integrator=integrator, include_last_action=include_last_action,
             disturbances=disturbances, rate_loop=rate_loop, drag=drag, gyroscopic=gyroscopic,
+            num_threads=num_threads,
         )  # fmt: skip
