@@ -21,7 +21,8 @@ def actions(rng, n):
 @pytest.mark.parametrize("env_id", ["quadenv/Hover-v0", "quadenv/Checkpoint-v0"])
 @pytest.mark.parametrize("mode", ["thrust_torque", "thrust_rates", "rotor_speeds"])
 def test_vector_env_equals_single_envs_step_for_step(env_id, mode):
-    kwargs = {"action_mode": mode, "max_episode_steps": 40, "disturbances": {"gust_std": 0.3}}
+    disturbances = {"gust_std": 0.3, "mass_range": 0.1, "observation_noise_std": 0.01}
+    kwargs = {"action_mode": mode, "max_episode_steps": 40, "disturbances": disturbances}
     if env_id.endswith("Checkpoint-v0"):
         kwargs["layout"] = "random"
     venv = gym.make_vec(env_id, num_envs=N, **kwargs)

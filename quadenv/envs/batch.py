@@ -24,6 +24,11 @@ _IDX = {name: MODEL_FIELDS.index(name) for name in MODEL_FIELDS}
 _TERMS = slice(kn.B_TERMS, kn.B_TERMS + len(REWARD_TERMS))
 
 
+def _distance(a, b):
+    """Euclidean distance over the last axis; one formula for one env and for many (bit-equal)."""
+    return np.sqrt(np.sum((a - b) ** 2, axis=-1))
+
+
 def observation_layout(task, include_last_action: bool) -> dict[str, slice]:
     """Name -> slice of the observation vector (documented in each env card)."""
     names: list[tuple[str, int]]
@@ -136,6 +141,16 @@ class QuadBatch:
         self.rngs: list[np.random.Generator | None] = [None] * n
         self._has_wind = self.disturbances.has_wind
         self._noise = self.disturbances.observation_noise_std > 0.0
+        self._gusts = self.disturbances.gust_std > 0.0
+        self._hover_rotors = np.full(4, self.params.hover_omega)
+        self._start_half = task.start.half_widths
+        self._fixed_goals = None  # (goals, lo, hi, start centre) when every episode has the same
+        if not (self.is_checkpoint and task.checkpoints is None and task.layout == "random"):
+            goals = task.goals(None) if self.is_checkpoint else task.goals()
+            lo, hi = task.bounds(goals)
+            center = np.zeros(12)
+            center[0:3] = task.start_position if self.is_checkpoint else goals[0]
+            self._fixed_goals = (goals, lo, hi, center)
         self.draws_per_step = self._has_wind or self._noise  # the step uses the generators
         self.runner = BlockRunner(n, num_threads)
 
@@ -188,8 +203,13 @@ class QuadBatch:
     def reset_env(self, i: int, rng: np.random.Generator, options: dict | None = None) -> None:
         """Start episode of env i: draws from ``rng`` (kept as env i's generator) in a fixed order:
         course, start state, vehicle parameters, gusts."""
-        options = dict(options or {})
         self.rngs[i] = rng
+        if not options and self._fixed_goals is not None:  # the common case, on the hot path
+            goals, lo, hi, center = self._fixed_goals
+            start = center + self._start_half * rng.uniform(-1.0, 1.0, 12)
+            self._begin(i, rng, goals, start, lo, hi)
+            return
+        options = dict(options or {})
         state = options.pop("state", None)
         if self.is_checkpoint:
             goals = self.task.goals(rng, options.pop("checkpoints", None))
@@ -209,24 +229,58 @@ class QuadBatch:
                 raise ValueError(f"options['state'] must be 12 finite numbers, got {state!r}")
             if abs(start[4]) >= np.pi / 2:
                 raise ValueError("options['state'] has |theta| >= 90 degrees, where W_eta is singular")
-        self._draw_model(i, rng)
-        self.state[i] = start
-        self.rotor[i] = self.params.hover_omega  # a vehicle that starts in the air spins at hover
+        lo, hi = self.task.bounds(goals)
+        self._begin(i, rng, goals, start, lo, hi)
+
+    def reset_envs(self, index: np.ndarray) -> None:
+        """:meth:`reset_env` without options for the envs in ``index``, each with its own
+        generator: the same draws in the same order, with the rows written all at once."""
+        if self._fixed_goals is None:  # a course per episode: one at a time
+            for i in index:
+                self.reset_env(int(i), self.rngs[i])
+            return
+        goals, lo, hi, center = self._fixed_goals
+        starts = np.empty((len(index), 12))
+        for row, i in enumerate(index):
+            rng = self.rngs[i]
+            starts[row] = rng.uniform(-1.0, 1.0, 12)
+            if self.disturbances.randomises:
+                self._draw_model(int(i), rng)
+            if self._gusts:
+                self.gust[i] = self.disturbances.gust_std * rng.standard_normal(3)
+        starts = center + self._start_half * starts
+        f = self.fbuf
+        f[index, kn.B_STATE : kn.B_STATE + 12] = starts
+        f[index, kn.B_ROTOR : kn.B_ROTOR + 4] = self._hover_rotors
+        f[index, kn.B_PREV_DIST] = _distance(starts[:, 0:3], goals[0])
+        f[index, kn.B_LO : kn.B_LO + 3] = lo
+        f[index, kn.B_HI : kn.B_HI + 3] = hi
+        f[index, kn.B_REWARD :] = 0.0
+        self.action[index] = self.action_hover
+        self.goals[index, : goals.shape[0]] = goals
+        self.ibuf[index, kn.J_GOAL] = 0
+        self.ibuf[index, kn.J_GOALS] = goals.shape[0]
+        self.ibuf[index, kn.J_CODE] = kn.RUNNING
+
+    def _begin(self, i, rng, goals, start, lo, hi) -> None:
+        """Write env i's new episode (after the course and start draws, so that the draws keep
+        their order: course, start, vehicle parameters, gusts)."""
+        if self.disturbances.randomises:
+            self._draw_model(i, rng)
+        row = self.fbuf[i]
+        row[kn.B_STATE : kn.B_STATE + 12] = start
+        row[kn.B_ROTOR : kn.B_ROTOR + 4] = self._hover_rotors  # in the air, rotors spin at hover
+        row[kn.B_PREV_DIST] = _distance(start[0:3], goals[0])
+        row[kn.B_LO : kn.B_LO + 3] = lo
+        row[kn.B_HI : kn.B_HI + 3] = hi
+        row[kn.B_REWARD :] = 0.0
         self.action[i] = self.action_hover
         self.goals[i, : goals.shape[0]] = goals
         self.ibuf[i, kn.J_GOAL] = 0
         self.ibuf[i, kn.J_GOALS] = goals.shape[0]
-        lo, hi = self.task.bounds(goals)
-        row = self.fbuf[i]
-        row[kn.B_LO : kn.B_LO + 3] = lo
-        row[kn.B_HI : kn.B_HI + 3] = hi
-        row[kn.B_PREV_DIST] = np.linalg.norm(goals[0] - start[0:3])
-        d = self.disturbances
-        if d.gust_std > 0.0:
-            self.gust[i] = d.gust_std * rng.standard_normal(3)
-        self.code[i] = kn.RUNNING
-        self.reward[i] = 0.0
-        self.terms[i] = 0.0
+        self.ibuf[i, kn.J_CODE] = kn.RUNNING
+        if self._gusts:
+            self.gust[i] = self.disturbances.gust_std * rng.standard_normal(3)
 
     def observe(self, index: np.ndarray) -> None:
         """Fill the observations of the envs in ``index`` (after their reset)."""

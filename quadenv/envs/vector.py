@@ -157,8 +157,7 @@ class QuadVectorEnv(VectorEnv):
         info_index = self._all
         if resetting is not None and self.autoreset_mode == AutoresetMode.NEXT_STEP:
             b.active[resetting] = True
-            for i in resetting:
-                b.reset_env(int(i), b.rngs[i])
+            b.reset_envs(resetting)
             b.observe(resetting)
             self._elapsed[resetting] = 0
             reward[resetting] = 0.0
@@ -172,8 +171,7 @@ class QuadVectorEnv(VectorEnv):
             for i in finished:
                 final_obs[i] = b.obs[i].copy()
             final_info = self._infos(finished)
-            for i in finished:
-                b.reset_env(int(i), b.rngs[i])
+            b.reset_envs(finished)
             b.observe(finished)
             self._elapsed[finished] = 0
             infos = self._infos(self._all)

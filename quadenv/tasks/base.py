@@ -61,13 +61,17 @@ class StartDistribution:
         if self.angle_deg >= 45.0:
             raise ValueError(f"start.angle_deg must be below 45, got {self.angle_deg}")
 
+    @property
+    def half_widths(self) -> np.ndarray:
+        """Half-width of the uniform perturbation of each of the 12 state components."""
+        angle = np.deg2rad(self.angle_deg)
+        return np.repeat([self.position, angle, self.velocity, self.rate], 3).astype(np.float64)
+
     def sample(self, rng: np.random.Generator, position) -> np.ndarray:
-        """A 12-state around ``position``, at yaw 0."""
-        s = np.empty(12)
-        s[0:3] = np.asarray(position) + rng.uniform(-self.position, self.position, 3)
-        s[3:6] = np.deg2rad(rng.uniform(-self.angle_deg, self.angle_deg, 3))
-        s[6:9] = rng.uniform(-self.velocity, self.velocity, 3)
-        s[9:12] = rng.uniform(-self.rate, self.rate, 3)
+        """A 12-state around ``position``, at rest and at yaw 0 but for the perturbation (one draw
+        of 12 uniforms from ``rng``)."""
+        s = self.half_widths * rng.uniform(-1.0, 1.0, 12)
+        s[0:3] += np.asarray(position, dtype=np.float64)
         return s
 
 

@@ -1,0 +1,577 @@
+"""Env-steps per second of quadenv's environments, against CartPole-v1 and the bare physics kernel.
+
+Measured in one run, so that the ratios compare like with like on the same machine and load:
+
+* the single env through ``gymnasium.make("quadenv/Hover-v0", action_mode=m)`` for each action mode,
+  and ``quadenv/Checkpoint-v0`` once, with random actions drawn before the timing starts and a reset
+  whenever an episode ends;
+* the unwrapped single env (``env.unwrapped``: no TimeLimit, OrderEnforcing or PassiveEnvChecker);
+* the native vector env ``gymnasium.make_vec("quadenv/Hover-v0", num_envs=N)``, N in
+  {1, 64, 1024, 4096, 16384} (env-steps/s = N x vector steps/s; autoreset inside);
+* the raw batched integration kernel alone: ``quadenv.dynamics.integrate_batch`` and
+  ``integrate_batch_parallel``, one RK4 step of 10 ms per call for 4096 vehicles in preallocated
+  arrays; the faster of the two is the "fused integration kernel" reference;
+* the references ``CartPole-v1`` through ``gymnasium.make`` (and unwrapped), and PyFlyt's
+  ``QuadX-Hover`` when PyFlyt is installed.
+
+Each figure is the median of ``--repeats`` timed runs of about ``--budget`` seconds each, after a
+warm-up that also sizes the runs; the cases take turns, one timed run each per round, so that a
+change of load on the machine falls on all of them alike. The spread column is (max - min) / median
+over the repeats.
+Memory per env: the bytes of the vector env's per-env arrays, and the growth of the resident set
+(``/proc/self/statm``) from 1 to 16384 envs in a fresh process. ``import quadenv`` and the first
+step are timed in fresh processes: "cold" with an empty numba cache (``NUMBA_CACHE_DIR`` a new
+directory), "warm" with the cache the cold run left.
+
+    python benchmarks/throughput.py            # the full run (about a minute)
+    python benchmarks/throughput.py --quick    # a smoke run with tiny budgets
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import json
+import os
+import platform
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Callable, Sequence
+from itertools import cycle, islice
+
+import gymnasium as gym
+import numpy as np
+
+import quadenv
+
+HOVER = "quadenv/Hover-v0"
+CHECKPOINT = "quadenv/Checkpoint-v0"
+ACTION_MODES = ("rotor_speeds", "thrust_torque", "thrust_rates")
+DEFAULT_MODE = "thrust_torque"
+VECTOR_SIZES = (1, 64, 1024, 4096, 16384)
+QUICK_VECTOR_SIZES = (1, 64, 4096)
+KERNEL_N = 4096
+KERNEL_DT = 0.01  # [s], one RK4 step per call, the envs' control period
+MEMORY_N = 16384
+ACTION_POOL = 2000  # pre-drawn single-env actions, cycled
+VECTOR_ACTION_POOL = 8  # pre-drawn vector-env action batches, cycled
+
+# Targets of the performance issue (stated for a 2-core machine).
+TARGET_SINGLE_VS_CARTPOLE = 1.0  # single env through gymnasium.make, each action mode
+TARGET_VECTOR_4096 = 5e6  # env-steps/s
+TARGET_VECTOR_VS_KERNEL = 0.5  # the env around the physics costs at most as much as the physics
+TARGET_IMPORT_S = 0.5
+TARGET_FIRST_STEP_COLD_S = 5.0
+TARGET_FIRST_STEP_WARM_S = 1.0
+
+
+# Measuring ---------------------------------------------------------------------------------------
+def size_runs(run: Callable[[int], None], budget: float, warmup: float) -> int:
+    """Warm ``run`` up and return the number of calls that takes about ``budget`` seconds.
+
+    The warm-up doubles n until it has run for ``warmup`` seconds (compiling and filling caches on
+    the way); its last round gives the time per call.
+    """
+    n, spent = 1, 0.0
+    while True:
+        start = time.perf_counter()
+        run(n)
+        elapsed = time.perf_counter() - start
+        spent += elapsed
+        if spent >= warmup and elapsed > 0.0:
+            return max(1, round(budget * n / elapsed))
+        n *= 2
+
+
+def timed_rate(run: Callable[[int], None], calls: int) -> float:
+    """Calls per second of one ``run(calls)``."""
+    start = time.perf_counter()
+    run(calls)
+    return calls / (time.perf_counter() - start)
+
+
+def measure(run: Callable[[int], None], budget: float, repeats: int, warmup: float) -> list[float]:
+    """Calls per second of ``run(n)`` (n calls) in each of ``repeats`` timed runs of ~``budget`` s."""
+    calls = size_runs(run, budget, warmup)
+    return [timed_rate(run, calls) for _ in range(repeats)]
+
+
+class Case:
+    """One line of the throughput table: ``run(n)`` makes n calls of ``per_call`` env-steps each."""
+
+    def __init__(
+        self,
+        name: str,
+        run: Callable[[int], None],
+        per_call: int = 1,
+        note: Callable[[], str] | str = "",
+        close: Callable[[], None] | None = None,
+    ) -> None:
+        self.name = name
+        self.run = run
+        self.per_call = per_call
+        self._note = note
+        self.close = close
+        self.rates: list[float] = []  # calls per second, one per timed repeat
+
+    @property
+    def median(self) -> float:
+        """Env-steps per second, median over the repeats."""
+        return statistics.median(self.rates) * self.per_call
+
+    @property
+    def spread(self) -> float:
+        return (max(self.rates) - min(self.rates)) / statistics.median(self.rates)
+
+    @property
+    def note(self) -> str:
+        return self._note() if callable(self._note) else self._note
+
+
+def measure_interleaved(cases: Sequence[Case], budget: float, repeats: int, warmup: float) -> None:
+    """Fill each case's rates: all cases are warmed up and sized, then timed in turn, repeat after
+    repeat, so that a change of load on the machine falls on every case alike and the ratios hold."""
+    calls = [size_runs(case.run, budget, warmup) for case in cases]
+    for _ in range(repeats):
+        for case, n in zip(cases, calls):
+            case.rates.append(timed_rate(case.run, n))
+
+
+def single_case(name: str, env: gym.Env, seed: int = 0) -> Case:
+    """n steps of ``env`` per run, pre-drawn random actions, a reset whenever an episode ends."""
+    env.reset(seed=seed)
+    env.action_space.seed(seed)
+    pool = [env.action_space.sample() for _ in range(ACTION_POOL)]
+    step, reset = env.step, env.reset
+    counts = {"steps": 0, "episodes": 0}
+
+    def run(n: int) -> None:
+        episodes = 0
+        for action in islice(cycle(pool), n):
+            _, _, terminated, truncated, _ = step(action)
+            if terminated or truncated:
+                reset()
+                episodes += 1
+        counts["steps"] += n
+        counts["episodes"] += episodes
+
+    def note() -> str:
+        if not counts["episodes"]:
+            return "no episode ended"
+        return f"episodes of {counts['steps'] / counts['episodes']:.0f} steps on average"
+
+    return Case(name, run, note=note, close=env.close)
+
+
+def vector_case(n: int) -> tuple[Case, float | None]:
+    """The native vector env of ``n`` envs (autoreset inside); also its per-env array bytes."""
+    env = gym.make_vec(HOVER, num_envs=n)
+    env.reset(seed=0)
+    env.action_space.seed(0)
+    pool = [env.action_space.sample() for _ in range(VECTOR_ACTION_POOL)]
+    step = env.step
+
+    def run(calls: int) -> None:
+        for action in islice(cycle(pool), calls):
+            step(action)
+
+    per_env = per_env_array_bytes(env.unwrapped, n) if n > 1 else None
+    note = threads_note(env.unwrapped, n)
+    return Case(f"vector env, N = {n}", run, per_call=n, note=note, close=env.close), per_env
+
+
+def threads_note(vector_env, n: int) -> str:
+    """How many threads the vector env's step kernel runs on, as far as its batch tells."""
+    batch = getattr(vector_env, "_batch", None)
+    blocks = getattr(getattr(batch, "runner", None), "blocks", None)
+    if blocks is not None:
+        return f"kernel on {len(blocks)} thread{'s' if len(blocks) > 1 else ''}"
+    threshold = parallel_min_envs()
+    if threshold is None:
+        return ""
+    return ("parallel" if n >= threshold else "serial") + " kernel"
+
+
+def parallel_min_envs() -> int | None:
+    """The batch size from which the envs split their kernel over the cores, if quadenv says."""
+    for name in ("quadenv.envs.batch", "quadenv._threads"):
+        try:
+            module = importlib.import_module(name)
+        except ImportError:
+            continue
+        if hasattr(module, "PARALLEL_MIN_ENVS"):
+            return int(module.PARALLEL_MIN_ENVS)
+    return None
+
+
+def kernel_case(parallel: bool) -> Case:
+    """One RK4 step of 10 ms per call for KERNEL_N vehicles, arrays preallocated.
+
+    Every vehicle flies torque-free (equal rotor speeds near hover, a small random attitude, no
+    body rates), so the state stays finite however long the benchmark runs.
+    """
+    from quadenv import dynamics
+
+    params = quadenv.QuadParams()
+    rng = np.random.default_rng(0)
+    n = KERNEL_N
+    state = np.zeros((n, 12))
+    state[:, 0:3] = rng.uniform(-1.0, 1.0, (n, 3))
+    state[:, 3:6] = rng.uniform(-0.2, 0.2, (n, 3))
+    omega = np.repeat(params.hover_omega * rng.uniform(0.95, 1.05, (n, 1)), 4, axis=1)
+    model = np.tile(params.as_array(), (n, 1))  # one parameter row per env, as the envs hold them
+    force = np.zeros((1, 3))
+    torque = np.zeros((1, 3))
+    kernel = dynamics.integrate_batch_parallel if parallel else dynamics.integrate_batch
+    # (state, omega, model, force, torque, drag, gyroscopic, h, substeps, method, ...)
+    arguments = (state, omega, model, force, torque, True, True, KERNEL_DT, 1, dynamics.RK4)
+    keywords = {}
+    if parallel:  # the thread pool that splits the batch, made once
+        from quadenv._threads import BlockRunner
+
+        keywords["runner"] = BlockRunner(n)
+
+    def run(calls: int) -> None:
+        for _ in range(calls):
+            kernel(*arguments, **keywords)
+
+    name = "integrate_batch_parallel" if parallel else "integrate_batch"
+    return Case(f"kernel {name}, N = {n}", run, per_call=n, note="RK4, 10 ms, physics only")
+
+
+def per_env_array_bytes(vector_env, n: int) -> float | None:
+    """Bytes per env of the numpy arrays with one row per env held by the vector env and its batch."""
+    holders = [vector_env, getattr(vector_env, "_batch", None)]
+    total = 0
+    for holder in holders:
+        if holder is None:
+            continue
+        for value in vars(holder).values():
+            if isinstance(value, np.ndarray) and value.ndim >= 1 and value.shape[0] == n:
+                total += value.nbytes
+    return total / n if total else None
+
+
+# Fresh processes ---------------------------------------------------------------------------------
+_FIRST_STEP_CHILD = r"""
+import json, sys, time
+pre_import = sys.argv[1] == "1"
+if pre_import:
+    import numpy, gymnasium
+t0 = time.perf_counter()
+import quadenv
+t1 = time.perf_counter()
+import gymnasium as gym
+env = gym.make("quadenv/Hover-v0")
+t2 = time.perf_counter()
+env.reset(seed=0)
+t3 = time.perf_counter()
+env.step(env.action_space.sample())
+t4 = time.perf_counter()
+print(json.dumps({"import": t1 - t0, "make": t2 - t1, "reset": t3 - t2, "step": t4 - t3,
+                  "first_step": t4 - t0}))
+"""
+
+_MEMORY_CHILD = r"""
+import gc, importlib, json, os, sys
+import gymnasium as gym
+import quadenv
+
+def rss():
+    with open("/proc/self/statm") as f:
+        return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
+
+def build(n):
+    env = gym.make_vec("quadenv/Hover-v0", num_envs=n)
+    env.reset(seed=0)
+    action = env.action_space.sample()
+    for _ in range(3):
+        env.step(action)
+    return env
+
+n, threshold = int(sys.argv[1]), int(sys.argv[2])
+build(max(2, threshold)).close()  # load the serial and the parallel kernel before the baseline
+gc.collect()
+small = build(1)
+gc.collect()
+before = rss()
+large = build(n)
+gc.collect()
+after = rss()
+print(json.dumps({"before": before, "after": after, "per_env": (after - before) / (n - 1)}))
+"""
+
+
+def run_child(code: str, args: Sequence[str], cache_dir: str | None = None) -> dict:
+    """Run ``code`` in a fresh interpreter; it prints one JSON line, returned as a dict."""
+    env = dict(os.environ)
+    if cache_dir is not None:
+        env["NUMBA_CACHE_DIR"] = cache_dir
+    out = subprocess.run(
+        [sys.executable, "-c", code, *args], env=env, capture_output=True, text=True, check=False
+    )
+    if out.returncode != 0:
+        raise RuntimeError(f"child process failed:\n{out.stderr}")
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def fresh_process(cold_runs: int, warm_runs: int) -> dict[str, dict | None]:
+    """Median timings of ``import quadenv`` + ``gym.make`` + reset + first step in fresh processes.
+
+    cold: each run with its own empty numba cache directory; warm: runs with the cache the first
+    cold run filled ("own": the same, with numpy and gymnasium imported before the clock starts).
+    With no cold run, the warm runs use the default numba cache as it stands.
+    """
+    results: dict[str, list[dict]] = {"cold": [], "warm": [], "own": []}
+
+    def warm(cache: str | None) -> None:
+        for _ in range(warm_runs):
+            results["warm"].append(run_child(_FIRST_STEP_CHILD, ["0"], cache))
+            results["own"].append(run_child(_FIRST_STEP_CHILD, ["1"], cache))
+
+    if cold_runs == 0:
+        warm(None)
+    for k in range(cold_runs):
+        with tempfile.TemporaryDirectory(prefix="quadenv-numba-") as cache:
+            results["cold"].append(run_child(_FIRST_STEP_CHILD, ["0"], cache))
+            if k == 0:
+                warm(cache)
+    return {
+        kind: {key: statistics.median(r[key] for r in runs) for key in runs[0]} if runs else None
+        for kind, runs in results.items()
+    }
+
+
+# Reporting ---------------------------------------------------------------------------------------
+def cpu_name() -> str:
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
+
+
+def git_revision() -> str:
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    try:
+        rev = subprocess.run(
+            ["git", "-C", root, "rev-parse", "--short", "HEAD"],
+            capture_output=True,
+            text=True,
+            check=True,
+            timeout=5,
+        ).stdout.strip()
+        dirty = subprocess.run(
+            ["git", "-C", root, "status", "--porcelain", "--untracked-files=no"],
+            capture_output=True,
+            text=True,
+            check=True,
+            timeout=5,
+        ).stdout
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+    return rev + (" (modified)" if dirty.strip() else "")
+
+
+def print_machine(pyflyt_version: str | None) -> None:
+    import numba
+
+    print(f"machine: {cpu_name()}, {os.cpu_count()} CPUs, {platform.system()} {platform.release()}")
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    print(f"cores available to this process: {cores}, numba threads: {numba.get_num_threads()}")
+    versions = (
+        f"python {platform.python_version()}, numpy {np.__version__}, gymnasium {gym.__version__},"
+        f" numba {numba.__version__}, quadenv {quadenv.__version__} (git {git_revision()})"
+    )
+    if pyflyt_version:
+        versions += f", PyFlyt {pyflyt_version}"
+    print(versions)
+    if os.environ.get("QUADENV_DISABLE_JIT", "0") not in ("", "0"):
+        print("note: QUADENV_DISABLE_JIT is set, so the physics runs as plain Python")
+    if os.cpu_count() != 2:
+        print("note: the targets are stated for a 2-core machine")
+
+
+def print_table(rows: Sequence[Case], cartpole: float) -> None:
+    print(f"{'benchmark':<44}{'env-steps/s':>14}{'spread':>9}{'x CartPole':>12}  note")
+    for row in rows:
+        print(
+            f"{row.name:<44}{row.median:>14,.0f}{row.spread:>8.0%} {row.median / cartpole:>11.2f}"
+            f"  {row.note}"
+        )
+
+
+def verdict(ok: bool) -> str:
+    return "PASS" if ok else "FAIL"
+
+
+def load_pyflyt() -> tuple[str | None, str | None]:
+    """(PyFlyt's QuadX-Hover env id, PyFlyt's version), or Nones when PyFlyt is not installed."""
+    try:
+        import PyFlyt
+        import PyFlyt.gym_envs
+    except ImportError:
+        return None, None
+    ids = [env_id for env_id in gym.registry if env_id.startswith("PyFlyt/QuadX-Hover")]
+    if not ids:
+        return None, getattr(PyFlyt, "__version__", "unknown")
+    env_id = max(ids, key=lambda i: int(i.rsplit("-v", 1)[1]) if i.rsplit("-v", 1)[1].isdigit() else -1)
+    return env_id, getattr(PyFlyt, "__version__", "unknown")
+
+
+# Main --------------------------------------------------------------------------------------------
+def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--quick", action="store_true", help="tiny budgets, fewer sizes: a smoke run")
+    p.add_argument("--budget", type=float, help="seconds per timed repeat (default 0.5; quick 0.03)")
+    p.add_argument("--repeats", type=int, help="timed repeats per figure, median taken (default 7)")
+    p.add_argument("--warmup", type=float, help="warm-up seconds per figure (default 0.3)")
+    p.add_argument("--sizes", type=int, nargs="+", help=f"vector env sizes (default {VECTOR_SIZES})")
+    p.add_argument(
+        "--cold-runs",
+        type=int,
+        help="fresh processes with an empty numba cache (default 3; 0 skips them)",
+    )
+    p.add_argument("--warm-runs", type=int, help="fresh processes with a filled cache (default 5)")
+    args = p.parse_args(argv)
+    quick = args.quick
+    defaults = {
+        "budget": 0.03 if quick else 0.5,
+        "repeats": 3 if quick else 7,
+        "warmup": 0.02 if quick else 0.3,
+        "sizes": list(QUICK_VECTOR_SIZES if quick else VECTOR_SIZES),
+        "cold_runs": 1 if quick else 3,
+        "warm_runs": 1 if quick else 5,
+    }
+    for key, value in defaults.items():
+        if getattr(args, key) is None:
+            setattr(args, key, value)
+    if args.budget <= 0 or args.warmup < 0 or args.repeats < 1:
+        p.error("--budget must be positive, --warmup non-negative and --repeats at least 1")
+    if any(n < 1 for n in args.sizes):
+        p.error("--sizes must be positive integers")
+    if args.cold_runs < 0 or args.warm_runs < 1:
+        p.error("--cold-runs must be non-negative and --warm-runs at least 1")
+    return args
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = parse_args(argv)
+    pyflyt_id, pyflyt_version = load_pyflyt()
+    print("quadenv throughput benchmark")
+    print_machine(pyflyt_version)
+    print(
+        f"timing: median of {args.repeats} repeats of ~{args.budget:g} s after a {args.warmup:g} s"
+        " warm-up, all cases in turn; random actions drawn beforehand; resets on episode end included"
+    )
+    print()
+
+    # Every case is built first, then all are timed in turn (measure_interleaved).
+    cartpole = single_case("CartPole-v1, gymnasium.make", gym.make("CartPole-v1"))
+    cases = [cartpole, single_case("CartPole-v1, unwrapped", gym.make("CartPole-v1").unwrapped)]
+    if pyflyt_id is not None:
+        cases.append(single_case(f"{pyflyt_id}, gymnasium.make", gym.make(pyflyt_id)))
+    single = [
+        single_case(f"Hover-v0 {mode}, gymnasium.make", gym.make(HOVER, action_mode=mode))
+        for mode in ACTION_MODES
+    ]
+    cases += single
+    cases.append(single_case(f"Hover-v0 {DEFAULT_MODE}, unwrapped", gym.make(HOVER).unwrapped))
+    cases.append(single_case("Checkpoint-v0, gymnasium.make", gym.make(CHECKPOINT)))
+    vector, memory = {}, {}
+    for n in args.sizes:
+        vector[n], memory[n] = vector_case(n)
+        cases.append(vector[n])
+    kernels = [kernel_case(False), kernel_case(True)]
+    cases += kernels
+    measure_interleaved(cases, args.budget, args.repeats, args.warmup)
+    for case in cases:
+        if case.close is not None:
+            case.close()
+    rows = cases
+    print_table(rows, cartpole.median)
+    if pyflyt_id is None:
+        print("PyFlyt QuadX-Hover: skipped (PyFlyt is not installed)")
+    print()
+
+    print("memory per env (vector env, Hover-v0):")
+    for n, per_env in memory.items():
+        if per_env is not None:
+            print(f"  per-env arrays at N = {n}: {per_env:,.0f} B")
+    threshold = parallel_min_envs() or 256
+    rss = run_child(_MEMORY_CHILD, [str(MEMORY_N), str(threshold)])
+    print(
+        f"  resident set growth from N = 1 to N = {MEMORY_N} (fresh process):"
+        f" {rss['per_env']:,.0f} B per env ({(rss['after'] - rss['before']) / 2**20:.1f} MiB)"
+    )
+    print()
+
+    fresh = fresh_process(args.cold_runs, args.warm_runs)
+    print(
+        f"fresh process (median of {args.cold_runs} cold and {args.warm_runs} warm runs; first step ="
+        " import + gym.make + reset + step):"
+    )
+    print(f"  {'':<36}{'import':>9}{'make':>9}{'reset':>9}{'step':>9}{'first step':>12}")
+    labels = {
+        "cold": "cold (empty numba cache)",
+        "warm": "warm (numba cache filled)",
+        "own": "warm, numpy + gymnasium preloaded",
+    }
+    for kind, label in labels.items():
+        t = fresh[kind]
+        if t is None:
+            print(f"  {label:<36}not measured (--cold-runs 0)")
+            continue
+        print(
+            f"  {label:<36}{t['import']:>8.3f}s{t['make']:>8.3f}s{t['reset']:>8.3f}s"
+            f"{t['step']:>8.3f}s{t['first_step']:>11.3f}s"
+        )
+    print()
+
+    print("targets:")
+    worst = min(single, key=lambda r: r.median)
+    ratio = worst.median / cartpole.median
+    print(
+        f"  single env (gymnasium.make, slowest mode) / CartPole-v1: {ratio:.2f}"
+        f" (target >= {TARGET_SINGLE_VS_CARTPOLE:g})  {verdict(ratio >= TARGET_SINGLE_VS_CARTPOLE)}"
+    )
+    best_kernel = max(kernels, key=lambda r: r.median)
+    if 4096 in vector:
+        v = vector[4096].median
+        print(
+            f"  vector env N = 4096 / 5e6 env-steps/s: {v / TARGET_VECTOR_4096:.2f}"
+            f" (target >= 1)  {verdict(v >= TARGET_VECTOR_4096)}"
+        )
+        ratio = v / best_kernel.median
+        print(
+            f"  vector env N = 4096 / {best_kernel.name}: {ratio:.2f}"
+            f" (target >= {TARGET_VECTOR_VS_KERNEL:g})  {verdict(ratio >= TARGET_VECTOR_VS_KERNEL)}"
+        )
+    else:
+        print("  vector env N = 4096: not measured (not in --sizes)")
+    t = fresh["warm"]["import"]
+    print(
+        f"  import quadenv: {t:.3f} s (target < {TARGET_IMPORT_S:g} s)  {verdict(t < TARGET_IMPORT_S)}"
+    )
+    if fresh["cold"] is not None:
+        t = fresh["cold"]["first_step"]
+        print(
+            f"  first step, cold: {t:.2f} s (target < {TARGET_FIRST_STEP_COLD_S:g} s)"
+            f"  {verdict(t < TARGET_FIRST_STEP_COLD_S)}"
+        )
+    t = fresh["warm"]["first_step"]
+    print(
+        f"  first step, warm: {t:.2f} s (target < {TARGET_FIRST_STEP_WARM_S:g} s)"
+        f"  {verdict(t < TARGET_FIRST_STEP_WARM_S)}"
+    )
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,142 @@
+"""The benchmark scripts run and print their tables (their figures are not checked: no timing here)."""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import re
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import quadenv  # noqa: F401
+
+BENCHMARKS = Path(__file__).resolve().parents[1] / "benchmarks"
+TARGET_LINE = re.compile(r"^  .+  (PASS|FAIL)$")
+
+
+def load(name: str):
+    spec = importlib.util.spec_from_file_location(f"_benchmark_{name}", BENCHMARKS / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def target_lines(text: str) -> list[str]:
+    return [line for line in text.split("targets:")[-1].splitlines() if TARGET_LINE.match(line)]
+
+
+@pytest.fixture(scope="module")
+def throughput():
+    return load("throughput")
+
+
+def test_measure_times_equal_runs_after_the_warm_up(throughput):
+    sizes = []
+
+    def run(n):
+        sizes.append(n)
+        sum(range(200 * n))
+
+    rates = throughput.measure(run, budget=0.002, repeats=4, warmup=0.001)
+    assert len(rates) == 4 and all(r > 0 for r in rates)
+    assert len(sizes) >= 5
+    assert len(set(sizes[-4:])) == 1  # every timed repeat runs the same number of calls
+    assert sizes[: len(sizes) - 4] == [2**k for k in range(len(sizes) - 4)]  # the warm-up doubles
+
+
+def test_per_env_array_bytes_counts_only_per_env_rows(throughput):
+    holder = argparse.Namespace(
+        per_env=np.zeros((5, 3)), flags=np.zeros(5, dtype=np.bool_), shared=np.zeros(7), other=[1]
+    )
+    assert throughput.per_env_array_bytes(holder, 5) == 3 * 8 + 1
+
+
+def test_per_env_bytes_of_the_vector_env_hold_state_rotors_and_observation(throughput):
+    env = gym.make_vec("quadenv/Hover-v0", num_envs=8)
+    obs_size = env.single_observation_space.shape[0]
+    # At least the 12-state and 4 rotor speeds (float64) and the float32 observation of each env.
+    assert throughput.per_env_array_bytes(env.unwrapped, 8) >= 12 * 8 + 4 * 8 + obs_size * 4
+    env.close()
+
+
+def test_throughput_main_prints_every_figure(throughput, capsys):
+    argv = [
+        "--quick",
+        "--budget",
+        "0.01",
+        "--repeats",
+        "2",
+        "--warmup",
+        "0.005",
+        "--sizes",
+        "1",
+        "4096",
+        "--cold-runs",
+        "0",
+    ]
+    assert throughput.main(argv) == 0
+    out = capsys.readouterr().out
+    for name in [
+        "CartPole-v1, gymnasium.make",
+        "Checkpoint-v0, gymnasium.make",
+        "Hover-v0 thrust_torque, unwrapped",
+        "vector env, N = 1 ",
+        "vector env, N = 4096",
+        "kernel integrate_batch, N = 4096",
+        "kernel integrate_batch_parallel, N = 4096",
+        "per-env arrays at N = 4096",
+        "resident set growth",
+        "numba threads",
+        *[f"Hover-v0 {mode}, gymnasium.make" for mode in throughput.ACTION_MODES],
+    ]:
+        assert name in out, name
+    assert "PyFlyt" in out  # measured or skipped with a note
+    # single / CartPole, vector / 5e6, vector / kernel, import, first step warm (cold skipped)
+    assert len(target_lines(out)) == 5
+
+
+@pytest.mark.slow
+def test_throughput_quick_run_with_cold_start(throughput, capsys):
+    assert throughput.main(["--quick"]) == 0
+    out = capsys.readouterr().out
+    assert "cold (empty numba cache)" in out
+    assert len(target_lines(out)) == 6
+
+
+@pytest.fixture(scope="module")
+def training():
+    pytest.importorskip("stable_baselines3")
+    return load("training")
+
+
+@pytest.mark.parametrize("adapter", ["QuadSB3VecEnv", "DummyVecEnv"])
+def test_training_clock_counts_every_env_call(training, adapter):
+    args = argparse.Namespace(timesteps=128, rollout=64, batch_size=64)
+    result = training.train_once(adapter, 2, args)
+    assert result["timesteps"] == 128
+    # learn() resets once, then 64 steps of 2 envs, each a step_async and a step_wait.
+    assert result["env_calls"] == 1 + 2 * 64
+    assert 0.0 < result["env"] <= result["wall"]
+
+
+def test_training_main_prints_the_share_table(training, capsys):
+    import torch
+
+    threads = torch.get_num_threads()
+    argv = ["--timesteps", "128", "--rollout", "64", "--num-envs", "1", "2", "--torch-threads", "1"]
+    try:
+        assert training.main(argv) == 0
+    finally:
+        torch.set_num_threads(threads)
+    out = capsys.readouterr().out
+    assert "torch threads 1" in out
+    assert out.count("QuadSB3VecEnv ") == 2 and out.count("DummyVecEnv ") == 2
+    assert len(target_lines(out)) == 2
+
+
+def test_training_rejects_a_rollout_the_envs_do_not_divide(training):
+    with pytest.raises(SystemExit):
+        training.parse_args(["--rollout", "100", "--num-envs", "3"])
