@@ -54,6 +54,47 @@ def _params(params) -> QuadParams:
     return QuadParams.from_dict(params)
 
 
+# The keyword arguments of QuadBatch besides the task: every env takes them.
+CONFIG_KEYS = (
+    "params", "action_mode", "dt", "substeps", "integrator", "include_last_action",
+    "disturbances", "rate_loop", "drag", "gyroscopic", "num_threads",
+)  # fmt: skip
+
+
+class BatchConfig:
+    """The configuration of an env's batch, as read-only attributes: what a controller acting
+    through the env knows (the baselines read these)."""
+
+    _batch: QuadBatch
+
+    @property
+    def params(self) -> QuadParams:
+        """The nominal parameters (the physics may randomise them: ``vehicle_params``)."""
+        return self._batch.params
+
+    @property
+    def action_mode(self) -> str:
+        return self._batch.action_mode
+
+    @property
+    def rate_loop(self) -> act.RateLoop:
+        return self._batch.rate_loop
+
+    @property
+    def dt(self) -> float:
+        """The control period [s]."""
+        return self._batch.dt
+
+    @property
+    def disturbances(self) -> Disturbances:
+        return self._batch.disturbances
+
+    @property
+    def observation_layout(self) -> dict[str, slice]:
+        """Name -> slice of the observation vector."""
+        return dict(self._batch.observation_layout)
+
+
 class QuadBatch:
     """N quadcopters, one task, one configuration (see the env cards for the arguments)."""
 

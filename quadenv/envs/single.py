@@ -9,7 +9,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from quadenv.envs.batch import QuadBatch
+from quadenv.envs.batch import BatchConfig, QuadBatch
 from quadenv.envs.kernel import INVALID_ACTION, J_GOALS
 from quadenv.tasks.checkpoint import CheckpointTask
 from quadenv.tasks.hover import HoverTask
@@ -36,49 +36,44 @@ def make_task(cls, task, task_kwargs: dict):
     return task if isinstance(task, cls) else cls.from_dict(task)
 
 
-class QuadEnv(gym.Env):
+class QuadEnv(BatchConfig, gym.Env):
     """Shared machinery of :class:`HoverEnv` and :class:`CheckpointEnv` (see their env cards)."""
 
     metadata: ClassVar[dict] = {"render_modes": ["rgb_array"], "render_fps": 100}
+    TASK: ClassVar[type]  # the task configuration class of the env
 
-    def __init__(self, task, *, render_mode: str | None = None, **config) -> None:
+    def __init__(
+        self,
+        *,
+        task=None,
+        render_mode: str | None = None,
+        action_mode: str = "thrust_torque",
+        params=None,
+        dt: float = 0.01,
+        substeps: int = 1,
+        integrator: str = "rk4",
+        include_last_action: bool = False,
+        disturbances=None,
+        rate_loop=None,
+        drag: bool = True,
+        gyroscopic: bool = True,
+        **task_kwargs,
+    ) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             modes = self.metadata["render_modes"]
             raise ValueError(f"render_mode must be one of {modes} or None, got {render_mode!r}")
-        self._batch = QuadBatch(1, task, **config)
-        b = self._batch
-        self.task = task
+        self.task = make_task(self.TASK, task, task_kwargs)
+        self._batch = b = QuadBatch(
+            1, self.task, params=params, action_mode=action_mode, dt=dt, substeps=substeps,
+            integrator=integrator, include_last_action=include_last_action,
+            disturbances=disturbances, rate_loop=rate_loop, drag=drag, gyroscopic=gyroscopic,
+        )  # fmt: skip
         self.render_mode = render_mode
         self.metadata = {**self.metadata, "render_fps": round(1.0 / b.dt)}
         self.action_space = spaces.Box(-1.0, 1.0, (4,), np.float32)
         self.observation_space = spaces.Box(-np.inf, np.inf, (b.obs_size,), np.float32)
         self._renderer = None
         self._trail: deque = deque(maxlen=TRAIL_LENGTH)
-
-    # The configuration, for controllers that act through this env (baselines).
-    @property
-    def params(self):
-        return self._batch.params
-
-    @property
-    def action_mode(self) -> str:
-        return self._batch.action_mode
-
-    @property
-    def rate_loop(self):
-        return self._batch.rate_loop
-
-    @property
-    def dt(self) -> float:
-        return self._batch.dt
-
-    @property
-    def disturbances(self):
-        return self._batch.disturbances
-
-    @property
-    def observation_layout(self) -> dict[str, slice]:
-        return dict(self._batch.observation_layout)
 
     @property
     def vehicle_params(self):
@@ -266,29 +261,7 @@ class HoverEnv(QuadEnv):
     * v0: initial release.
     """
 
-    def __init__(
-        self,
-        *,
-        task: HoverTask | dict | None = None,
-        render_mode: str | None = None,
-        action_mode: str = "thrust_torque",
-        params=None,
-        dt: float = 0.01,
-        substeps: int = 1,
-        integrator: str = "rk4",
-        include_last_action: bool = False,
-        disturbances=None,
-        rate_loop=None,
-        drag: bool = True,
-        gyroscopic: bool = True,
-        **task_kwargs,
-    ) -> None:
-        super().__init__(
-            make_task(HoverTask, task, task_kwargs), render_mode=render_mode,
-            action_mode=action_mode, params=params, dt=dt, substeps=substeps, integrator=integrator,
-            include_last_action=include_last_action, disturbances=disturbances,
-            rate_loop=rate_loop, drag=drag, gyroscopic=gyroscopic,
-        )  # fmt: skip
+    TASK = HoverTask
 
 
 class CheckpointEnv(QuadEnv):
@@ -405,26 +378,4 @@ class CheckpointEnv(QuadEnv):
     * v0: initial release.
     """
 
-    def __init__(
-        self,
-        *,
-        task: CheckpointTask | dict | None = None,
-        render_mode: str | None = None,
-        action_mode: str = "thrust_torque",
-        params=None,
-        dt: float = 0.01,
-        substeps: int = 1,
-        integrator: str = "rk4",
-        include_last_action: bool = False,
-        disturbances=None,
-        rate_loop=None,
-        drag: bool = True,
-        gyroscopic: bool = True,
-        **task_kwargs,
-    ) -> None:
-        super().__init__(
-            make_task(CheckpointTask, task, task_kwargs), render_mode=render_mode,
-            action_mode=action_mode, params=params, dt=dt, substeps=substeps, integrator=integrator,
-            include_last_action=include_last_action, disturbances=disturbances,
-            rate_loop=rate_loop, drag=drag, gyroscopic=gyroscopic,
-        )  # fmt: skip
+    TASK = CheckpointTask

@@ -12,6 +12,8 @@ own seed.
 
 from __future__ import annotations
 
+from typing import ClassVar
+
 import numpy as np
 from gymnasium import spaces
 from gymnasium.utils import seeding
@@ -19,7 +21,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from quadenv.envs import kernel as kn
-from quadenv.envs.batch import QuadBatch
+from quadenv.envs.batch import CONFIG_KEYS, BatchConfig, QuadBatch
 from quadenv.envs.single import CheckpointEnv, HoverEnv, check_action, make_task
 from quadenv.tasks.checkpoint import CheckpointTask
 from quadenv.tasks.hover import HoverTask
@@ -28,12 +30,20 @@ from quadenv.tasks.terms import REWARD_TERMS, TERMINATION_REASONS
 _REASONS = np.array(TERMINATION_REASONS, dtype=object)
 
 
-class QuadVectorEnv(VectorEnv):
-    """N independent copies of a quadenv task in one batch (see the env card of the task)."""
+class QuadVectorEnv(BatchConfig, VectorEnv):
+    """N independent copies of a quadenv task in one batch (see the env card of the task).
 
-    def __init__(self, task, num_envs: int, *, max_episode_steps: int | None = None,
+    Takes the arguments of the single env (its env card) and ``num_envs``, ``max_episode_steps``
+    (truncation, counted inside), ``autoreset_mode`` (``NEXT_STEP``, the default, or
+    ``SAME_STEP``) and ``num_threads`` (threads that step a batch of 256 envs or more; default:
+    the cores available).
+    """
+
+    TASK: ClassVar[type]
+
+    def __init__(self, num_envs: int = 1, *, task=None, max_episode_steps: int | None = None,
                  autoreset_mode: str | AutoresetMode = AutoresetMode.NEXT_STEP,
-                 render_mode: str | None = None, **config) -> None:  # fmt: skip
+                 render_mode: str | None = None, **kwargs) -> None:  # fmt: skip
         if render_mode is not None:
             raise ValueError("the vector env does not render; render a single env instead")
         self.autoreset_mode = AutoresetMode(autoreset_mode)
@@ -44,6 +54,8 @@ class QuadVectorEnv(VectorEnv):
             or max_episode_steps < 1
         ):  # fmt: skip
             raise ValueError(f"max_episode_steps must be a positive integer, got {max_episode_steps!r}")
+        config = {k: kwargs.pop(k) for k in CONFIG_KEYS if k in kwargs}
+        task = make_task(self.TASK, task, kwargs)
         self._batch = b = QuadBatch(num_envs, task, **config)
         self.task = task
         self.num_envs = b.num_envs
@@ -63,30 +75,6 @@ class QuadVectorEnv(VectorEnv):
         self._all = np.arange(self.num_envs)
         self._all_true = np.ones(self.num_envs, dtype=np.bool_)
         self._all_true.flags.writeable = False
-
-    @property
-    def params(self):
-        return self._batch.params
-
-    @property
-    def action_mode(self) -> str:
-        return self._batch.action_mode
-
-    @property
-    def rate_loop(self):
-        return self._batch.rate_loop
-
-    @property
-    def dt(self) -> float:
-        return self._batch.dt
-
-    @property
-    def disturbances(self):
-        return self._batch.disturbances
-
-    @property
-    def observation_layout(self) -> dict[str, slice]:
-        return dict(self._batch.observation_layout)
 
     @property
     def state(self) -> np.ndarray:
@@ -230,68 +218,11 @@ class HoverVectorEnv(QuadVectorEnv):
     __doc__ = "Vector version of :class:`quadenv.envs.HoverEnv` (same card).\n" + (
         HoverEnv.__doc__ or ""
     )
-
-    def __init__(
-        self,
-        num_envs: int = 1,
-        *,
-        task: HoverTask | dict | None = None,
-        max_episode_steps: int | None = None,
-        autoreset_mode: str | AutoresetMode = AutoresetMode.NEXT_STEP,
-        render_mode: str | None = None,
-        action_mode: str = "thrust_torque",
-        params=None,
-        dt: float = 0.01,
-        substeps: int = 1,
-        integrator: str = "rk4",
-        include_last_action: bool = False,
-        disturbances=None,
-        rate_loop=None,
-        drag: bool = True,
-        gyroscopic: bool = True,
-        num_threads: int | None = None,
-        **task_kwargs,
-    ) -> None:
-        super().__init__(
-            make_task(HoverTask, task, task_kwargs), num_envs, max_episode_steps=max_episode_steps,
-            autoreset_mode=autoreset_mode, render_mode=render_mode, action_mode=action_mode,
-            params=params, dt=dt, substeps=substeps, integrator=integrator,
-            include_last_action=include_last_action, disturbances=disturbances, rate_loop=rate_loop,
-            drag=drag, gyroscopic=gyroscopic, num_threads=num_threads,
-        )  # fmt: skip
+    TASK = HoverTask
 
 
 class CheckpointVectorEnv(QuadVectorEnv):
     __doc__ = "Vector version of :class:`quadenv.envs.CheckpointEnv` (same card).\n" + (
         CheckpointEnv.__doc__ or ""
     )
-
-    def __init__(
-        self,
-        num_envs: int = 1,
-        *,
-        task: CheckpointTask | dict | None = None,
-        max_episode_steps: int | None = None,
-        autoreset_mode: str | AutoresetMode = AutoresetMode.NEXT_STEP,
-        render_mode: str | None = None,
-        action_mode: str = "thrust_torque",
-        params=None,
-        dt: float = 0.01,
-        substeps: int = 1,
-        integrator: str = "rk4",
-        include_last_action: bool = False,
-        disturbances=None,
-        rate_loop=None,
-        drag: bool = True,
-        gyroscopic: bool = True,
-        num_threads: int | None = None,
-        **task_kwargs,
-    ) -> None:
-        super().__init__(
-            make_task(CheckpointTask, task, task_kwargs), num_envs,
-            max_episode_steps=max_episode_steps, autoreset_mode=autoreset_mode,
-            render_mode=render_mode, action_mode=action_mode, params=params, dt=dt,
-            substeps=substeps, integrator=integrator, include_last_action=include_last_action,
-            disturbances=disturbances, rate_loop=rate_loop, drag=drag, gyroscopic=gyroscopic,
-            num_threads=num_threads,
-        )  # fmt: skip
+    TASK = CheckpointTask
