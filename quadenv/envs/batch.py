@@ -202,7 +202,7 @@ class QuadBatch:
         return (self.fbuf[rows], self.ibuf[rows], self.action[rows], model, self.nominal,
                 self.fconf, self.iconf, force, self.goals[rows], self.obs[rows])  # fmt: skip
 
-    _VIEWS = ("state", "rotor", "reward", "terms", "goal_index", "code", "active")
+    _VIEWS = ("state", "rotor", "reward", "terms", "goal_index", "code", "active", "_row0")
 
     def _bind_views(self) -> None:
         self.state = self.fbuf[:, kn.B_STATE : kn.B_STATE + 12]
@@ -212,6 +212,8 @@ class QuadBatch:
         self.goal_index = self.ibuf[:, kn.J_GOAL]
         self.code = self.ibuf[:, kn.J_CODE]
         self.active = self.ibuf[:, kn.J_ACTIVE]
+        # env 0's rows, for the single env's per-step info without re-slicing
+        self._row0 = (self.fbuf[0, : kn.B_ROTOR + 4], self.fbuf[0, _TERMS], self.ibuf[0])
 
     def __getstate__(self) -> dict:
         # pickle would turn the views into copies; they are rebuilt on load
@@ -346,13 +348,14 @@ class QuadBatch:
         drag = self.model[:, [_IDX["Ax"], _IDX["Ay"], _IDX["Az"]]]
         np.multiply(drag, air, out=self.force)  # the drag of Eq. 21 on the air-relative velocity
 
-    def step(self, actions) -> None:
+    def step(self, actions=None) -> None:
         """Advance the active envs by one control period; fills obs, reward, terms, code.
 
         ``actions`` (N, 4) must be finite (the callers check); a non-finite one leaves its env
         unchanged with code ``INVALID_ACTION``.
         """
-        self.action[...] = actions
+        if actions is not None:  # else the caller has filled self.action
+            self.action[...] = actions
         if self._has_wind:
             self._update_wind()
         if self.runner.parallel:
@@ -369,22 +372,22 @@ class QuadBatch:
         randomisation or a disturbance motor lag)."""
         return QuadParams(**dict(zip(MODEL_FIELDS, self.model[i].tolist())))
 
-    # Per-env info ----------------------------------------------------------------------------
-    def info(self, i: int) -> dict:
-        """The info dict of env i after its last reset or step."""
-        row = self.fbuf[i]
-        physical = row[: kn.B_ROTOR + 4].copy()  # one copy; the entries are views of it
+    # The single env's info --------------------------------------------------------------------
+    def info(self) -> dict:
+        """The info dict of env 0 after its last reset or step (the single env's)."""
+        physical, terms, meta = self._row0
+        physical = physical.copy()  # one copy; the entries are views of it
         info = {
             "state": physical[kn.B_STATE : kn.B_STATE + 12],
             "rotor_speeds": physical[kn.B_ROTOR : kn.B_ROTOR + 4],
-            "reward_terms": dict(zip(REWARD_TERMS, row[_TERMS].tolist())),
+            "reward_terms": dict(zip(REWARD_TERMS, terms.tolist())),
         }
-        code = int(self.ibuf[i, kn.J_CODE])
-        if code != kn.RUNNING:
+        code = int(meta[kn.J_CODE])
+        if code:
             info["termination_reason"] = TERMINATION_REASONS[code]
         if self.is_checkpoint:
-            info["checkpoint_index"] = int(self.goal_index[i])
+            info["checkpoint_index"] = int(meta[kn.J_GOAL])
             info["is_success"] = code == kn.SUCCESS
         if self._has_wind:
-            info["wind_force"] = self.force[i].copy()
+            info["wind_force"] = self.force[0].copy()
         return info

@@ -92,21 +92,26 @@ class QuadEnv(BatchConfig, gym.Env):
         b.observe(np.zeros(1, dtype=np.int64))
         self._trail.clear()
         self._trail.append(b.state[0, 0:3].copy())
-        return b.obs[0].copy(), b.info(0)
+        return b.obs[0].copy(), b.info()
 
     def step(self, action):
         b = self._batch
-        array = np.asarray(action, dtype=np.float64)
-        if array.shape != (4,):
-            raise ValueError(f"action must have shape (4,), got shape {array.shape}: {action!r}")
+        if type(action) is not np.ndarray or action.shape != (4,) or action.dtype.kind != "f":
+            action = check_action(action, (4,))  # raises for a wrong shape
         if b.draws_per_step:  # validate before any random draw, so a bad action changes nothing
-            check_action(array, (4,))
-        b.step(array)
-        if b.code[0] == INVALID_ACTION:  # the kernel left the env unchanged
-            raise ValueError(f"action must be finite, got {action!r}")
+            check_action(action, (4,))
+        b.action[0] = action
+        b.step()
+        info = b.info()
+        if "termination_reason" in info:
+            if b.code[0] == INVALID_ACTION:  # the kernel left the env unchanged
+                raise ValueError(f"action must be finite, got {action!r}")
+            terminated = True
+        else:
+            terminated = False
         if self.render_mode is not None:
             self._trail.append(b.state[0, 0:3].copy())
-        return b.obs[0].copy(), float(b.reward[0]), bool(b.code[0] != 0), False, b.info(0)
+        return b.obs[0].copy(), float(b.reward[0]), terminated, False, info
 
     def render(self):
         if self.render_mode is None:
