@@ -36,7 +36,8 @@ class QuadVectorEnv(BatchConfig, VectorEnv):
     Takes the arguments of the single env (its env card) and ``num_envs``, ``max_episode_steps``
     (truncation, counted inside), ``autoreset_mode`` (``NEXT_STEP``, the default, or
     ``SAME_STEP``) and ``num_threads`` (threads that step a batch of 256 envs or more; default:
-    the cores available).
+    the cores available). ``reset(seed=s)`` seeds env i with ``s + i``: env i then follows a single
+    env made with the same arguments and seeded ``s + i``, step for step, through its autoresets.
     """
 
     TASK: ClassVar[type]
