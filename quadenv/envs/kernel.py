@@ -136,7 +136,7 @@ def _write_observation(obs, i, s, R, goal, nxt, progress, a, task, last_action):
             obs[i, n + 15 + j] = a[j]
 
 
-@njit
+@njit(inline="always")
 def _physics(s0, w0, a, prm, nom, force, mode, substeps, method, drag, gyro, h, gain, rate_max):
     """One control period of one env: the action's rotor command, then ``substeps`` physics steps
     (the rate loop, in ``thrust_rates`` mode, at each of them). Returns (state, rotor speeds)."""
@@ -153,7 +153,7 @@ def _physics(s0, w0, a, prm, nom, force, mode, substeps, method, drag, gyro, h, 
     return s, w
 
 
-@njit
+@njit(inline="always")
 def _outcome(s, R, lo, hi, cos_tilt, goal, prev_dist, reach, is_last):
     """Termination code, distance to the goal, progress and whether the goal was reached."""
     c = RUNNING
@@ -170,7 +170,7 @@ def _outcome(s, R, lo, hi, cos_tilt, goal, prev_dist, reach, is_last):
     return c, dist, prev_dist - dist, reached
 
 
-@njit
+@njit(inline="always")
 def _terms(weights, dist, progress, reached, R, s, a, a_hover, crashed):
     """The weighted reward terms (an 8-tuple in REWARD_TERMS order)."""
     effort = 0.0
