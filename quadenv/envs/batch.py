@@ -183,6 +183,7 @@ class QuadBatch:
         self._has_wind = self.disturbances.has_wind
         self._noise = self.disturbances.observation_noise_std > 0.0
         self._gusts = self.disturbances.gust_std > 0.0
+        self._randomises = self.disturbances.randomises
         self._hover_rotors = np.full(4, self.params.hover_omega)
         self._start_half = task.start.half_widths
         self._fixed_goals = None  # (goals, lo, hi, start centre) when every episode has the same
@@ -284,13 +285,18 @@ class QuadBatch:
             return
         goals, lo, hi, center = self._fixed_goals
         starts = np.empty((len(index), 12))
-        for row, i in enumerate(index):
-            rng = self.rngs[i]
-            starts[row] = rng.uniform(-1.0, 1.0, 12)
-            if self.disturbances.randomises:
-                self._draw_model(int(i), rng)
-            if self._gusts:
-                self.gust[i] = self.disturbances.gust_std * rng.standard_normal(3)
+        rngs = self.rngs
+        if self._randomises or self._gusts:
+            for row, i in enumerate(index):
+                rng = rngs[i]
+                starts[row] = rng.uniform(-1.0, 1.0, 12)
+                if self._randomises:
+                    self._draw_model(int(i), rng)
+                if self._gusts:
+                    self.gust[i] = self.disturbances.gust_std * rng.standard_normal(3)
+        else:
+            for row, i in enumerate(index):
+                starts[row] = rngs[i].uniform(-1.0, 1.0, 12)
         starts = center + self._start_half * starts
         f = self.fbuf
         f[index, kn.B_STATE : kn.B_STATE + 12] = starts
@@ -308,7 +314,7 @@ class QuadBatch:
     def _begin(self, i, rng, goals, start, lo, hi) -> None:
         """Write env i's new episode (after the course and start draws, so that the draws keep
         their order: course, start, vehicle parameters, gusts)."""
-        if self.disturbances.randomises:
+        if self._randomises:
             self._draw_model(i, rng)
         row = self.fbuf[i]
         row[kn.B_STATE : kn.B_STATE + 12] = start
