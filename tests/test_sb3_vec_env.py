@@ -52,3 +52,27 @@ def test_rejects_next_step_vector_env():
     venv = gym.make_vec("quadenv/Hover-v0", num_envs=2).unwrapped
     with pytest.raises(ValueError, match="SAME_STEP"):
         QuadSB3VecEnv(venv)
+
+
+def make_hover():
+    return gym.make("quadenv/Hover-v0", max_episode_steps=10)
+
+
+def test_subproc_vec_env_runs_the_envs_in_other_processes():
+    """The env constructors pickle to fresh worker processes (spawn) and the envs step there."""
+    from stable_baselines3.common.vec_env import SubprocVecEnv
+
+    workers = SubprocVecEnv([make_hover, make_hover], start_method="spawn")
+    local = DummyVecEnv([make_hover, make_hover])
+    try:
+        workers.seed(7)
+        local.seed(7)
+        np.testing.assert_array_equal(workers.reset(), local.reset())
+        act = np.full((2, 4), 0.1, dtype=np.float32)
+        for _ in range(12):
+            o1, r1, d1, _ = workers.step(act)
+            o2, r2, d2, _ = local.step(act)
+            np.testing.assert_array_equal(o1, o2)
+            np.testing.assert_array_equal(d1, d2)
+    finally:
+        workers.close()
