@@ -250,7 +250,7 @@ class QuadBatch:
         self.rngs[i] = rng
         if not options and self._fixed_goals is not None:  # the common case, on the hot path
             goals, lo, hi, center = self._fixed_goals
-            start = center + self._start_half * rng.uniform(-1.0, 1.0, 12)
+            start = center + self._start_half * (2.0 * rng.random(12) - 1.0)
             self._begin(i, rng, goals, start, lo, hi)
             return
         options = dict(options or {})
@@ -289,15 +289,15 @@ class QuadBatch:
         if self._randomises or self._gusts:
             for row, i in enumerate(index):
                 rng = rngs[i]
-                starts[row] = rng.uniform(-1.0, 1.0, 12)
+                rng.random(out=starts[row])
                 if self._randomises:
                     self._draw_model(int(i), rng)
                 if self._gusts:
                     self.gust[i] = self.disturbances.gust_std * rng.standard_normal(3)
         else:
             for row, i in enumerate(index):
-                starts[row] = rngs[i].uniform(-1.0, 1.0, 12)
-        starts = center + self._start_half * starts
+                rngs[i].random(out=starts[row])
+        starts = center + self._start_half * (2.0 * starts - 1.0)
         f = self.fbuf
         f[index, kn.B_STATE : kn.B_STATE + 12] = starts
         f[index, kn.B_ROTOR : kn.B_ROTOR + 4] = self._hover_rotors

@@ -70,7 +70,7 @@ class StartDistribution:
     def sample(self, rng: np.random.Generator, position) -> np.ndarray:
         """A 12-state around ``position``, at rest and at yaw 0 but for the perturbation (one draw
         of 12 uniforms from ``rng``)."""
-        s = self.half_widths * rng.uniform(-1.0, 1.0, 12)
+        s = self.half_widths * (2.0 * rng.random(12) - 1.0)
         s[0:3] += np.asarray(position, dtype=np.float64)
         return s
 
