@@ -166,12 +166,26 @@ def single_case(name: str, env: gym.Env, seed: int = 0) -> Case:
     return Case(name, run, note=note, close=env.close)
 
 
-def vector_case(n: int) -> tuple[Case, float | None]:
-    """The native vector env of ``n`` envs (autoreset inside); also its per-env array bytes."""
+def vector_case(n: int, near_hover: bool = False) -> tuple[Case, float | None]:
+    """The native vector env of ``n`` envs (autoreset inside); also its per-env array bytes.
+
+    Random actions end an episode every ~56 steps, so autoresets weigh in; ``near_hover`` flies
+    the hover action plus small noise instead, episodes run to their time limit, as a trained
+    policy's do.
+    """
     env = gym.make_vec(HOVER, num_envs=n)
     env.reset(seed=0)
     env.action_space.seed(0)
-    pool = [env.action_space.sample() for _ in range(VECTOR_ACTION_POOL)]
+    if near_hover:
+        from quadenv.actions import encode_thrust_torque
+
+        p = quadenv.QuadParams()
+        hover = encode_thrust_torque([p.hover_thrust, 0.0, 0.0, 0.0], p)
+        rng = np.random.default_rng(0)
+        pool = [(hover + rng.normal(0.0, 0.01, (n, 4))).astype(np.float32)
+                for _ in range(VECTOR_ACTION_POOL)]  # fmt: skip
+    else:
+        pool = [env.action_space.sample() for _ in range(VECTOR_ACTION_POOL)]
     step = env.step
 
     def run(calls: int) -> None:
@@ -180,7 +194,8 @@ def vector_case(n: int) -> tuple[Case, float | None]:
 
     per_env = per_env_array_bytes(env.unwrapped, n) if n > 1 else None
     note = threads_note(env.unwrapped, n)
-    return Case(f"vector env, N = {n}", run, per_call=n, note=note, close=env.close), per_env
+    name = f"vector env, N = {n}" + (", near-hover actions" if near_hover else "")
+    return Case(name, run, per_call=n, note=note, close=env.close), per_env
 
 
 def threads_note(vector_env, n: int) -> str:
@@ -488,6 +503,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     for n in args.sizes:
         vector[n], memory[n] = vector_case(n)
         cases.append(vector[n])
+    if 4096 in args.sizes:
+        cases.append(vector_case(4096, near_hover=True)[0])
     kernels = [kernel_case(False), kernel_case(True)]
     cases += kernels
     measure_interleaved(cases, args.budget, args.repeats, args.warmup)
