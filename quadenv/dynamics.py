@@ -311,7 +311,8 @@ def step(
     """
     if method not in INTEGRATORS:
         raise ValueError(f"method must be one of {INTEGRATORS}, got {method!r}")
-    if not (isinstance(dt, (int, float, np.floating)) and math.isfinite(dt) and dt > 0):
+    numeric = isinstance(dt, (int, float, np.integer, np.floating)) and not isinstance(dt, bool)
+    if not (numeric and math.isfinite(dt) and dt > 0):
         raise ValueError(f"dt must be a positive finite number, got {dt!r}")
     if isinstance(substeps, bool) or not isinstance(substeps, (int, np.integer)) or substeps < 1:
         raise ValueError(f"substeps must be a positive integer, got {substeps!r}")

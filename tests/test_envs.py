@@ -309,3 +309,13 @@ def test_thrust_rates_mode_tracks_rate_set_point():
         _, _, _, _, info = env.step(action)
     # the yaw loop is a first-order lag of 100 ms: after 0.6 s it is within e^-6 of its set-point
     assert info["state"][11] == pytest.approx(0.5 * rate_max[2], rel=0.01)
+
+
+def test_dt_must_be_a_number_of_seconds():
+    with pytest.raises(ValueError, match="dt"):
+        gym.make("quadenv/Hover-v0", dt=True)
+    env = gym.make("quadenv/Hover-v0", dt=np.float64(0.02))
+    assert env.unwrapped.dt == 0.02 and env.unwrapped.metadata["render_fps"] == 50
+    with pytest.raises(ValueError, match="dt"):
+        quadenv.step(np.zeros(12), np.full(4, 600.0), True)
+    quadenv.step(np.zeros(12), np.full(4, 600.0), np.int64(1))

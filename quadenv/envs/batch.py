@@ -117,7 +117,8 @@ class QuadBatch:
     ) -> None:
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
             raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
-        if not (isinstance(dt, (int, float)) and np.isfinite(dt) and dt > 0):
+        numeric = isinstance(dt, (int, float, np.integer, np.floating)) and not isinstance(dt, bool)
+        if not (numeric and np.isfinite(dt) and dt > 0):
             raise ValueError(f"dt must be a positive number of seconds, got {dt!r}")
         if isinstance(substeps, bool) or not isinstance(substeps, (int, np.integer)) or substeps < 1:
             raise ValueError(f"substeps must be a positive integer, got {substeps!r}")
