@@ -26,11 +26,16 @@ from __future__ import annotations
 
 import os
 import platform
+import sys
 import time
 
 import numpy as np
 
 import quadenv
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))  # the sibling helper module
+from machine import cpu_name
+
 from quadenv import lagrange
 from quadenv.actions import encode_rotor_speeds
 from quadenv.dynamics import step
@@ -141,17 +146,6 @@ def wall_time_per_call(batch, method, substeps, params, repeats):
             step(states, omega, CONTROL_DT, params, method=method, substeps=substeps)
         samples.append((time.perf_counter() - start) / repeats)
     return min(samples)
-
-
-def cpu_name() -> str:
-    try:
-        with open("/proc/cpuinfo") as f:
-            for line in f:
-                if line.startswith("model name"):
-                    return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine()
 
 
 def main() -> None:

@@ -47,6 +47,9 @@ import numpy as np
 
 import quadenv
 
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))  # the sibling helper module
+from machine import cpu_name
+
 HOVER = "quadenv/Hover-v0"
 CHECKPOINT = "quadenv/Checkpoint-v0"
 ACTION_MODES = ("rotor_speeds", "thrust_torque", "thrust_rates")
@@ -361,17 +364,6 @@ def fresh_process(cold_runs: int, warm_runs: int) -> dict[str, dict | None]:
 
 
 # Reporting ---------------------------------------------------------------------------------------
-def cpu_name() -> str:
-    try:
-        with open("/proc/cpuinfo") as f:
-            for line in f:
-                if line.startswith("model name"):
-                    return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine()
-
-
 def git_revision() -> str:
     root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     try:

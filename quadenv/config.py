@@ -83,6 +83,15 @@ def check_vector(name: str, value, size: int = 3) -> tuple[float, ...]:
     return tuple(float(v) for v in array)
 
 
+def check_count(name: str, value) -> int:
+    """A positive integer (numpy integers too, booleans not); ``ValueError`` naming ``name``."""
+    import numpy as np
+
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
+        raise ValueError(f"{name} must be a positive integer, got {value!r}")
+    return int(value)
+
+
 def check_number(name: str, value, *, low: float | None = None, high: float | None = None,
                  low_open: bool = False) -> float:  # fmt: skip
     """A finite float within bounds; ``ValueError`` naming ``name`` otherwise."""

@@ -28,6 +28,7 @@ import math
 import numpy as np
 
 from quadenv._jit import njit
+from quadenv.config import check_count, check_number
 from quadenv.params import AX, AY, AZ, I_M, IXX, IYY, IZZ, MOTOR_TAU, G, M, QuadParams
 from quadenv.rotors import (
     as_batch,
@@ -311,11 +312,8 @@ def step(
     """
     if method not in INTEGRATORS:
         raise ValueError(f"method must be one of {INTEGRATORS}, got {method!r}")
-    numeric = isinstance(dt, (int, float, np.integer, np.floating)) and not isinstance(dt, bool)
-    if not (numeric and math.isfinite(dt) and dt > 0):
-        raise ValueError(f"dt must be a positive finite number, got {dt!r}")
-    if isinstance(substeps, bool) or not isinstance(substeps, (int, np.integer)) or substeps < 1:
-        raise ValueError(f"substeps must be a positive integer, got {substeps!r}")
+    dt = check_number("dt", dt, low=0.0, low_open=True)
+    substeps = check_count("substeps", substeps)
     state, single, omega, model, force, torque = _inputs(state, omega, params, force, torque)
     if np.any(model[:, MOTOR_TAU] > 0.0):
         raise ValueError(

@@ -11,7 +11,7 @@ import numpy as np
 
 from quadenv import actions as act
 from quadenv._threads import BlockRunner
-from quadenv.config import from_mapping
+from quadenv.config import check_count, check_number, from_mapping
 from quadenv.disturbances import Disturbances
 from quadenv.envs import kernel as kn
 from quadenv.params import MODEL_FIELDS, QuadParams
@@ -115,13 +115,9 @@ class QuadBatch:
         gyroscopic: bool = True,
         num_threads: int | None = None,
     ) -> None:
-        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
-            raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
-        numeric = isinstance(dt, (int, float, np.integer, np.floating)) and not isinstance(dt, bool)
-        if not (numeric and np.isfinite(dt) and dt > 0):
-            raise ValueError(f"dt must be a positive number of seconds, got {dt!r}")
-        if isinstance(substeps, bool) or not isinstance(substeps, (int, np.integer)) or substeps < 1:
-            raise ValueError(f"substeps must be a positive integer, got {substeps!r}")
+        num_envs = check_count("num_envs", num_envs)
+        dt = check_number("dt", dt, low=0.0, low_open=True)
+        substeps = check_count("substeps", substeps)
         if integrator not in ("rk4", "euler"):
             raise ValueError(f"integrator must be 'rk4' or 'euler', got {integrator!r}")
         self.num_envs = n = int(num_envs)
