@@ -23,17 +23,16 @@ controller running at the step rate would hold them.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from quadenv._jit import njit
 from quadenv.config import check_count, check_number
-from quadenv.params import AX, AY, AZ, I_M, IXX, IYY, IZZ, MOTOR_TAU, G, M, QuadParams
+from quadenv.params import AX, AY, AZ, I_M, IXX, IYY, IZZ, MODEL_SIZE, MOTOR_TAU, G, M, QuadParams
 from quadenv.rotors import (
     as_batch,
     as_model,
     check_omega,
+    lag_factors,
     load_params,
     rotor_inertia_yaw_torque,
     rotor_lag,
@@ -44,13 +43,52 @@ INTEGRATORS = ("rk4", "euler")
 RK4, EULER = 0, 1
 
 
+# sin and cos on [-pi/4, pi/4]: fdlibm's minimax polynomials (__kernel_sin, __kernel_cos), after a
+# Cody-Waite reduction by pi/2 in three parts (exact products k * _PIO2_1 up to |k| = 2^20).
+_TWO_OVER_PI = 0.63661977236758134308
+_PIO2_1, _PIO2_2, _PIO2_3 = (
+    1.57079632673412561417e00,
+    6.07710050630396597660e-11,
+    2.02226624871116645580e-21,
+)
+_S1, _S2, _S3 = -1.66666666666666324348e-01, 8.33333333332248946124e-03, -1.98412698298579493134e-04
+_S4, _S5, _S6 = 2.75573137070700676789e-06, -2.50507602534068634195e-08, 1.58969099521155010221e-10
+_C1, _C2, _C3 = 4.16666666666666019037e-02, -1.38888888888741095749e-03, 2.48015872894767294178e-05
+_C4, _C5, _C6 = -2.75573143513906633035e-07, 2.08757232129817482790e-09, -1.13596475577881948265e-11
+
+
+@njit(inline="always")
+def sincos(x):
+    """(sin x, cos x), written as branch-free arithmetic so that the compiler vectorises it.
+
+    The C library's sin and cos are calls that stop a loop over envs from running several envs per
+    instruction; this version does (docs/performance.md). It agrees with them to 2.3e-16
+    (absolute; tested) for |x| < 1.6e6 rad, where the reduction is exact, and gives NaN for a
+    non-finite x, as they do.
+    """
+    k = np.rint(x * _TWO_OVER_PI)  # x = k pi/2 + r, |r| <= pi/4
+    r = ((x - k * _PIO2_1) - k * _PIO2_2) - k * _PIO2_3
+    z = r * r
+    s = r + r * z * (_S1 + z * (_S2 + z * (_S3 + z * (_S4 + z * (_S5 + z * _S6)))))
+    c = 1.0 - 0.5 * z + z * z * (_C1 + z * (_C2 + z * (_C3 + z * (_C4 + z * (_C5 + z * _C6)))))
+    # the quadrant's swaps and signs as exact multiplications by 0 and +-1, not branches: that
+    # keeps the function one basic block (fast to compile, and it vectorises)
+    q = k - 4.0 * np.floor(0.25 * k)  # quadrant, 0..3
+    odd = q - 2.0 * np.floor(0.5 * q)  # 1 in quadrants 1 and 3: sin and cos swap
+    sin_r = (1.0 - odd) * s + odd * c
+    cos_r = (1.0 - odd) * c + odd * s
+    sin_sign = 1.0 - 2.0 * np.floor(0.5 * q)  # - in quadrants 2, 3
+    cos_sign = 1.0 - 2.0 * np.floor(0.5 * (q + 1.0 - 4.0 * np.floor(0.25 * (q + 1.0))))  # - in 1, 2
+    return sin_sign * sin_r, cos_sign * cos_r
+
+
 @njit(inline="always")
 def sincos_angles(s):
     """(sin phi, cos phi, sin theta, cos theta, sin psi, cos psi) of a state."""
-    return (
-        math.sin(s[3]), math.cos(s[3]), math.sin(s[4]), math.cos(s[4]),
-        math.sin(s[5]), math.cos(s[5]),
-    )  # fmt: skip
+    s_phi, c_phi = sincos(s[3])
+    s_the, c_the = sincos(s[4])
+    s_psi, c_psi = sincos(s[5])
+    return s_phi, c_phi, s_the, c_the, s_psi, c_psi
 
 
 @njit(inline="always")
@@ -87,79 +125,21 @@ def derivative_sc(s, sc, w, w_dot, prm, force, torque, drag, gyroscopic):
     ax = thrust_m * (c_psi * s_the * c_phi + s_psi * s_phi) + force[0] / m
     ay = thrust_m * (s_psi * s_the * c_phi - c_psi * s_phi) + force[1] / m
     az = thrust_m * (c_the * c_phi) - prm[G] + force[2] / m
-    if drag:
-        ax -= prm[AX] * vx / m
-        ay -= prm[AY] * vy / m
-        az -= prm[AZ] * vz / m
+    # the switches as factors 0 or 1 (exact), not branches: one basic block compiles fast
+    on_drag = 1.0 if drag else 0.0
+    ax -= on_drag * (prm[AX] * vx / m)
+    ay -= on_drag * (prm[AY] * vy / m)
+    az -= on_drag * (prm[AZ] * vz / m)
     # Eq. 11: Euler's equations with the rotor gyroscopic torque
     ixx, iyy, izz = prm[IXX], prm[IYY], prm[IZZ]
-    gx = 0.0
-    gy = 0.0
-    if gyroscopic:
-        w_gamma = w[0] - w[1] + w[2] - w[3]
-        gx = prm[I_M] * q * w_gamma  # Gamma = I_M (nu x e_z) omega_Gamma = I_M (q, -p, 0) omega_Gamma
-        gy = -prm[I_M] * p * w_gamma
+    # Gamma = I_M (nu x e_z) omega_Gamma = I_M (q, -p, 0) omega_Gamma
+    w_gamma = (1.0 if gyroscopic else 0.0) * (w[0] - w[1] + w[2] - w[3])
+    gx = prm[I_M] * q * w_gamma
+    gy = -prm[I_M] * p * w_gamma
     p_dot = ((iyy - izz) * q * r - gx + tau_phi + torque[0]) / ixx
     q_dot = ((izz - ixx) * p * r - gy + tau_theta + torque[1]) / iyy
     r_dot = ((ixx - iyy) * p * q + tau_psi + torque[2]) / izz
     return (vx, vy, vz, phi_dot, theta_dot, psi_dot, ax, ay, az, p_dot, q_dot, r_dot)
-
-
-@njit(inline="always")
-def _axpy(x, h, k):
-    """x + h k for 12-tuples."""
-    return (
-        x[0] + h * k[0], x[1] + h * k[1], x[2] + h * k[2], x[3] + h * k[3],
-        x[4] + h * k[4], x[5] + h * k[5], x[6] + h * k[6], x[7] + h * k[7],
-        x[8] + h * k[8], x[9] + h * k[9], x[10] + h * k[10], x[11] + h * k[11],
-    )  # fmt: skip
-
-
-@njit(inline="always")
-def _rk4_sum(x, h, k1, k2, k3, k4):
-    """x + h/6 (k1 + 2 k2 + 2 k3 + k4) for 12-tuples."""
-    c = h / 6.0
-    return (
-        x[0] + c * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0]),
-        x[1] + c * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1]),
-        x[2] + c * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2]),
-        x[3] + c * (k1[3] + 2.0 * k2[3] + 2.0 * k3[3] + k4[3]),
-        x[4] + c * (k1[4] + 2.0 * k2[4] + 2.0 * k3[4] + k4[4]),
-        x[5] + c * (k1[5] + 2.0 * k2[5] + 2.0 * k3[5] + k4[5]),
-        x[6] + c * (k1[6] + 2.0 * k2[6] + 2.0 * k3[6] + k4[6]),
-        x[7] + c * (k1[7] + 2.0 * k2[7] + 2.0 * k3[7] + k4[7]),
-        x[8] + c * (k1[8] + 2.0 * k2[8] + 2.0 * k3[8] + k4[8]),
-        x[9] + c * (k1[9] + 2.0 * k2[9] + 2.0 * k3[9] + k4[9]),
-        x[10] + c * (k1[10] + 2.0 * k2[10] + 2.0 * k3[10] + k4[10]),
-        x[11] + c * (k1[11] + 2.0 * k2[11] + 2.0 * k3[11] + k4[11]),
-    )
-
-
-@njit
-def integrate(s, w0, w_cmd, prm, force, torque, drag, gyroscopic, h, substeps, method):
-    """One env's state s (12-tuple) after ``substeps`` steps of length h; returns (state, rotors).
-
-    The rotors start at w0 and follow the held command w_cmd through the exact first-order lag
-    (:func:`quadenv.rotors.rotor_lag`; at once with motor_tau = 0), evaluated at each stage's own
-    time, so the scheme keeps its order with the lag on. method: ``RK4`` (classical fourth order)
-    or ``EULER`` (explicit, the paper's).
-    """
-    w = w0
-    for _ in range(substeps):
-        wa, da = rotor_lag(w, w_cmd, prm, 0.0)
-        k1 = derivative(s, wa, da, prm, force, torque, drag, gyroscopic)
-        if method == EULER:
-            s = _axpy(s, h, k1)
-            w, _ = rotor_lag(w, w_cmd, prm, h)
-            continue
-        wb, db = rotor_lag(w, w_cmd, prm, 0.5 * h)
-        k2 = derivative(_axpy(s, 0.5 * h, k1), wb, db, prm, force, torque, drag, gyroscopic)
-        k3 = derivative(_axpy(s, 0.5 * h, k2), wb, db, prm, force, torque, drag, gyroscopic)
-        wc, dc = rotor_lag(w, w_cmd, prm, h)
-        k4 = derivative(_axpy(s, h, k3), wc, dc, prm, force, torque, drag, gyroscopic)
-        s = _rk4_sum(s, h, k1, k2, k3, k4)
-        w = wc
-    return s, w
 
 
 @njit(inline="always")
@@ -175,6 +155,168 @@ def load_state(A, i):
 def store_state(A, i, s):
     for j in range(12):
         A[i, j] = s[j]
+
+
+# The integrators run over blocks of up to BLOCK envs laid out as structure of arrays: quantity r
+# of the block's env c is ``work[r * BLOCK + c]`` of a flat work array of W_SIZE * BLOCK floats
+# (flat, with a constant row length, so that the compiler sees that rows never overlap). Each RK4
+# stage is one loop over the block's envs that evaluates :func:`derivative` once per env on
+# contiguous rows, so the compiler evaluates several envs per instruction (SIMD;
+# docs/performance.md). The arithmetic is the textbook scheme, in this order:
+# k_i = f(x_i), x_1 = s, x_2 = s + h/2 k_1, x_3 = s + h/2 k_2, x_4 = s + h k_3,
+# s' = s + h/6 (((k_1 + 2 k_2) + 2 k_3) + k_4); Euler: s' = s + h k_1.
+BLOCK = 64
+W_STATE = 0  # 12, the state at the start of the step
+W_ROTOR = 12  # 4, rotor speeds at the start of the step [rad/s]
+W_CMD = 16  # 4, the held rotor command [rad/s]
+W_PARAMS = 20  # MODEL_SIZE, the env's parameters (MODEL_FIELDS order)
+W_FORCE = W_PARAMS + MODEL_SIZE  # 3, external force [N, inertial]
+W_TORQUE = W_FORCE + 3  # 3, external torque [N m, body]
+W_LAG = W_TORQUE + 3  # 4, quadenv.rotors.lag_factors: e_0, e_h/2, e_h, 1/motor_tau
+W_X = W_LAG + 4  # 12, the state of the current stage
+W_SUM = W_X + 12  # 12, the weighted sum of the stage derivatives
+W_E = W_SUM + 12  # 1, the lag factor of the current stage
+W_SIZE = W_E + 1
+# RK4's stages: (row of the lag factor, weight in the sum, step from s to the next stage's state / h)
+_RK4_STAGES = ((W_LAG, 1.0, 0.5), (W_LAG + 1, 2.0, 0.5), (W_LAG + 1, 2.0, 1.0), (W_LAG + 2, 1.0, 0.0))
+
+
+@njit(inline="always")
+def _row12(work, r, c):
+    """Rows r .. r + 11 of column c, as a 12-tuple."""
+    b, n = r * BLOCK + c, BLOCK
+    return (
+        work[b], work[b + n], work[b + 2 * n], work[b + 3 * n], work[b + 4 * n], work[b + 5 * n],
+        work[b + 6 * n], work[b + 7 * n], work[b + 8 * n], work[b + 9 * n], work[b + 10 * n],
+        work[b + 11 * n],
+    )  # fmt: skip
+
+
+@njit(inline="always")
+def _store12(work, r, c, x):
+    # written out: a loop over a tuple's index would stop the vectoriser
+    b, n = r * BLOCK + c, BLOCK
+    work[b], work[b + n], work[b + 2 * n], work[b + 3 * n] = x[0], x[1], x[2], x[3]
+    work[b + 4 * n], work[b + 5 * n], work[b + 6 * n], work[b + 7 * n] = x[4], x[5], x[6], x[7]
+    work[b + 8 * n], work[b + 9 * n], work[b + 10 * n], work[b + 11 * n] = x[8], x[9], x[10], x[11]
+
+
+@njit(inline="always")
+def work_state(work, c):
+    """The state in column c of a work block, as a 12-tuple."""
+    return _row12(work, W_STATE, c)
+
+
+@njit(inline="always")
+def work_rotor(work, c):
+    """The rotor speeds in column c of a work block, as a 4-tuple."""
+    b, n = W_ROTOR * BLOCK + c, BLOCK
+    return (work[b], work[b + n], work[b + 2 * n], work[b + 3 * n])
+
+
+@njit(inline="always")
+def _work_inputs(work, c):
+    """Column c's held inputs of a step, as tuples: command, parameters, force, torque."""
+    n = BLOCK
+    b = W_CMD * n + c
+    cmd = (work[b], work[b + n], work[b + 2 * n], work[b + 3 * n])
+    b = W_PARAMS * n + c
+    prm = (
+        work[b], work[b + n], work[b + 2 * n], work[b + 3 * n], work[b + 4 * n], work[b + 5 * n],
+        work[b + 6 * n], work[b + 7 * n], work[b + 8 * n], work[b + 9 * n], work[b + 10 * n],
+        work[b + 11 * n], work[b + 12 * n], work[b + 13 * n], work[b + 14 * n],
+    )  # fmt: skip
+    b = W_FORCE * n + c
+    force = (work[b], work[b + n], work[b + 2 * n])
+    b = W_TORQUE * n + c
+    torque = (work[b], work[b + n], work[b + 2 * n])
+    return cmd, prm, force, torque
+
+
+@njit(inline="always")
+def fill_work(work, c, s, w, w_cmd, model, row, force, torque, h):
+    """Column c of a work block: state s, rotors w, command w_cmd (tuples), the parameters of
+    ``model[row]``, the external force and torque (tuples) and the lag factors for steps of h."""
+    for j in range(12):
+        work[(W_STATE + j) * BLOCK + c] = s[j]
+    for j in range(4):
+        work[(W_ROTOR + j) * BLOCK + c] = w[j]
+        work[(W_CMD + j) * BLOCK + c] = w_cmd[j]
+    for j in range(MODEL_SIZE):
+        work[(W_PARAMS + j) * BLOCK + c] = model[row, j]
+    for j in range(3):
+        work[(W_FORCE + j) * BLOCK + c] = force[j]
+        work[(W_TORQUE + j) * BLOCK + c] = torque[j]
+    lag = lag_factors(load_params(model, row), h)
+    for j in range(4):
+        work[(W_LAG + j) * BLOCK + c] = lag[j]
+
+
+@njit(nogil=True)
+def _stage(work, n, weight, next_step, drag, gyroscopic):
+    """One stage for the first n envs of a block: k = f(x) with x in the stage rows and the
+    rotors at the lag factor in row W_E; adds weight k to the sum and sets x <- s + next_step k.
+    Every row offset is a constant, so the compiler proves the loop free of overlaps."""
+    for c in range(n):
+        cmd, prm, force, torque = _work_inputs(work, c)
+        w, w_dot = rotor_lag(
+            work_rotor(work, c), cmd, work[W_E * BLOCK + c], work[(W_LAG + 3) * BLOCK + c]
+        )
+        k = derivative(_row12(work, W_X, c), w, w_dot, prm, force, torque, drag, gyroscopic)
+        total = _row12(work, W_SUM, c)
+        s = work_state(work, c)
+        _store12(work, W_SUM, c, (
+            total[0] + weight * k[0], total[1] + weight * k[1], total[2] + weight * k[2],
+            total[3] + weight * k[3], total[4] + weight * k[4], total[5] + weight * k[5],
+            total[6] + weight * k[6], total[7] + weight * k[7], total[8] + weight * k[8],
+            total[9] + weight * k[9], total[10] + weight * k[10], total[11] + weight * k[11],
+        ))  # fmt: skip
+        _store12(work, W_X, c, (
+            s[0] + next_step * k[0], s[1] + next_step * k[1], s[2] + next_step * k[2],
+            s[3] + next_step * k[3], s[4] + next_step * k[4], s[5] + next_step * k[5],
+            s[6] + next_step * k[6], s[7] + next_step * k[7], s[8] + next_step * k[8],
+            s[9] + next_step * k[9], s[10] + next_step * k[10], s[11] + next_step * k[11],
+        ))  # fmt: skip
+
+
+@njit(inline="always")
+def _copy_rows(work, dst, src, rows, n):
+    for r in range(rows):
+        for c in range(n):
+            work[(dst + r) * BLOCK + c] = work[(src + r) * BLOCK + c]
+
+
+@njit(nogil=True)
+def advance_work(work, n, h, steps, method, drag, gyroscopic):
+    """``steps`` steps of length h of the first n envs of a work block, in place: the state and
+    rotor rows end at the new state and rotor speeds.
+
+    The rotors start at the rotor rows and follow the held command through the exact first-order
+    lag (:func:`quadenv.rotors.rotor_lag`), evaluated at each stage's own time, so the scheme
+    keeps its order with the lag on. method: ``RK4`` (classical fourth order) or ``EULER``
+    (explicit, the paper's).
+    """
+    euler = method == EULER
+    for _ in range(steps):
+        for c in range(12 * BLOCK):
+            work[W_SUM * BLOCK + c] = 0.0
+        _copy_rows(work, W_X, W_STATE, 12, n)
+        for stage in range(1 if euler else 4):
+            lag_row, weight, fraction = _RK4_STAGES[stage]
+            _copy_rows(work, W_E, lag_row, 1, n)
+            _stage(work, n, weight, (1.0 if euler else fraction) * h, drag, gyroscopic)
+        if euler:
+            _copy_rows(work, W_STATE, W_X, 12, n)
+        else:
+            sixth = h / 6.0
+            for r in range(12):
+                for c in range(n):
+                    work[(W_STATE + r) * BLOCK + c] += sixth * work[(W_SUM + r) * BLOCK + c]
+        for c in range(n):
+            w, _ = rotor_lag(work_rotor(work, c), _work_inputs(work, c)[0],
+                             work[(W_LAG + 2) * BLOCK + c], work[(W_LAG + 3) * BLOCK + c])  # fmt: skip
+            for j in range(4):
+                work[(W_ROTOR + j) * BLOCK + c] = w[j]
 
 
 def _derivative_batch_py(state, omega, model, force, torque, drag, gyroscopic, out):
@@ -195,24 +337,22 @@ def _derivative_batch_py(state, omega, model, force, torque, drag, gyroscopic, o
 
 
 def _integrate_batch_py(state, omega, model, force, torque, drag, gyroscopic, h, substeps, method):
-    for i in range(state.shape[0]):
-        fi = i if force.shape[0] > 1 else 0
-        ti = i if torque.shape[0] > 1 else 0
-        w = (omega[i, 0], omega[i, 1], omega[i, 2], omega[i, 3])
-        s, _ = integrate(
-            load_state(state, i),
-            w,
-            w,
-            load_params(model, i if model.shape[0] > 1 else 0),
-            (force[fi, 0], force[fi, 1], force[fi, 2]),
-            (torque[ti, 0], torque[ti, 1], torque[ti, 2]),
-            drag,
-            gyroscopic,
-            h,
-            substeps,
-            method,
-        )
-        store_state(state, i, s)
+    n = state.shape[0]
+    work = np.empty(W_SIZE * BLOCK)
+    for start in range(0, n, BLOCK):
+        m = min(BLOCK, n - start)
+        for c in range(m):
+            i = start + c
+            fi = i if force.shape[0] > 1 else 0
+            ti = i if torque.shape[0] > 1 else 0
+            w = (omega[i, 0], omega[i, 1], omega[i, 2], omega[i, 3])
+            fill_work(work, c, load_state(state, i), w, w, model, i if model.shape[0] > 1 else 0,
+                      (force[fi, 0], force[fi, 1], force[fi, 2]),
+                      (torque[ti, 0], torque[ti, 1], torque[ti, 2]), h)  # fmt: skip
+        advance_work(work, m, h, substeps, method, drag, gyroscopic)
+        for c in range(m):
+            for j in range(12):
+                state[start + c, j] = work[(W_STATE + j) * BLOCK + c]
 
 
 derivative_batch = njit(_derivative_batch_py)

@@ -125,16 +125,28 @@ def mix_one(thrust, tau_phi, tau_theta, tau_psi, prm):
 
 
 @njit(inline="always")
-def rotor_lag(w0, w_cmd, prm, t):
-    """Rotor speeds and accelerations (two 4-tuples) t seconds into a held command w_cmd.
+def lag_factors(prm, h):
+    """The motor lag's decay over a physics step h: ``(e_0, e_h/2, e_h, 1 / motor_tau)``.
 
-    The first-order motor lag ``dw/dt = (w_cmd - w) / motor_tau`` solved exactly from the speeds
-    w0 at t = 0; with motor_tau = 0 the rotors follow the command at once (the paper's model).
+    ``e_t = exp(-t / motor_tau)`` at the times an RK4 step evaluates the rotors (0, h/2, h). With
+    motor_tau = 0 all four are 0, which :func:`rotor_lag` reads as "the rotors follow the command at
+    once" (the paper's model). Computed once per env and step, so that :func:`rotor_lag` itself is
+    branch-free arithmetic that the compiler vectorises over a batch.
     """
     tau = prm[MOTOR_TAU]
     if tau <= 0.0:
-        return w_cmd, (0.0, 0.0, 0.0, 0.0)
-    e = math.exp(-t / tau)
+        return 0.0, 0.0, 0.0, 0.0
+    return 1.0, math.exp(-0.5 * h / tau), math.exp(-h / tau), 1.0 / tau
+
+
+@njit(inline="always")
+def rotor_lag(w0, w_cmd, e, inv_tau):
+    """Rotor speeds and accelerations (two 4-tuples) a time t into a held command w_cmd.
+
+    The first-order motor lag ``dw/dt = (w_cmd - w) / motor_tau`` solved exactly from the speeds
+    w0 at t = 0: ``w(t) = w_cmd + (w0 - w_cmd) e`` with ``e = exp(-t / motor_tau)`` and
+    ``inv_tau = 1 / motor_tau`` from :func:`lag_factors` (both 0 without a lag: ``w = w_cmd``).
+    """
     w = (
         w_cmd[0] + (w0[0] - w_cmd[0]) * e,
         w_cmd[1] + (w0[1] - w_cmd[1]) * e,
@@ -142,10 +154,10 @@ def rotor_lag(w0, w_cmd, prm, t):
         w_cmd[3] + (w0[3] - w_cmd[3]) * e,
     )
     w_dot = (
-        (w_cmd[0] - w[0]) / tau,
-        (w_cmd[1] - w[1]) / tau,
-        (w_cmd[2] - w[2]) / tau,
-        (w_cmd[3] - w[3]) / tau,
+        (w_cmd[0] - w[0]) * inv_tau,
+        (w_cmd[1] - w[1]) * inv_tau,
+        (w_cmd[2] - w[2]) * inv_tau,
+        (w_cmd[3] - w[3]) * inv_tau,
     )
     return w, w_dot
 

@@ -192,13 +192,15 @@ class QuadBatch:
             self._fixed_goals = (goals, lo, hi, center)
         self.draws_per_step = self._has_wind or self._noise  # the step uses the generators
         self.runner = BlockRunner(n, num_threads)
+        self.scratch = {block.start: kn.new_work() for block in self.runner.blocks}  # per thread
 
     def _kernel_args(self, rows: slice) -> tuple:
         """The kernel's arguments for a block of envs (views, no copies)."""
         model = self.model[rows] if self.model.shape[0] > 1 else self.model
         force = self.force[rows] if self.force.shape[0] > 1 else self.force
         return (self.fbuf[rows], self.ibuf[rows], self.action[rows], model, self.nominal,
-                self.fconf, self.iconf, force, self.goals[rows], self.obs[rows])  # fmt: skip
+                self.fconf, self.iconf, force, self.goals[rows], self.obs[rows],
+                *self.scratch[rows.start])  # fmt: skip
 
     _VIEWS = ("state", "rotor", "reward", "terms", "goal_index", "code", "active", "_row0")
 
@@ -365,7 +367,7 @@ class QuadBatch:
             self.runner.run(kn.step_batch, self._kernel_args)
         else:
             kn.step_batch(self.fbuf, self.ibuf, self.action, self.model, self.nominal, self.fconf,
-                          self.iconf, self.force, self.goals, self.obs)  # fmt: skip
+                          self.iconf, self.force, self.goals, self.obs, *self.scratch[0])  # fmt: skip
         if self._noise:
             for i in np.flatnonzero(self.active):
                 self._add_noise(i)

@@ -11,9 +11,24 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from quadenv._jit import njit
 from quadenv.actions import ROTOR_SPEEDS, THRUST_RATES
-from quadenv.dynamics import integrate, load_state, sincos_angles, store_state
+from quadenv.dynamics import (
+    BLOCK,
+    W_CMD,
+    W_ROTOR,
+    W_SIZE,
+    W_STATE,
+    advance_work,
+    fill_work,
+    load_state,
+    sincos_angles,
+    store_state,
+    work_rotor,
+    work_state,
+)
 from quadenv.params import IXX, IYY, IZZ, OMEGA_MAX, OMEGA_MIN, B, K, L
 from quadenv.rotors import load_params, mix_one
 from quadenv.tasks.terms import REWARD_TERMS, TERMINATION_REASONS
@@ -21,6 +36,11 @@ from quadenv.tasks.terms import REWARD_TERMS, TERMINATION_REASONS
 NUM_TERMS = len(REWARD_TERMS)
 T_ALIVE, T_POSITION, T_PROGRESS, T_REACH, T_ATTITUDE, T_RATES, T_EFFORT, T_CRASH = range(NUM_TERMS)
 RUNNING, SUCCESS, OUT_OF_BOUNDS, TILT, NON_FINITE = range(len(TERMINATION_REASONS))
+
+# The kernel's work block: the integrator's rows (quadenv.dynamics), then R_IB of the new states.
+K_ATTITUDE = W_SIZE  # 9, row-major
+K_FINITE = K_ATTITUDE + 9  # 1: 1.0 if the step gave a finite state, else 0.0
+K_SIZE = K_FINITE + 1
 
 # Float configuration vector `fconf`.
 F_RATE_GAIN = 0  # 3
@@ -136,21 +156,27 @@ def _write_observation(obs, i, s, R, goal, nxt, progress, a, task, last_action):
             obs[i, n + 15 + j] = a[j]
 
 
-@njit(inline="always")
-def _physics(s0, w0, a, prm, nom, force, mode, substeps, method, drag, gyro, h, gain, rate_max):
-    """One control period of one env: the action's rotor command, then ``substeps`` physics steps
-    (the rate loop, in ``thrust_rates`` mode, at each of them). Returns (state, rotor speeds)."""
-    zero3 = (0.0, 0.0, 0.0)
-    rates = mode == THRUST_RATES
-    outer = substeps if rates else 1
-    inner = 1 if rates else substeps  # one call site: integrate is compiled once
-    cmd = w0 if rates else _command(a, nom, mode)
-    s, w = s0, w0
-    for _ in range(outer):
-        if rates:
-            cmd = _rate_loop_command(a, s, nom, gain, rate_max)
-        s, w = integrate(s, w, cmd, prm, force, zero3, drag, gyro, h, inner, method)
-    return s, w
+@njit(nogil=True)
+def _check_block(work, m, envs, fbuf):
+    """After the physics: a column whose new state is not finite gets its env's last state and
+    rotor speeds back (so the observation is never NaN) and 0 in the finite row, else 1; then
+    R_IB of every column's state into the attitude rows (that loop is vectorised)."""
+    for c in range(m):
+        s = work_state(work, c)
+        finite = True
+        for j in range(12):
+            finite = finite and math.isfinite(s[j])
+        work[K_FINITE * BLOCK + c] = 1.0 if finite else 0.0
+        if not finite:
+            i = envs[c]
+            for j in range(12):
+                work[(W_STATE + j) * BLOCK + c] = fbuf[i, B_STATE + j]
+            for j in range(4):
+                work[(W_ROTOR + j) * BLOCK + c] = fbuf[i, B_ROTOR + j]
+    for c in range(m):
+        R = _attitude(sincos_angles(work_state(work, c)))
+        for j in range(9):
+            work[(K_ATTITUDE + j) * BLOCK + c] = R[j]
 
 
 @njit(inline="always")
@@ -194,20 +220,17 @@ def _goal(goals, i, g):
     return (goals[i, g, 0], goals[i, g, 1], goals[i, g, 2])
 
 
-def _step_batch_py(fbuf, ibuf, action, model, nominal, fconf, iconf, force, goals, obs):
-    # the configuration as values, once per call
+@njit(nogil=True)
+def _load_block(start, stop, fbuf, ibuf, action, model, nominal, fconf, iconf, force, work, envs):
+    """Phase 1 of a block of envs start..stop-1: check and clip each active env's action, decode
+    it into a rotor command and fill a column of the work block. Returns the number of columns;
+    ``envs`` maps them to envs."""
     nom = load_params(nominal, 0)  # what the flight controller knows
-    gain = (fconf[F_RATE_GAIN], fconf[F_RATE_GAIN + 1], fconf[F_RATE_GAIN + 2])
-    rate_max = (fconf[F_RATE_MAX], fconf[F_RATE_MAX + 1], fconf[F_RATE_MAX + 2])
-    a_hover = (fconf[F_ACTION_HOVER], fconf[F_ACTION_HOVER + 1], fconf[F_ACTION_HOVER + 2],
-               fconf[F_ACTION_HOVER + 3])  # fmt: skip
-    weights = (fconf[F_WEIGHTS], fconf[F_WEIGHTS + 1], fconf[F_WEIGHTS + 2], fconf[F_WEIGHTS + 3],
-               fconf[F_WEIGHTS + 4], fconf[F_WEIGHTS + 5], fconf[F_WEIGHTS + 6],
-               fconf[F_WEIGHTS + 7])  # fmt: skip
-    h, cos_tilt, reach = fconf[F_H], fconf[F_COS_TILT], fconf[F_REACH]
-    mode, substeps, method, task = iconf[I_MODE], iconf[I_SUBSTEPS], iconf[I_METHOD], iconf[I_TASK]
-    drag, gyro, last_action = iconf[I_DRAG] != 0, iconf[I_GYRO] != 0, iconf[I_LAST_ACTION] != 0
-    for i in range(fbuf.shape[0]):
+    mode, h = iconf[I_MODE], fconf[F_H]
+    rates = mode == THRUST_RATES
+    zero3 = (0.0, 0.0, 0.0)
+    m = 0
+    for i in range(start, stop):
         if ibuf[i, J_ACTIVE] == 0:
             continue
         finite = True
@@ -221,48 +244,107 @@ def _step_batch_py(fbuf, ibuf, action, model, nominal, fconf, iconf, force, goal
              min(max(action[i, 2], -1.0), 1.0), min(max(action[i, 3], -1.0), 1.0))  # fmt: skip
         for j in range(4):
             action[i, j] = a[j]
-        s0 = load_state(fbuf, i)
         w0 = (fbuf[i, B_ROTOR], fbuf[i, B_ROTOR + 1], fbuf[i, B_ROTOR + 2], fbuf[i, B_ROTOR + 3])
-        prm = load_params(model, i if model.shape[0] > 1 else 0)  # the simulated vehicle
         fi = i if force.shape[0] > 1 else 0
-        f = (force[fi, 0], force[fi, 1], force[fi, 2])
-        s, w = _physics(s0, w0, a, prm, nom, f, mode, substeps, method, drag, gyro, h, gain,
-                        rate_max)  # fmt: skip
-        finite = True
-        for j in range(12):
-            finite = finite and math.isfinite(s[j])
-        if not finite:  # keep the last finite state, so the observation is never NaN
-            s, w = s0, w0
+        fill_work(work, m, load_state(fbuf, i), w0, w0 if rates else _command(a, nom, mode), model,
+                  i if model.shape[0] > 1 else 0, (force[fi, 0], force[fi, 1], force[fi, 2]),
+                  zero3, h)  # fmt: skip
+        envs[m] = i
+        m += 1
+    return m
+
+
+@njit(nogil=True)
+def _rate_commands(work, m, envs, action, nominal, fconf):
+    """The rate loop's rotor commands for the states of the work block (thrust_rates mode)."""
+    nom = load_params(nominal, 0)
+    gain = (fconf[F_RATE_GAIN], fconf[F_RATE_GAIN + 1], fconf[F_RATE_GAIN + 2])
+    rate_max = (fconf[F_RATE_MAX], fconf[F_RATE_MAX + 1], fconf[F_RATE_MAX + 2])
+    for c in range(m):
+        i = envs[c]
+        a = (action[i, 0], action[i, 1], action[i, 2], action[i, 3])
+        cmd = _rate_loop_command(a, work_state(work, c), nom, gain, rate_max)
+        for j in range(4):
+            work[(W_CMD + j) * BLOCK + c] = cmd[j]
+
+
+@njit(nogil=True)
+def _finish_block(work, m, envs, fbuf, ibuf, action, fconf, iconf, goals, obs):
+    """Phase 3: store each env's new state, then termination, goal switching, observation and
+    reward terms."""
+    a_hover = (fconf[F_ACTION_HOVER], fconf[F_ACTION_HOVER + 1], fconf[F_ACTION_HOVER + 2],
+               fconf[F_ACTION_HOVER + 3])  # fmt: skip
+    weights = (fconf[F_WEIGHTS], fconf[F_WEIGHTS + 1], fconf[F_WEIGHTS + 2], fconf[F_WEIGHTS + 3],
+               fconf[F_WEIGHTS + 4], fconf[F_WEIGHTS + 5], fconf[F_WEIGHTS + 6],
+               fconf[F_WEIGHTS + 7])  # fmt: skip
+    cos_tilt, reach = fconf[F_COS_TILT], fconf[F_REACH]
+    task, last_action = iconf[I_TASK], iconf[I_LAST_ACTION] != 0
+    for c in range(m):
+        i = envs[c]
+        s = work_state(work, c)  # the new state, or the last one if the new one is not finite
+        w = work_rotor(work, c)
+        finite = work[K_FINITE * BLOCK + c] != 0.0
+        R = _work_attitude(work, c)
         store_state(fbuf, i, s)
         for j in range(4):
             fbuf[i, B_ROTOR + j] = w[j]
-
-        R = _attitude(sincos_angles(s))
+        a = (action[i, 0], action[i, 1], action[i, 2], action[i, 3])
         g, count = ibuf[i, J_GOAL], ibuf[i, J_GOALS]
         lo = (fbuf[i, B_LO], fbuf[i, B_LO + 1], fbuf[i, B_LO + 2])
         hi = (fbuf[i, B_HI], fbuf[i, B_HI + 1], fbuf[i, B_HI + 2])
-        c, dist, progress, reached = _outcome(
+        code, dist, progress, reached = _outcome(
             s, R, lo, hi, cos_tilt, _goal(goals, i, g), fbuf[i, B_PREV_DIST], reach, g + 1 >= count
         )
         if not finite:
-            c = NON_FINITE
+            code = NON_FINITE
             reached = False
-        if reached and c == RUNNING:  # on to the next checkpoint
+        if reached and code == RUNNING:  # on to the next checkpoint
             g += 1
             ibuf[i, J_GOAL] = g
             goal = _goal(goals, i, g)
             dist = math.sqrt((goal[0] - s[0]) ** 2 + (goal[1] - s[1]) ** 2 + (goal[2] - s[2]) ** 2)
         fbuf[i, B_PREV_DIST] = dist
-        ibuf[i, J_CODE] = c
+        ibuf[i, J_CODE] = code
         _write_observation(obs, i, s, R, _goal(goals, i, g), _goal(goals, i, min(g + 1, count - 1)),
                            g / count, a, task, last_action)  # fmt: skip
-        crashed = c == OUT_OF_BOUNDS or c == TILT or c == NON_FINITE
+        crashed = code == OUT_OF_BOUNDS or code == TILT or code == NON_FINITE
         terms = _terms(weights, dist, progress, reached, R, s, a, a_hover, crashed)
         total = 0.0
         for j in range(NUM_TERMS):
             fbuf[i, B_TERMS + j] = terms[j]
             total += terms[j]
         fbuf[i, B_REWARD] = total
+
+
+@njit(inline="always")
+def _work_attitude(work, c):
+    b, n = K_ATTITUDE * BLOCK + c, BLOCK
+    return (work[b], work[b + n], work[b + 2 * n], work[b + 3 * n], work[b + 4 * n],
+            work[b + 5 * n], work[b + 6 * n], work[b + 7 * n], work[b + 8 * n])  # fmt: skip
+
+
+def _step_batch_py(fbuf, ibuf, action, model, nominal, fconf, iconf, force, goals, obs, work, envs):
+    substeps, method = iconf[I_SUBSTEPS], iconf[I_METHOD]
+    drag, gyro, h = iconf[I_DRAG] != 0, iconf[I_GYRO] != 0, fconf[F_H]
+    rates = iconf[I_MODE] == THRUST_RATES
+    # thrust_rates runs its rate loop at every physics step; the other modes hold one command
+    outer, inner = (substeps, 1) if rates else (1, substeps)
+    n = fbuf.shape[0]
+    for start in range(0, n, BLOCK):
+        m = _load_block(start, min(start + BLOCK, n), fbuf, ibuf, action, model, nominal, fconf,
+                        iconf, force, work, envs)  # fmt: skip
+        for _ in range(outer):  # the physics of the whole block, several envs per instruction
+            if rates:
+                _rate_commands(work, m, envs, action, nominal, fconf)
+            advance_work(work, m, h, inner, method, drag, gyro)
+        _check_block(work, m, envs, fbuf)
+        _finish_block(work, m, envs, fbuf, ibuf, action, fconf, iconf, goals, obs)
+
+
+def new_work():
+    """The scratch buffers of one :func:`step_batch` call: the work block and its env map. Each
+    thread that steps a batch needs its own."""
+    return np.empty(K_SIZE * BLOCK), np.empty(BLOCK, dtype=np.int64)
 
 
 step_batch = njit(nogil=True)(_step_batch_py)
