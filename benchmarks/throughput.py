@@ -246,15 +246,10 @@ def kernel_case(parallel: bool) -> Case:
     kernel = dynamics.integrate_batch_parallel if parallel else dynamics.integrate_batch
     # (state, omega, model, force, torque, drag, gyroscopic, h, substeps, method, ...)
     arguments = (state, omega, model, force, torque, True, True, KERNEL_DT, 1, dynamics.RK4)
-    keywords = {}
-    if parallel:  # the thread pool that splits the batch, made once
-        from quadenv._threads import BlockRunner
-
-        keywords["runner"] = BlockRunner(n)
 
     def run(calls: int) -> None:
         for _ in range(calls):
-            kernel(*arguments, **keywords)
+            kernel(*arguments)
 
     name = "integrate_batch_parallel" if parallel else "integrate_batch"
     return Case(f"kernel {name}, N = {n}", run, per_call=n, note="RK4, 10 ms, physics only")

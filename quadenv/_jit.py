@@ -38,3 +38,13 @@ def njit(*args, **kwargs):
     if args and callable(args[0]):
         return _numba.njit(**options)(args[0])
     return _numba.njit(*args, **options)
+
+
+def prange(*args):
+    """``numba.prange`` in compiled code (a parallel loop under ``parallel=True``); ``range`` when
+    interpreted."""
+    return range(*args)
+
+
+if ENABLED:  # pragma: no cover - with numba
+    prange = _numba.prange

@@ -1,20 +1,28 @@
-"""Running a compiled batch kernel over several cores.
+"""Running a compiled batch kernel on several cores.
 
-The kernels are compiled with ``nogil=True``, so plain threads run them truly in parallel: the
-batch is cut into one contiguous block of envs per thread, the calling thread takes the first
-block and a small pool the others. (numba's own ``parallel=True`` loops were measured slower than
-a single thread on these kernels, docs/performance.md.) Envs are independent, so the result does
-not depend on the number of threads, bit for bit.
+A batch of ``PARALLEL_MIN_ENVS`` envs or more runs the ``parallel=True`` version of its kernel:
+numba's threading layer runs one contiguous run of blocks of envs per thread. (Python threads
+around the ``nogil`` kernel were measured slower: waking them and handing the GIL over cost
+about as much as the second core gained, docs/performance.md.) Envs are independent, so the
+result does not depend on the number of threads, bit for bit.
+
+Fork safety. Where TBB is not installed, numba's threading layer is GNU OpenMP, which cannot run
+a parallel region in a process forked from one that already ran one (numba terminates such a
+child). A forked child of a process that stepped a parallel batch therefore steps its batches on
+one thread: slower, never wrong. Processes started with ``spawn`` or ``forkserver`` (the default
+of Stable-Baselines3's ``SubprocVecEnv``), or a threading layer set by ``NUMBA_THREADING_LAYER``
+that is fork-safe, keep their threads.
 """
 
 from __future__ import annotations
 
 import os
-from concurrent.futures import ThreadPoolExecutor
 
-# A batch at least this large is split over the threads (below it, waking a thread costs more
-# than the work it takes over).
+# A batch at least this large is split over the threads (below it, starting the threads costs
+# more than the work they take over).
 PARALLEL_MIN_ENVS = 256
+
+_parallel_pid: int | None = None  # the process whose parallel regions this module started
 
 
 def available_cores() -> int:
@@ -32,39 +40,26 @@ def check_num_threads(num_threads) -> int:
     return num_threads
 
 
-def blocks(n: int, parts: int) -> list[slice]:
-    """``parts`` contiguous slices covering range(n), sizes differing by at most one."""
-    edges = [round(k * n / parts) for k in range(parts + 1)]
-    return [slice(edges[k], edges[k + 1]) for k in range(parts) if edges[k + 1] > edges[k]]
+def thread_count(n: int, num_threads: int | None = None) -> int:
+    """How many threads step a batch of n envs: ``num_threads`` (default: the cores available)
+    from ``PARALLEL_MIN_ENVS`` envs up, else one."""
+    threads = check_num_threads(num_threads)
+    return threads if n >= PARALLEL_MIN_ENVS else 1
 
 
-class BlockRunner:
-    """Calls ``kernel(*args(block))`` for each block of a batch of n, one block per thread."""
+def may_run_parallel() -> bool:
+    """Whether this process may start numba's parallel regions (False only in a forked child of a
+    process that ran them under a fork-unsafe threading layer)."""
+    global _parallel_pid
+    pid = os.getpid()
+    if _parallel_pid is None or _parallel_pid == pid:
+        _parallel_pid = pid
+        return True
+    import numba
 
-    def __init__(self, n: int, num_threads: int | None = None) -> None:
-        threads = check_num_threads(num_threads)
-        self.blocks = blocks(n, threads if n >= PARALLEL_MIN_ENVS else 1)
-        self._pool = None
-
-    @property
-    def parallel(self) -> bool:
-        return len(self.blocks) > 1
-
-    def run(self, kernel, args) -> None:
-        if not self.parallel:
-            kernel(*args(self.blocks[0]))
-            return
-        if self._pool is None:
-            self._pool = ThreadPoolExecutor(len(self.blocks) - 1, thread_name_prefix="quadenv")
-        futures = [self._pool.submit(kernel, *args(block)) for block in self.blocks[1:]]
-        kernel(*args(self.blocks[0]))
-        for future in futures:
-            future.result()
-
-    def __getstate__(self) -> dict:
-        return {"blocks": self.blocks, "_pool": None}
-
-    def close(self) -> None:
-        if self._pool is not None:
-            self._pool.shutdown(wait=False)
-            self._pool = None
+    try:
+        layer = numba.threading_layer()
+    except ValueError:  # no parallel region ran before the fork
+        _parallel_pid = pid
+        return True
+    return layer != "omp"

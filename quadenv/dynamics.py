@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from quadenv._jit import njit
+from quadenv._jit import njit, prange
 from quadenv.config import check_count, check_number
 from quadenv.params import AX, AY, AZ, I_M, IXX, IYY, IZZ, MODEL_SIZE, MOTOR_TAU, G, M, QuadParams
 from quadenv.rotors import (
@@ -74,11 +74,12 @@ def sincos(x):
     # the quadrant's swaps and signs as exact multiplications by 0 and +-1, not branches: that
     # keeps the function one basic block (fast to compile, and it vectorises)
     q = k - 4.0 * np.floor(0.25 * k)  # quadrant, 0..3
-    odd = q - 2.0 * np.floor(0.5 * q)  # 1 in quadrants 1 and 3: sin and cos swap
+    half = np.floor(0.5 * q)  # 1 in quadrants 2, 3: sin changes sign
+    odd = q - 2.0 * half  # 1 in quadrants 1, 3: sin and cos swap
     sin_r = (1.0 - odd) * s + odd * c
     cos_r = (1.0 - odd) * c + odd * s
-    sin_sign = 1.0 - 2.0 * np.floor(0.5 * q)  # - in quadrants 2, 3
-    cos_sign = 1.0 - 2.0 * np.floor(0.5 * (q + 1.0 - 4.0 * np.floor(0.25 * (q + 1.0))))  # - in 1, 2
+    sin_sign = 1.0 - 2.0 * half
+    cos_sign = 1.0 - 2.0 * (half + odd - 2.0 * half * odd)  # - in quadrants 1, 2
     return sin_sign * sin_r, cos_sign * cos_r
 
 
@@ -286,7 +287,7 @@ def _copy_rows(work, dst, src, rows, n):
             work[(dst + r) * BLOCK + c] = work[(src + r) * BLOCK + c]
 
 
-@njit(nogil=True)
+@njit(inline="always")
 def advance_work(work, n, h, steps, method, drag, gyroscopic):
     """``steps`` steps of length h of the first n envs of a work block, in place: the state and
     rotor rows end at the new state and rotor speeds.
@@ -359,20 +360,33 @@ derivative_batch = njit(_derivative_batch_py)
 integrate_batch = njit(nogil=True)(_integrate_batch_py)
 
 
+def _integrate_parts_py(state, omega, model, force, torque, drag, gyroscopic, h, substeps, method,
+                        parts):  # fmt: skip
+    n = state.shape[0]
+    for part in prange(parts):  # one contiguous part of the batch per thread
+        lo, hi = part * n // parts, (part + 1) * n // parts
+        integrate_batch(state[lo:hi], omega[lo:hi], model[lo:hi] if model.shape[0] > 1 else model,
+                        force[lo:hi] if force.shape[0] > 1 else force,
+                        torque[lo:hi] if torque.shape[0] > 1 else torque, drag, gyroscopic, h,
+                        substeps, method)  # fmt: skip
+
+
+_integrate_parts = njit(nogil=True, parallel=True)(_integrate_parts_py)
+
+
 def integrate_batch_parallel(state, omega, model, force, torque, drag, gyroscopic, h, substeps, method,
-                             runner=None):  # fmt: skip
-    """:func:`integrate_batch` with the batch split over the cores (quadenv._threads)."""
-    from quadenv._threads import BlockRunner
+                             threads=None):  # fmt: skip
+    """:func:`integrate_batch` with the batch split over ``threads`` threads (default: the cores;
+    quadenv._threads)."""
+    from quadenv._threads import may_run_parallel, thread_count
 
-    runner = runner or BlockRunner(state.shape[0])
-
-    def args(rows):
-        m = model[rows] if model.shape[0] > 1 else model
-        f = force[rows] if force.shape[0] > 1 else force
-        t = torque[rows] if torque.shape[0] > 1 else torque
-        return (state[rows], omega[rows], m, f, t, drag, gyroscopic, h, substeps, method)
-
-    runner.run(integrate_batch, args)
+    parts = thread_count(state.shape[0], threads)
+    if parts > 1 and may_run_parallel():
+        _integrate_parts(
+            state, omega, model, force, torque, drag, gyroscopic, h, substeps, method, parts
+        )
+    else:
+        integrate_batch(state, omega, model, force, torque, drag, gyroscopic, h, substeps, method)
 
 
 # Public, batched API ----------------------------------------------------------------------------

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -92,6 +94,30 @@ def test_next_step_autoreset_ignores_the_action():
     assert fresh.num_envs == 2
 
 
+@pytest.mark.parametrize("autoreset_mode", [AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP])
+def test_returned_arrays_belong_to_the_caller(autoreset_mode):
+    # the vector env hands out its step's arrays without copying them: later steps, autoresets
+    # and resets must never write into what an earlier call returned
+    venv = gym.make_vec(
+        "quadenv/Hover-v0", num_envs=4, max_episode_steps=3, autoreset_mode=autoreset_mode
+    )
+    obs0, info0 = venv.reset(seed=0)
+    kept = [(obs0.copy(), info0["state"].copy())]
+    returned = [(obs0, info0["state"])]
+    rng = np.random.default_rng(0)
+    for _ in range(7):  # through two autoresets
+        obs, _, _, _, info = venv.step(rng.uniform(-1, 1, (4, 4)).astype(np.float32))
+        returned.append((obs, info["state"]))
+        kept.append((obs.copy(), info["state"].copy()))
+    obs, info = venv.reset(options={"reset_mask": np.array([True, False, True, False])})
+    for (obs_r, state_r), (obs_k, state_k) in zip(returned, kept):
+        np.testing.assert_array_equal(obs_r, obs_k)
+        np.testing.assert_array_equal(state_r, state_k)
+    # the info of a step reports the state its observation shows
+    np.testing.assert_array_equal(info["_state"], [True, False, True, False])
+    np.testing.assert_allclose(obs[:, 3:6], info["state"][:, 6:9], rtol=1e-6)
+
+
 def test_seeds_and_reset_mask():
     venv = gym.make_vec("quadenv/Hover-v0", num_envs=3)
     a, _ = venv.reset(seed=[5, 6, 7])
@@ -149,13 +175,46 @@ def test_bad_vector_actions_raise():
 def test_large_batch_runs_in_parallel_and_matches_small_batches():
     """The threaded kernel gives the same numbers as the serial one (envs are independent)."""
     big = gym.make_vec("quadenv/Hover-v0", num_envs=300, num_threads=3)
+    serial = gym.make_vec("quadenv/Hover-v0", num_envs=300, num_threads=1)
     small = gym.make_vec("quadenv/Hover-v0", num_envs=3)
-    assert big.unwrapped._batch.runner.parallel and len(big.unwrapped._batch.runner.blocks) == 3
+    assert big.unwrapped._batch.threads == 3 and serial.unwrapped._batch.threads == 1
     obs_big, _ = big.reset(seed=0)
+    serial.reset(seed=0)
     obs_small, _ = small.reset(seed=0)
     rng = np.random.default_rng(1)
     for _ in range(20):
         act = actions(rng, 300)
-        obs_big, *_ = big.step(act)
+        obs_big, rew_big, *_, info_big = big.step(act)
+        obs_serial, rew_serial, *_, info_serial = serial.step(act)
         obs_small, *_ = small.step(act[:3])
+    np.testing.assert_array_equal(obs_big, obs_serial)
+    np.testing.assert_array_equal(rew_big, rew_serial)
+    np.testing.assert_array_equal(info_big["state"], info_serial["state"])
     np.testing.assert_array_equal(obs_big[:3], obs_small)
+
+
+def _step_in_child(queue):
+    venv = HoverVectorEnv(300, max_episode_steps=50)
+    venv.reset(seed=0)
+    for _ in range(3):
+        obs, *_ = venv.step(np.zeros((300, 4), dtype=np.float32))
+    queue.put(obs)
+
+
+@pytest.mark.skipif(not hasattr(os, "fork"), reason="needs fork")
+def test_a_forked_child_of_a_parallel_process_still_steps():
+    """GNU OpenMP cannot start parallel regions in a child forked after the parent ran one: the
+    child must fall back to one thread (quadenv._threads), not die."""
+    import multiprocessing
+
+    parent = HoverVectorEnv(300, max_episode_steps=50)
+    parent.reset(seed=0)
+    for _ in range(3):
+        expected, *_ = parent.step(np.zeros((300, 4), dtype=np.float32))
+    context = multiprocessing.get_context("fork")
+    queue = context.Queue()
+    child = context.Process(target=_step_in_child, args=(queue,))
+    child.start()
+    child.join(120)
+    assert child.exitcode == 0, f"the forked child ended with {child.exitcode}"
+    np.testing.assert_array_equal(queue.get(timeout=10), expected)

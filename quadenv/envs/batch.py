@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from quadenv import actions as act
-from quadenv._threads import BlockRunner
+from quadenv._threads import may_run_parallel, thread_count
 from quadenv.config import check_count, check_number, from_mapping
 from quadenv.disturbances import Disturbances
 from quadenv.envs import kernel as kn
@@ -174,6 +174,8 @@ class QuadBatch:
         self.action = np.zeros((n, 4))
         self.goals = np.zeros((n, capacity, 3))
         self.obs = np.zeros((n, self.obs_size), dtype=np.float32)
+        self.info_rows = np.zeros((n, kn.INFO_SIZE))  # the last step's info arrays (kernel layout)
+        self._obs_prev = self.obs
         self.gust = np.zeros((n, 3))
         self.force = np.zeros((n, 3)) if self.disturbances.has_wind else np.zeros((1, 3))
         self.rngs: list[np.random.Generator | None] = [None] * n
@@ -191,16 +193,8 @@ class QuadBatch:
             center[0:3] = task.start_position if self.is_checkpoint else goals[0]
             self._fixed_goals = (goals, lo, hi, center)
         self.draws_per_step = self._has_wind or self._noise  # the step uses the generators
-        self.runner = BlockRunner(n, num_threads)
-        self.scratch = {block.start: kn.new_work() for block in self.runner.blocks}  # per thread
-
-    def _kernel_args(self, rows: slice) -> tuple:
-        """The kernel's arguments for a block of envs (views, no copies)."""
-        model = self.model[rows] if self.model.shape[0] > 1 else self.model
-        force = self.force[rows] if self.force.shape[0] > 1 else self.force
-        return (self.fbuf[rows], self.ibuf[rows], self.action[rows], model, self.nominal,
-                self.fconf, self.iconf, force, self.goals[rows], self.obs[rows],
-                *self.scratch[rows.start])  # fmt: skip
+        self.threads = thread_count(n, num_threads)  # threads that step the batch
+        self._blocks = kn.num_blocks(n)
 
     _VIEWS = ("state", "rotor", "reward", "terms", "goal_index", "code", "active", "_row0")
 
@@ -248,9 +242,7 @@ class QuadBatch:
         course, start state, vehicle parameters, gusts."""
         self.rngs[i] = rng
         if not options and self._fixed_goals is not None:  # the common case, on the hot path
-            goals, lo, hi, center = self._fixed_goals
-            start = center + self._start_half * (2.0 * rng.random(12) - 1.0)
-            self._begin(i, rng, goals, start, lo, hi)
+            self.reset_envs(np.array([i], dtype=np.int64))
             return
         options = dict(options or {})
         state = options.pop("state", None)
@@ -296,19 +288,9 @@ class QuadBatch:
         else:
             for row, i in enumerate(index):
                 rngs[i].random(out=starts[row])
-        starts = center + self._start_half * (2.0 * starts - 1.0)
-        f = self.fbuf
-        f[index, kn.B_STATE : kn.B_STATE + 12] = starts
-        f[index, kn.B_ROTOR : kn.B_ROTOR + 4] = self._hover_rotors
-        f[index, kn.B_PREV_DIST] = _distance(starts[:, 0:3], goals[0])
-        f[index, kn.B_LO : kn.B_LO + 3] = lo
-        f[index, kn.B_HI : kn.B_HI + 3] = hi
-        f[index, kn.B_REWARD :] = 0.0
-        self.action[index] = self.action_hover
-        self.goals[index, : goals.shape[0]] = goals
-        self.ibuf[index, kn.J_GOAL] = 0
-        self.ibuf[index, kn.J_GOALS] = goals.shape[0]
-        self.ibuf[index, kn.J_CODE] = kn.RUNNING
+        kn.reset_rows(np.asarray(index, dtype=np.int64), starts, center, self._start_half,
+                      self._hover_rotors, lo, hi, goals, self.action_hover, self.fbuf, self.ibuf,
+                      self.action, self.goals)  # fmt: skip
 
     def _begin(self, i, rng, goals, start, lo, hi) -> None:
         """Write env i's new episode (after the course and start draws, so that the draws keep
@@ -353,24 +335,41 @@ class QuadBatch:
         drag = self.model[:, [_IDX["Ax"], _IDX["Ay"], _IDX["Az"]]]
         np.multiply(drag, air, out=self.force)  # the drag of Eq. 21 on the air-relative velocity
 
-    def step(self, actions=None) -> None:
-        """Advance the active envs by one control period; fills obs, reward, terms, code.
+    def step(self, actions=None, fresh: bool = False) -> None:
+        """Advance the active envs by one control period; fills obs, reward, terms, code and the
+        info rows.
 
         ``actions`` (N, 4) must be finite (the callers check); a non-finite one leaves its env
-        unchanged with code ``INVALID_ACTION``.
+        unchanged with code ``INVALID_ACTION``. ``fresh``: write the observations and info rows
+        into new arrays, which the caller may hand out without a copy (the vector env).
         """
         if actions is not None:  # else the caller has filled self.action
             self.action[...] = actions
         if self._has_wind:
             self._update_wind()
-        if self.runner.parallel:
-            self.runner.run(kn.step_batch, self._kernel_args)
+        self._obs_prev = self.obs
+        if fresh:
+            self.obs = np.empty_like(self.obs)
+            self.info_rows = np.empty_like(self.info_rows)
+        args = (self.fbuf, self.ibuf, self.action, self.model, self.nominal, self.fconf, self.iconf,
+                self.force, self.goals, self._obs_prev, self.obs, self.info_rows)  # fmt: skip
+        if self.threads > 1 and may_run_parallel():
+            kn.step_blocks_parallel(self.threads, *args)
         else:
-            kn.step_batch(self.fbuf, self.ibuf, self.action, self.model, self.nominal, self.fconf,
-                          self.iconf, self.force, self.goals, self.obs, *self.scratch[0])  # fmt: skip
+            kn.step_blocks(0, self._blocks, *args)
+        self._obs_prev = self.obs
         if self._noise:
             for i in np.flatnonzero(self.active):
                 self._add_noise(i)
+
+    def info_snapshot(self, index=None) -> np.ndarray:
+        """Info rows (kernel layout) from the envs' present state: for all envs in a new array, or,
+        with ``index``, written into ``info_rows`` for those envs (after their reset)."""
+        rows = self.info_rows if index is not None else np.empty_like(self.info_rows)
+        index = slice(None) if index is None else index
+        rows[index, kn.INFO_STATE : kn.INFO_ROTOR + 4] = self.fbuf[index, kn.B_STATE : kn.B_ROTOR + 4]
+        rows[index, kn.INFO_TERMS :] = self.fbuf[index, _TERMS]
+        return rows
 
     def vehicle_params(self, i: int) -> QuadParams:
         """The simulated vehicle of env i this episode (differs from ``params`` under domain

@@ -13,7 +13,7 @@ import math
 
 import numpy as np
 
-from quadenv._jit import njit
+from quadenv._jit import njit, prange
 from quadenv.actions import ROTOR_SPEEDS, THRUST_RATES
 from quadenv.dynamics import (
     BLOCK,
@@ -66,6 +66,13 @@ B_HI = 20  # 3, flight volume, upper corner [m]
 B_REWARD = 23
 B_TERMS = 24  # NUM_TERMS, weighted reward terms of the last step
 FBUF_SIZE = B_TERMS + NUM_TERMS
+
+# Per-env row of a step's info arrays `info` (N, INFO_SIZE), written by the step: what the info
+# dicts report.
+INFO_STATE = 0  # 12
+INFO_ROTOR = 12  # 4
+INFO_TERMS = 16  # NUM_TERMS
+INFO_SIZE = INFO_TERMS + NUM_TERMS
 
 # Per-env integer row `ibuf` (N, IBUF_SIZE).
 J_GOAL = 0  # index of the current goal
@@ -156,29 +163,6 @@ def _write_observation(obs, i, s, R, goal, nxt, progress, a, task, last_action):
             obs[i, n + 15 + j] = a[j]
 
 
-@njit(nogil=True)
-def _check_block(work, m, envs, fbuf):
-    """After the physics: a column whose new state is not finite gets its env's last state and
-    rotor speeds back (so the observation is never NaN) and 0 in the finite row, else 1; then
-    R_IB of every column's state into the attitude rows (that loop is vectorised)."""
-    for c in range(m):
-        s = work_state(work, c)
-        finite = True
-        for j in range(12):
-            finite = finite and math.isfinite(s[j])
-        work[K_FINITE * BLOCK + c] = 1.0 if finite else 0.0
-        if not finite:
-            i = envs[c]
-            for j in range(12):
-                work[(W_STATE + j) * BLOCK + c] = fbuf[i, B_STATE + j]
-            for j in range(4):
-                work[(W_ROTOR + j) * BLOCK + c] = fbuf[i, B_ROTOR + j]
-    for c in range(m):
-        R = _attitude(sincos_angles(work_state(work, c)))
-        for j in range(9):
-            work[(K_ATTITUDE + j) * BLOCK + c] = R[j]
-
-
 @njit(inline="always")
 def _outcome(s, R, lo, hi, cos_tilt, goal, prev_dist, reach, is_last):
     """Termination code, distance to the goal, progress and whether the goal was reached."""
@@ -221,37 +205,48 @@ def _goal(goals, i, g):
 
 
 @njit(nogil=True)
-def _load_block(start, stop, fbuf, ibuf, action, model, nominal, fconf, iconf, force, work, envs):
+def _load_block(start, stop, fbuf, ibuf, action, model, nominal, fconf, iconf, force, obs_prev, obs,
+                info, work, envs):  # fmt: skip
     """Phase 1 of a block of envs start..stop-1: check and clip each active env's action, decode
     it into a rotor command and fill a column of the work block. Returns the number of columns;
-    ``envs`` maps them to envs."""
+    ``envs`` maps them to envs. An env that is not stepped keeps its observation and info."""
     nom = load_params(nominal, 0)  # what the flight controller knows
     mode, h = iconf[I_MODE], fconf[F_H]
-    rates = mode == THRUST_RATES
     zero3 = (0.0, 0.0, 0.0)
     m = 0
     for i in range(start, stop):
-        if ibuf[i, J_ACTIVE] == 0:
-            continue
-        finite = True
-        for j in range(4):
-            finite = finite and math.isfinite(action[i, j])
-        if not finite:
-            ibuf[i, J_CODE] = INVALID_ACTION
+        a = (action[i, 0], action[i, 1], action[i, 2], action[i, 3])
+        finite = (math.isfinite(a[0]) and math.isfinite(a[1]) and math.isfinite(a[2])
+                  and math.isfinite(a[3]))  # fmt: skip
+        if ibuf[i, J_ACTIVE] == 0 or not finite:
+            if ibuf[i, J_ACTIVE] != 0:
+                ibuf[i, J_CODE] = INVALID_ACTION
+            _keep_outputs(i, fbuf, obs_prev, obs, info)
             continue
         # out-of-range actions are clipped
-        a = (min(max(action[i, 0], -1.0), 1.0), min(max(action[i, 1], -1.0), 1.0),
-             min(max(action[i, 2], -1.0), 1.0), min(max(action[i, 3], -1.0), 1.0))  # fmt: skip
-        for j in range(4):
-            action[i, j] = a[j]
+        a = (min(max(a[0], -1.0), 1.0), min(max(a[1], -1.0), 1.0), min(max(a[2], -1.0), 1.0),
+             min(max(a[3], -1.0), 1.0))  # fmt: skip
+        action[i, 0], action[i, 1], action[i, 2], action[i, 3] = a
         w0 = (fbuf[i, B_ROTOR], fbuf[i, B_ROTOR + 1], fbuf[i, B_ROTOR + 2], fbuf[i, B_ROTOR + 3])
         fi = i if force.shape[0] > 1 else 0
-        fill_work(work, m, load_state(fbuf, i), w0, w0 if rates else _command(a, nom, mode), model,
+        # (thrust_rates overwrites this command with its rate loop's before the physics)
+        fill_work(work, m, load_state(fbuf, i), w0, _command(a, nom, mode), model,
                   i if model.shape[0] > 1 else 0, (force[fi, 0], force[fi, 1], force[fi, 2]),
                   zero3, h)  # fmt: skip
         envs[m] = i
         m += 1
     return m
+
+
+@njit(inline="always")
+def _keep_outputs(i, fbuf, obs_prev, obs, info):
+    """Env i's observation and info of the last step, into this step's outputs."""
+    for j in range(obs.shape[1]):
+        obs[i, j] = obs_prev[i, j]
+    for j in range(16):  # state and rotor speeds
+        info[i, INFO_STATE + j] = fbuf[i, B_STATE + j]
+    for j in range(NUM_TERMS):
+        info[i, INFO_TERMS + j] = fbuf[i, B_TERMS + j]
 
 
 @njit(nogil=True)
@@ -269,9 +264,35 @@ def _rate_commands(work, m, envs, action, nominal, fconf):
 
 
 @njit(nogil=True)
-def _finish_block(work, m, envs, fbuf, ibuf, action, fconf, iconf, goals, obs):
-    """Phase 3: store each env's new state, then termination, goal switching, observation and
-    reward terms."""
+def _finish_block(work, m, envs, fbuf, ibuf, action, fconf, iconf, goals, obs, info):
+    """Phase 3. A column whose new state is not finite gets its env's last state and rotor speeds
+    back (so the observation is never NaN) and 0 in the finite row, else 1; R_IB of every
+    column's state goes into the attitude rows (a vectorised loop). Then per env: store the new
+    state, termination, goal switching, observation, reward terms and info row."""
+    for c in range(m):
+        s = work_state(work, c)
+        finite = True
+        for j in range(12):
+            finite = finite and math.isfinite(s[j])
+        work[K_FINITE * BLOCK + c] = 1.0 if finite else 0.0
+        if not finite:
+            i = envs[c]
+            for j in range(12):
+                work[(W_STATE + j) * BLOCK + c] = fbuf[i, B_STATE + j]
+            for j in range(4):
+                work[(W_ROTOR + j) * BLOCK + c] = fbuf[i, B_ROTOR + j]
+    n = BLOCK
+    for c in range(m):
+        R = _attitude(sincos_angles(work_state(work, c)))
+        b = K_ATTITUDE * n + c  # stores written out: a loop over a tuple's index stops the vectoriser
+        work[b], work[b + n], work[b + 2 * n], work[b + 3 * n], work[b + 4 * n] = (
+            R[0],
+            R[1],
+            R[2],
+            R[3],
+            R[4],
+        )
+        work[b + 5 * n], work[b + 6 * n], work[b + 7 * n], work[b + 8 * n] = R[5], R[6], R[7], R[8]
     a_hover = (fconf[F_ACTION_HOVER], fconf[F_ACTION_HOVER + 1], fconf[F_ACTION_HOVER + 2],
                fconf[F_ACTION_HOVER + 3])  # fmt: skip
     weights = (fconf[F_WEIGHTS], fconf[F_WEIGHTS + 1], fconf[F_WEIGHTS + 2], fconf[F_WEIGHTS + 3],
@@ -286,8 +307,11 @@ def _finish_block(work, m, envs, fbuf, ibuf, action, fconf, iconf, goals, obs):
         finite = work[K_FINITE * BLOCK + c] != 0.0
         R = _work_attitude(work, c)
         store_state(fbuf, i, s)
+        for j in range(12):
+            info[i, INFO_STATE + j] = s[j]
         for j in range(4):
             fbuf[i, B_ROTOR + j] = w[j]
+            info[i, INFO_ROTOR + j] = w[j]
         a = (action[i, 0], action[i, 1], action[i, 2], action[i, 3])
         g, count = ibuf[i, J_GOAL], ibuf[i, J_GOALS]
         lo = (fbuf[i, B_LO], fbuf[i, B_LO + 1], fbuf[i, B_LO + 2])
@@ -312,6 +336,7 @@ def _finish_block(work, m, envs, fbuf, ibuf, action, fconf, iconf, goals, obs):
         total = 0.0
         for j in range(NUM_TERMS):
             fbuf[i, B_TERMS + j] = terms[j]
+            info[i, INFO_TERMS + j] = terms[j]
             total += terms[j]
         fbuf[i, B_REWARD] = total
 
@@ -323,31 +348,44 @@ def _work_attitude(work, c):
             work[b + 5 * n], work[b + 6 * n], work[b + 7 * n], work[b + 8 * n])  # fmt: skip
 
 
-def _step_batch_py(fbuf, ibuf, action, model, nominal, fconf, iconf, force, goals, obs, work, envs):
+@njit(nogil=True)
+def step_blocks(first, last, fbuf, ibuf, action, model, nominal, fconf, iconf, force, goals, obs_prev,
+                obs, info):  # fmt: skip
+    """One control period of the envs of blocks first..last-1 (BLOCK envs each; the last block of
+    the batch may be shorter): the one-thread kernel."""
+    n = fbuf.shape[0]
     substeps, method = iconf[I_SUBSTEPS], iconf[I_METHOD]
     drag, gyro, h = iconf[I_DRAG] != 0, iconf[I_GYRO] != 0, fconf[F_H]
     rates = iconf[I_MODE] == THRUST_RATES
     # thrust_rates runs its rate loop at every physics step; the other modes hold one command
     outer, inner = (substeps, 1) if rates else (1, substeps)
-    n = fbuf.shape[0]
-    for start in range(0, n, BLOCK):
+    work = np.empty(K_SIZE * BLOCK)
+    envs = np.empty(BLOCK, dtype=np.int64)  # the env of each column of the work block
+    for block in range(first, last):
+        start = block * BLOCK
         m = _load_block(start, min(start + BLOCK, n), fbuf, ibuf, action, model, nominal, fconf,
-                        iconf, force, work, envs)  # fmt: skip
+                        iconf, force, obs_prev, obs, info, work, envs)  # fmt: skip
         for _ in range(outer):  # the physics of the whole block, several envs per instruction
             if rates:
                 _rate_commands(work, m, envs, action, nominal, fconf)
             advance_work(work, m, h, inner, method, drag, gyro)
-        _check_block(work, m, envs, fbuf)
-        _finish_block(work, m, envs, fbuf, ibuf, action, fconf, iconf, goals, obs)
+        _finish_block(work, m, envs, fbuf, ibuf, action, fconf, iconf, goals, obs, info)
 
 
-def new_work():
-    """The scratch buffers of one :func:`step_batch` call: the work block and its env map. Each
-    thread that steps a batch needs its own."""
-    return np.empty(K_SIZE * BLOCK), np.empty(BLOCK, dtype=np.int64)
+@njit(nogil=True, parallel=True)
+def step_blocks_parallel(parts, fbuf, ibuf, action, model, nominal, fconf, iconf, force, goals,
+                         obs_prev, obs, info):  # fmt: skip
+    """:func:`step_blocks` over all blocks, cut into ``parts`` contiguous runs run by numba's
+    threads."""
+    blocks = (fbuf.shape[0] + BLOCK - 1) // BLOCK
+    for part in prange(parts):
+        step_blocks(part * blocks // parts, (part + 1) * blocks // parts, fbuf, ibuf, action, model,
+                    nominal, fconf, iconf, force, goals, obs_prev, obs, info)  # fmt: skip
 
 
-step_batch = njit(nogil=True)(_step_batch_py)
+def num_blocks(n: int) -> int:
+    """Blocks of BLOCK envs that cover n envs."""
+    return (n + BLOCK - 1) // BLOCK
 
 
 @njit
@@ -360,3 +398,35 @@ def observe_batch(index, fbuf, ibuf, goals, iconf, action, obs):
         _write_observation(obs, i, s, _attitude(sincos_angles(s)), _goal(goals, i, g),
                            _goal(goals, i, min(g + 1, count - 1)), g / count, a, iconf[I_TASK],
                            iconf[I_LAST_ACTION] != 0)  # fmt: skip
+
+
+@njit
+def reset_rows(index, u, center, half, rotors, lo, hi, goals, a_hover, fbuf, ibuf, action, goal_buf):
+    """Start an episode in the rows ``index`` (the common case: a course shared by every
+    episode). Row k's start state is ``center + half * (2 u[k] - 1)`` for its uniform draws u[k];
+    rotors spin at ``rotors``, the action is ``a_hover``, the flight volume is [lo, hi] and the
+    course ``goals`` (rows of 3)."""
+    count = goals.shape[0]
+    for k in range(index.shape[0]):
+        i = index[k]
+        for j in range(12):
+            fbuf[i, B_STATE + j] = center[j] + half[j] * (2.0 * u[k, j] - 1.0)
+        for j in range(4):
+            fbuf[i, B_ROTOR + j] = rotors[j]
+            action[i, j] = a_hover[j]
+        d2 = 0.0
+        for j in range(3):
+            d = fbuf[i, B_STATE + j] - goals[0, j]
+            d2 += d * d
+        fbuf[i, B_PREV_DIST] = math.sqrt(d2)
+        for j in range(3):
+            fbuf[i, B_LO + j] = lo[j]
+            fbuf[i, B_HI + j] = hi[j]
+        for j in range(B_REWARD, FBUF_SIZE):
+            fbuf[i, j] = 0.0
+        for g in range(count):
+            for j in range(3):
+                goal_buf[i, g, j] = goals[g, j]
+        ibuf[i, J_GOAL] = 0
+        ibuf[i, J_GOALS] = count
+        ibuf[i, J_CODE] = RUNNING

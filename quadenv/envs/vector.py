@@ -118,6 +118,7 @@ class QuadVectorEnv(BatchConfig, VectorEnv):
             if len(seeds) != self.num_envs:
                 raise ValueError(f"seed must be an int or a list of {self.num_envs} seeds, got {seed!r}")
         b = self._batch
+        b.obs = b.obs.copy()  # the last returned observations belong to the caller
         index = np.flatnonzero(mask)
         for i in index:
             rng = b.rngs[i]
@@ -127,7 +128,7 @@ class QuadVectorEnv(BatchConfig, VectorEnv):
         b.observe(index)
         self._elapsed[index] = 0
         self._needs_reset[index] = False
-        return b.obs.copy(), self._infos(index)
+        return b.obs, self._infos(index, b.info_snapshot())
 
     def step(self, actions):
         actions = check_action(actions, (self.num_envs, 4))
@@ -135,7 +136,7 @@ class QuadVectorEnv(BatchConfig, VectorEnv):
         resetting = np.flatnonzero(self._needs_reset) if self._needs_reset.any() else None
         if resetting is not None and self.autoreset_mode == AutoresetMode.NEXT_STEP:
             b.active[resetting] = False
-        b.step(actions)
+        b.step(actions, fresh=True)  # new obs and info arrays: returned without copies
         terminated = b.code != 0
         self._elapsed += 1
         if self.max_episode_steps is not None:
@@ -148,33 +149,36 @@ class QuadVectorEnv(BatchConfig, VectorEnv):
             b.active[resetting] = True
             b.reset_envs(resetting)
             b.observe(resetting)
+            b.info_snapshot(resetting)  # their infos report the new episode's start
             self._elapsed[resetting] = 0
             reward[resetting] = 0.0
             terminated[resetting] = False
             truncated[resetting] = False
         done = terminated | truncated
-        infos = self._infos(info_index)
         if self.autoreset_mode == AutoresetMode.SAME_STEP and done.any():
             finished = np.flatnonzero(done)
             final_obs = np.full(self.num_envs, None, dtype=object)
             for i in finished:
                 final_obs[i] = b.obs[i].copy()
-            final_info = self._infos(finished)
+            final_info = self._infos(finished, b.info_rows)
             b.reset_envs(finished)
             b.observe(finished)
             self._elapsed[finished] = 0
-            infos = self._infos(self._all)
+            infos = self._infos(self._all, b.info_snapshot())
             infos["final_obs"] = final_obs
             infos["_final_obs"] = done.copy()
             infos["final_info"] = final_info
             infos["_final_info"] = done.copy()
             self._needs_reset[:] = False
         else:
+            infos = self._infos(info_index, b.info_rows)
             self._needs_reset = done
-        return b.obs.copy(), reward, terminated, truncated, infos
+        return b.obs, reward, terminated, truncated, infos
 
-    def _infos(self, index: np.ndarray) -> dict:
-        """Gymnasium's vector info: arrays over all envs with ``_key`` masks for ``index``."""
+    def _infos(self, index: np.ndarray, rows: np.ndarray) -> dict:
+        """Gymnasium's vector info: arrays over all envs with ``_key`` masks for ``index``; the
+        physical entries are views of ``rows`` (info rows in the kernel's layout, owned by the
+        dict from here on)."""
         b, n = self._batch, self.num_envs
         if len(index) == n:
             mask = self._all_true
@@ -182,15 +186,13 @@ class QuadVectorEnv(BatchConfig, VectorEnv):
             mask = np.zeros(n, dtype=np.bool_)
             mask[index] = True
             mask.flags.writeable = False  # one mask serves every key
-        # one copy of the per-env rows, then views of it: a copy per key would cost more
-        rows = b.fbuf[:, : kn.B_TERMS + len(REWARD_TERMS)].copy()
-        terms_t = rows[:, kn.B_TERMS :].T
+        terms_t = rows[:, kn.INFO_TERMS :].T
         terms = {name: terms_t[j] for j, name in enumerate(REWARD_TERMS)}
         terms.update({f"_{name}": mask for name in REWARD_TERMS})
         infos = {
-            "state": rows[:, kn.B_STATE : kn.B_STATE + 12],
+            "state": rows[:, kn.INFO_STATE : kn.INFO_STATE + 12],
             "_state": mask,
-            "rotor_speeds": rows[:, kn.B_ROTOR : kn.B_ROTOR + 4],
+            "rotor_speeds": rows[:, kn.INFO_ROTOR : kn.INFO_ROTOR + 4],
             "_rotor_speeds": mask,
             "reward_terms": terms,
             "_reward_terms": mask,
@@ -210,9 +212,6 @@ class QuadVectorEnv(BatchConfig, VectorEnv):
             infos["wind_force"] = b.force.copy()
             infos["_wind_force"] = mask
         return infos
-
-    def close_extras(self, **kwargs) -> None:
-        self._batch.runner.close()
 
 
 class HoverVectorEnv(QuadVectorEnv):
