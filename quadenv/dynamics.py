@@ -313,11 +313,13 @@ def advance_work(work, n, h, steps, method, drag, gyroscopic):
             for r in range(12):
                 for c in range(n):
                     work[(W_STATE + r) * BLOCK + c] += sixth * work[(W_SUM + r) * BLOCK + c]
-        for c in range(n):
-            w, _ = rotor_lag(work_rotor(work, c), _work_inputs(work, c)[0],
-                             work[(W_LAG + 2) * BLOCK + c], work[(W_LAG + 3) * BLOCK + c])  # fmt: skip
-            for j in range(4):
-                work[(W_ROTOR + j) * BLOCK + c] = w[j]
+        for c in range(n):  # the rotors at the end of the step: the lag at e_h
+            b = W_CMD * BLOCK + c
+            cmd = (work[b], work[b + BLOCK], work[b + 2 * BLOCK], work[b + 3 * BLOCK])
+            w, _ = rotor_lag(work_rotor(work, c), cmd, work[(W_LAG + 2) * BLOCK + c],
+                             work[(W_LAG + 3) * BLOCK + c])  # fmt: skip
+            b = W_ROTOR * BLOCK + c
+            work[b], work[b + BLOCK], work[b + 2 * BLOCK], work[b + 3 * BLOCK] = w
 
 
 def _derivative_batch_py(state, omega, model, force, torque, drag, gyroscopic, out):

@@ -146,7 +146,6 @@ class QuadBatch:
         self.model = np.tile(true.as_array(), (n, 1))
 
         self.action_hover = self._hover_action()
-        self.nominal = self.params.as_array()[None, :]  # what the flight controller knows
         self.fconf = np.zeros(kn.F_SIZE)
         self.fconf[kn.F_RATE_GAIN : kn.F_RATE_GAIN + 3] = self.rate_loop.gain
         self.fconf[kn.F_RATE_MAX : kn.F_RATE_MAX + 3] = self.rate_loop.rate_max
@@ -155,6 +154,7 @@ class QuadBatch:
         self.fconf[kn.F_H] = self.dt / self.substeps
         self.fconf[kn.F_COS_TILT] = cos_deg(task.tilt_limit_deg)
         self.fconf[kn.F_REACH] = task.reach_radius if self.is_checkpoint else 0.0
+        self.fconf[kn.F_NOMINAL : kn.F_NOMINAL + len(MODEL_FIELDS)] = self.params.as_array()
         self.iconf = np.zeros(kn.I_SIZE, dtype=np.int64)
         self.iconf[kn.I_MODE] = mode
         self.iconf[kn.I_SUBSTEPS] = self.substeps
@@ -175,7 +175,6 @@ class QuadBatch:
         self.goals = np.zeros((n, capacity, 3))
         self.obs = np.zeros((n, self.obs_size), dtype=np.float32)
         self.info_rows = np.zeros((n, kn.INFO_SIZE))  # the last step's info arrays (kernel layout)
-        self._obs_prev = self.obs
         self.gust = np.zeros((n, 3))
         self.force = np.zeros((n, 3)) if self.disturbances.has_wind else np.zeros((1, 3))
         self.rngs: list[np.random.Generator | None] = [None] * n
@@ -341,23 +340,23 @@ class QuadBatch:
 
         ``actions`` (N, 4) must be finite (the callers check); a non-finite one leaves its env
         unchanged with code ``INVALID_ACTION``. ``fresh``: write the observations and info rows
-        into new arrays, which the caller may hand out without a copy (the vector env).
+        into new arrays, which the caller may hand out without a copy (the vector env); the rows
+        of envs that are not stepped (inactive ones) are then the caller's to fill, after their
+        reset (:meth:`observe`, :meth:`info_snapshot`).
         """
         if actions is not None:  # else the caller has filled self.action
             self.action[...] = actions
         if self._has_wind:
             self._update_wind()
-        self._obs_prev = self.obs
         if fresh:
             self.obs = np.empty_like(self.obs)
             self.info_rows = np.empty_like(self.info_rows)
-        args = (self.fbuf, self.ibuf, self.action, self.model, self.nominal, self.fconf, self.iconf,
-                self.force, self.goals, self._obs_prev, self.obs, self.info_rows)  # fmt: skip
+        args = (self.fbuf, self.ibuf, self.action, self.model, self.fconf, self.iconf, self.force,
+                self.goals, self.obs, self.info_rows)  # fmt: skip
         if self.threads > 1 and may_run_parallel():
             kn.step_blocks_parallel(self.threads, *args)
         else:
             kn.step_blocks(0, self._blocks, *args)
-        self._obs_prev = self.obs
         if self._noise:
             for i in np.flatnonzero(self.active):
                 self._add_noise(i)

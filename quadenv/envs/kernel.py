@@ -29,8 +29,8 @@ from quadenv.dynamics import (
     work_rotor,
     work_state,
 )
-from quadenv.params import IXX, IYY, IZZ, OMEGA_MAX, OMEGA_MIN, B, K, L
-from quadenv.rotors import load_params, mix_one
+from quadenv.params import IXX, IYY, IZZ, MODEL_SIZE, OMEGA_MAX, OMEGA_MIN, B, K, L
+from quadenv.rotors import mix_one
 from quadenv.tasks.terms import REWARD_TERMS, TERMINATION_REASONS
 
 NUM_TERMS = len(REWARD_TERMS)
@@ -50,7 +50,8 @@ F_WEIGHTS = 10  # NUM_TERMS
 F_H = F_WEIGHTS + NUM_TERMS  # physics step [s]
 F_COS_TILT = F_H + 1  # cosine of the tilt limit
 F_REACH = F_COS_TILT + 1  # reach radius [m]; 0: the goal never advances (hover)
-F_SIZE = F_REACH + 1
+F_NOMINAL = F_REACH + 1  # MODEL_SIZE: the nominal parameters, what the flight controller knows
+F_SIZE = F_NOMINAL + MODEL_SIZE
 
 # Integer configuration vector `iconf`.
 I_MODE, I_SUBSTEPS, I_METHOD, I_TASK, I_DRAG, I_GYRO, I_LAST_ACTION = range(7)
@@ -83,7 +84,18 @@ IBUF_SIZE = 4
 INVALID_ACTION = -1  # a non-finite action: the env was left unchanged
 
 
-@njit
+@njit(inline="always")
+def _nominal(fconf):
+    """The nominal parameters in fconf, as a tuple in MODEL_FIELDS order."""
+    p = F_NOMINAL
+    return (
+        fconf[p], fconf[p + 1], fconf[p + 2], fconf[p + 3], fconf[p + 4], fconf[p + 5],
+        fconf[p + 6], fconf[p + 7], fconf[p + 8], fconf[p + 9], fconf[p + 10], fconf[p + 11],
+        fconf[p + 12], fconf[p + 13], fconf[p + 14],
+    )  # fmt: skip
+
+
+@njit(inline="always")
 def _thrust(a0, nom):
     """Collective thrust of a normalised action a_0 (quadenv.actions)."""
     t_min = 4.0 * nom[K] * nom[OMEGA_MIN] ** 2
@@ -91,7 +103,7 @@ def _thrust(a0, nom):
     return t_min + 0.5 * (a0 + 1.0) * (t_max - t_min)
 
 
-@njit
+@njit(inline="always")
 def _rate_loop_command(a, s, nom, gain, rate_max):
     """Rotor command of the inner rate loop: tau = I K (nu_c - nu) + nu x I nu (RateLoop)."""
     p, q, r = s[9], s[10], s[11]
@@ -103,7 +115,7 @@ def _rate_loop_command(a, s, nom, gain, rate_max):
     return w
 
 
-@njit
+@njit(inline="always")
 def _command(a, nom, mode):
     """Rotor command of the ``rotor_speeds`` or ``thrust_torque`` mapping (quadenv.actions)."""
     lo, hi = nom[OMEGA_MIN], nom[OMEGA_MAX]
@@ -122,7 +134,7 @@ def _command(a, nom, mode):
     return w
 
 
-@njit
+@njit(inline="always")
 def _attitude(sc):
     """R_IB of Eq. 3 (a 9-tuple, row-major) from the sines and cosines of the Euler angles."""
     s_phi, c_phi, s_the, c_the, s_psi, c_psi = sc
@@ -205,12 +217,12 @@ def _goal(goals, i, g):
 
 
 @njit(nogil=True)
-def _load_block(start, stop, fbuf, ibuf, action, model, nominal, fconf, iconf, force, obs_prev, obs,
-                info, work, envs):  # fmt: skip
+def _load_block(start, stop, fbuf, ibuf, action, model, fconf, iconf, force, info, work, envs):
     """Phase 1 of a block of envs start..stop-1: check and clip each active env's action, decode
     it into a rotor command and fill a column of the work block. Returns the number of columns;
-    ``envs`` maps them to envs. An env that is not stepped keeps its observation and info."""
-    nom = load_params(nominal, 0)  # what the flight controller knows
+    ``envs`` maps them to envs. An env that is not stepped keeps its state and its observation row
+    is left alone (the callers observe it after its reset)."""
+    nom = _nominal(fconf)  # what the flight controller knows
     mode, h = iconf[I_MODE], fconf[F_H]
     zero3 = (0.0, 0.0, 0.0)
     m = 0
@@ -221,7 +233,7 @@ def _load_block(start, stop, fbuf, ibuf, action, model, nominal, fconf, iconf, f
         if ibuf[i, J_ACTIVE] == 0 or not finite:
             if ibuf[i, J_ACTIVE] != 0:
                 ibuf[i, J_CODE] = INVALID_ACTION
-            _keep_outputs(i, fbuf, obs_prev, obs, info)
+            _keep_info(i, fbuf, info)
             continue
         # out-of-range actions are clipped
         a = (min(max(a[0], -1.0), 1.0), min(max(a[1], -1.0), 1.0), min(max(a[2], -1.0), 1.0),
@@ -239,10 +251,8 @@ def _load_block(start, stop, fbuf, ibuf, action, model, nominal, fconf, iconf, f
 
 
 @njit(inline="always")
-def _keep_outputs(i, fbuf, obs_prev, obs, info):
-    """Env i's observation and info of the last step, into this step's outputs."""
-    for j in range(obs.shape[1]):
-        obs[i, j] = obs_prev[i, j]
+def _keep_info(i, fbuf, info):
+    """Env i's info row from its present state (an env that is not stepped)."""
     for j in range(16):  # state and rotor speeds
         info[i, INFO_STATE + j] = fbuf[i, B_STATE + j]
     for j in range(NUM_TERMS):
@@ -250,9 +260,9 @@ def _keep_outputs(i, fbuf, obs_prev, obs, info):
 
 
 @njit(nogil=True)
-def _rate_commands(work, m, envs, action, nominal, fconf):
+def _rate_commands(work, m, envs, action, fconf):
     """The rate loop's rotor commands for the states of the work block (thrust_rates mode)."""
-    nom = load_params(nominal, 0)
+    nom = _nominal(fconf)
     gain = (fconf[F_RATE_GAIN], fconf[F_RATE_GAIN + 1], fconf[F_RATE_GAIN + 2])
     rate_max = (fconf[F_RATE_MAX], fconf[F_RATE_MAX + 1], fconf[F_RATE_MAX + 2])
     for c in range(m):
@@ -261,6 +271,20 @@ def _rate_commands(work, m, envs, action, nominal, fconf):
         cmd = _rate_loop_command(a, work_state(work, c), nom, gain, rate_max)
         for j in range(4):
             work[(W_CMD + j) * BLOCK + c] = cmd[j]
+
+
+@njit(nogil=True)
+def _attitudes(work, m):
+    """R_IB of the states of the first m columns of a work block, into its attitude rows: one
+    vectorised pass (the sines and cosines are branch-free)."""
+    n = BLOCK
+    for c in range(m):
+        R = _attitude(sincos_angles(work_state(work, c)))
+        # the stores written out: a loop over a tuple's index would stop the vectoriser
+        b = K_ATTITUDE * n + c
+        work[b], work[b + n], work[b + 2 * n] = R[0], R[1], R[2]
+        work[b + 3 * n], work[b + 4 * n], work[b + 5 * n] = R[3], R[4], R[5]
+        work[b + 6 * n], work[b + 7 * n], work[b + 8 * n] = R[6], R[7], R[8]
 
 
 @njit(nogil=True)
@@ -281,18 +305,7 @@ def _finish_block(work, m, envs, fbuf, ibuf, action, fconf, iconf, goals, obs, i
                 work[(W_STATE + j) * BLOCK + c] = fbuf[i, B_STATE + j]
             for j in range(4):
                 work[(W_ROTOR + j) * BLOCK + c] = fbuf[i, B_ROTOR + j]
-    n = BLOCK
-    for c in range(m):
-        R = _attitude(sincos_angles(work_state(work, c)))
-        b = K_ATTITUDE * n + c  # stores written out: a loop over a tuple's index stops the vectoriser
-        work[b], work[b + n], work[b + 2 * n], work[b + 3 * n], work[b + 4 * n] = (
-            R[0],
-            R[1],
-            R[2],
-            R[3],
-            R[4],
-        )
-        work[b + 5 * n], work[b + 6 * n], work[b + 7 * n], work[b + 8 * n] = R[5], R[6], R[7], R[8]
+    _attitudes(work, m)
     a_hover = (fconf[F_ACTION_HOVER], fconf[F_ACTION_HOVER + 1], fconf[F_ACTION_HOVER + 2],
                fconf[F_ACTION_HOVER + 3])  # fmt: skip
     weights = (fconf[F_WEIGHTS], fconf[F_WEIGHTS + 1], fconf[F_WEIGHTS + 2], fconf[F_WEIGHTS + 3],
@@ -349,8 +362,7 @@ def _work_attitude(work, c):
 
 
 @njit(nogil=True)
-def step_blocks(first, last, fbuf, ibuf, action, model, nominal, fconf, iconf, force, goals, obs_prev,
-                obs, info):  # fmt: skip
+def step_blocks(first, last, fbuf, ibuf, action, model, fconf, iconf, force, goals, obs, info):
     """One control period of the envs of blocks first..last-1 (BLOCK envs each; the last block of
     the batch may be shorter): the one-thread kernel."""
     n = fbuf.shape[0]
@@ -363,24 +375,23 @@ def step_blocks(first, last, fbuf, ibuf, action, model, nominal, fconf, iconf, f
     envs = np.empty(BLOCK, dtype=np.int64)  # the env of each column of the work block
     for block in range(first, last):
         start = block * BLOCK
-        m = _load_block(start, min(start + BLOCK, n), fbuf, ibuf, action, model, nominal, fconf,
-                        iconf, force, obs_prev, obs, info, work, envs)  # fmt: skip
+        m = _load_block(start, min(start + BLOCK, n), fbuf, ibuf, action, model, fconf, iconf,
+                        force, info, work, envs)  # fmt: skip
         for _ in range(outer):  # the physics of the whole block, several envs per instruction
             if rates:
-                _rate_commands(work, m, envs, action, nominal, fconf)
+                _rate_commands(work, m, envs, action, fconf)
             advance_work(work, m, h, inner, method, drag, gyro)
         _finish_block(work, m, envs, fbuf, ibuf, action, fconf, iconf, goals, obs, info)
 
 
 @njit(nogil=True, parallel=True)
-def step_blocks_parallel(parts, fbuf, ibuf, action, model, nominal, fconf, iconf, force, goals,
-                         obs_prev, obs, info):  # fmt: skip
+def step_blocks_parallel(parts, fbuf, ibuf, action, model, fconf, iconf, force, goals, obs, info):
     """:func:`step_blocks` over all blocks, cut into ``parts`` contiguous runs run by numba's
     threads."""
     blocks = (fbuf.shape[0] + BLOCK - 1) // BLOCK
     for part in prange(parts):
         step_blocks(part * blocks // parts, (part + 1) * blocks // parts, fbuf, ibuf, action, model,
-                    nominal, fconf, iconf, force, goals, obs_prev, obs, info)  # fmt: skip
+                    fconf, iconf, force, goals, obs, info)  # fmt: skip
 
 
 def num_blocks(n: int) -> int:
@@ -391,13 +402,20 @@ def num_blocks(n: int) -> int:
 @njit
 def observe_batch(index, fbuf, ibuf, goals, iconf, action, obs):
     """Observations of the envs in ``index`` (after a reset), without stepping."""
-    for i in index:
-        s = load_state(fbuf, i)
-        g, count = ibuf[i, J_GOAL], ibuf[i, J_GOALS]
-        a = (action[i, 0], action[i, 1], action[i, 2], action[i, 3])
-        _write_observation(obs, i, s, _attitude(sincos_angles(s)), _goal(goals, i, g),
-                           _goal(goals, i, min(g + 1, count - 1)), g / count, a, iconf[I_TASK],
-                           iconf[I_LAST_ACTION] != 0)  # fmt: skip
+    work = np.empty(K_SIZE * BLOCK)
+    for start in range(0, index.shape[0], BLOCK):
+        m = min(BLOCK, index.shape[0] - start)
+        for c in range(m):
+            for j in range(12):
+                work[(W_STATE + j) * BLOCK + c] = fbuf[index[start + c], B_STATE + j]
+        _attitudes(work, m)
+        for c in range(m):
+            i = index[start + c]
+            g, count = ibuf[i, J_GOAL], ibuf[i, J_GOALS]
+            a = (action[i, 0], action[i, 1], action[i, 2], action[i, 3])
+            _write_observation(obs, i, load_state(fbuf, i), _work_attitude(work, c), _goal(goals, i, g),
+                               _goal(goals, i, min(g + 1, count - 1)), g / count, a, iconf[I_TASK],
+                               iconf[I_LAST_ACTION] != 0)  # fmt: skip
 
 
 @njit
