@@ -1,9 +1,16 @@
 """The fused env step: action decoding, mixer, rate loop, motor lag, integration, observation,
-reward terms and termination in one compiled pass over the batch.
+reward terms and termination in one compiled call over the batch.
 
-Both the single env and the vector env call :func:`step_batch` (the single env with N = 1); the
-physics it integrates is :func:`quadenv.dynamics.integrate`, the same code the public model API
-runs. The layouts of the packed arguments are named below and built by :mod:`quadenv.envs.batch`;
+The batch is stepped in blocks of ``quadenv.dynamics.BLOCK`` envs, in three phases per block:
+load (per env: check and clip the action, decode it into a rotor command, fill a column of the
+block's structure-of-arrays work array), physics (:func:`quadenv.dynamics.advance_work`, the
+integrator of the public model API, several envs per instruction) and finish (per env: store the
+state, termination, goal switching, observation, reward terms, info row).
+
+Both the single env and the vector env call :func:`step_blocks` (the single env is a batch of
+one); a vector env of ``quadenv._threads.PARALLEL_MIN_ENVS`` envs or more calls
+:func:`step_blocks_parallel`, the same code over contiguous runs of blocks on numba's threads.
+The layouts of the packed arguments are named below and built by :mod:`quadenv.envs.batch`;
 nothing outside those two modules indexes them.
 """
 
