@@ -235,20 +235,21 @@ def _work_inputs(work, c):
 
 
 @njit(inline="always")
-def fill_work(work, c, s, w, w_cmd, model, row, force, torque, h):
-    """Column c of a work block: state s, rotors w, command w_cmd (tuples), the parameters of
-    ``model[row]``, the external force and torque (tuples) and the lag factors for steps of h."""
+def fill_work(work, c, s, w, w_cmd, model, row, col, force, torque, h):
+    """Column c of a work block: state s, rotors w, command w_cmd (tuples), the parameters
+    ``model[row, col : col + MODEL_SIZE]``, the external force and torque (tuples) and the lag
+    factors for steps of h."""
     for j in range(12):
         work[(W_STATE + j) * BLOCK + c] = s[j]
     for j in range(4):
         work[(W_ROTOR + j) * BLOCK + c] = w[j]
         work[(W_CMD + j) * BLOCK + c] = w_cmd[j]
     for j in range(MODEL_SIZE):
-        work[(W_PARAMS + j) * BLOCK + c] = model[row, j]
+        work[(W_PARAMS + j) * BLOCK + c] = model[row, col + j]
     for j in range(3):
         work[(W_FORCE + j) * BLOCK + c] = force[j]
         work[(W_TORQUE + j) * BLOCK + c] = torque[j]
-    lag = lag_factors(load_params(model, row), h)
+    lag = lag_factors(model[row, col + MOTOR_TAU], h)
     for j in range(4):
         work[(W_LAG + j) * BLOCK + c] = lag[j]
 
@@ -299,8 +300,9 @@ def advance_work(work, n, h, steps, method, drag, gyroscopic):
     """
     euler = method == EULER
     for _ in range(steps):
-        for c in range(12 * BLOCK):
-            work[W_SUM * BLOCK + c] = 0.0
+        for r in range(12):
+            for c in range(n):
+                work[(W_SUM + r) * BLOCK + c] = 0.0
         _copy_rows(work, W_X, W_STATE, 12, n)
         for stage in range(1 if euler else 4):
             lag_row, weight, fraction = _RK4_STAGES[stage]
@@ -349,7 +351,7 @@ def _integrate_batch_py(state, omega, model, force, torque, drag, gyroscopic, h,
             fi = i if force.shape[0] > 1 else 0
             ti = i if torque.shape[0] > 1 else 0
             w = (omega[i, 0], omega[i, 1], omega[i, 2], omega[i, 3])
-            fill_work(work, c, load_state(state, i), w, w, model, i if model.shape[0] > 1 else 0,
+            fill_work(work, c, load_state(state, i), w, w, model, i if model.shape[0] > 1 else 0, 0,
                       (force[fi, 0], force[fi, 1], force[fi, 2]),
                       (torque[ti, 0], torque[ti, 1], torque[ti, 2]), h)  # fmt: skip
         advance_work(work, m, h, substeps, method, drag, gyroscopic)

@@ -29,7 +29,7 @@ import math
 import numpy as np
 
 from quadenv._jit import njit
-from quadenv.params import I_M, MODEL_SIZE, MOTOR_TAU, OMEGA_MAX, OMEGA_MIN, B, K, L, QuadParams
+from quadenv.params import I_M, MODEL_SIZE, OMEGA_MAX, OMEGA_MIN, B, K, L, QuadParams
 
 SATURATION_POLICY = "attitude_first"
 
@@ -125,15 +125,15 @@ def mix_one(thrust, tau_phi, tau_theta, tau_psi, prm):
 
 
 @njit(inline="always")
-def lag_factors(prm, h):
-    """The motor lag's decay over a physics step h: ``(e_0, e_h/2, e_h, 1 / motor_tau)``.
+def lag_factors(tau, h):
+    """The decay of a motor lag of time constant tau over a physics step h:
+    ``(e_0, e_h/2, e_h, 1 / tau)``.
 
-    ``e_t = exp(-t / motor_tau)`` at the times an RK4 step evaluates the rotors (0, h/2, h). With
-    motor_tau = 0 all four are 0, which :func:`rotor_lag` reads as "the rotors follow the command at
+    ``e_t = exp(-t / tau)`` at the times an RK4 step evaluates the rotors (0, h/2, h). With
+    tau = 0 all four are 0, which :func:`rotor_lag` reads as "the rotors follow the command at
     once" (the paper's model). Computed once per env and step, so that :func:`rotor_lag` itself is
     branch-free arithmetic that the compiler vectorises over a batch.
     """
-    tau = prm[MOTOR_TAU]
     if tau <= 0.0:
         return 0.0, 0.0, 0.0, 0.0
     return 1.0, math.exp(-0.5 * h / tau), math.exp(-h / tau), 1.0 / tau

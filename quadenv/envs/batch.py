@@ -22,6 +22,8 @@ from quadenv.tasks.terms import REWARD_TERMS, TERMINATION_REASONS
 
 _IDX = {name: MODEL_FIELDS.index(name) for name in MODEL_FIELDS}
 _TERMS = slice(kn.B_TERMS, kn.B_TERMS + len(REWARD_TERMS))
+_STATE = slice(kn.B_STATE, kn.B_STATE + 12)
+_ROTOR = slice(kn.B_ROTOR, kn.B_ROTOR + 4)
 
 
 def _distance(a, b):
@@ -143,7 +145,6 @@ class QuadBatch:
         if self.disturbances.motor_tau is not None:
             true = true.replace(motor_tau=self.disturbances.motor_tau)
         self.true_params = true
-        self.model = np.tile(true.as_array(), (n, 1))
 
         self.action_hover = self._hover_action()
         self.fconf = np.zeros(kn.F_SIZE)
@@ -170,13 +171,13 @@ class QuadBatch:
         self.fbuf = np.zeros((n, kn.FBUF_SIZE))
         self.ibuf = np.zeros((n, kn.IBUF_SIZE), dtype=np.int64)
         self._bind_views()
+        self.model[:] = true.as_array()
         self.active[:] = 1
         self.action = np.zeros((n, 4))
         self.goals = np.zeros((n, capacity, 3))
         self.obs = np.zeros((n, self.obs_size), dtype=np.float32)
         self.info_rows = np.zeros((n, kn.INFO_SIZE))  # the last step's info arrays (kernel layout)
         self.gust = np.zeros((n, 3))
-        self.force = np.zeros((n, 3)) if self.disturbances.has_wind else np.zeros((1, 3))
         self.rngs: list[np.random.Generator | None] = [None] * n
         self._has_wind = self.disturbances.has_wind
         self._noise = self.disturbances.observation_noise_std > 0.0
@@ -193,13 +194,17 @@ class QuadBatch:
             self._fixed_goals = (goals, lo, hi, center)
         self.draws_per_step = self._has_wind or self._noise  # the step uses the generators
         self.threads = thread_count(n, num_threads)  # threads that step the batch
+        self._args = None  # the kernel's arguments (rebuilt when obs or goals is replaced)
         self._blocks = kn.num_blocks(n)
 
-    _VIEWS = ("state", "rotor", "reward", "terms", "goal_index", "code", "active", "_row0")
+    _VIEWS = ("state", "rotor", "model", "force", "reward", "terms", "goal_index", "code", "active",
+              "_row0")  # fmt: skip
 
     def _bind_views(self) -> None:
         self.state = self.fbuf[:, kn.B_STATE : kn.B_STATE + 12]
         self.rotor = self.fbuf[:, kn.B_ROTOR : kn.B_ROTOR + 4]
+        self.model = self.fbuf[:, kn.B_MODEL : kn.B_MODEL + len(MODEL_FIELDS)]  # simulated vehicles
+        self.force = self.fbuf[:, kn.B_FORCE : kn.B_FORCE + 3]  # wind force [N]
         self.reward = self.fbuf[:, kn.B_REWARD]
         self.terms = self.fbuf[:, kn.B_TERMS : kn.B_TERMS + len(REWARD_TERMS)]
         self.goal_index = self.ibuf[:, kn.J_GOAL]
@@ -210,7 +215,9 @@ class QuadBatch:
 
     def __getstate__(self) -> dict:
         # pickle would turn the views into copies; they are rebuilt on load
-        return {k: v for k, v in self.__dict__.items() if k not in self._VIEWS}
+        state = {k: v for k, v in self.__dict__.items() if k not in self._VIEWS}
+        state["_args"] = None
+        return state
 
     def __setstate__(self, state: dict) -> None:
         self.__dict__.update(state)
@@ -351,12 +358,14 @@ class QuadBatch:
         if fresh:
             self.obs = np.empty_like(self.obs)
             self.info_rows = np.empty_like(self.info_rows)
-        args = (self.fbuf, self.ibuf, self.action, self.model, self.fconf, self.iconf, self.force,
-                self.goals, self.obs, self.info_rows)  # fmt: skip
+        args = self._args
+        if args is None or args[6] is not self.obs or args[5] is not self.goals:
+            self._args = (self.fbuf, self.ibuf, self.action, self.fconf, self.iconf, self.goals,
+                          self.obs, self.info_rows)  # fmt: skip
         if self.threads > 1 and may_run_parallel():
-            kn.step_blocks_parallel(self.threads, *args)
+            kn.step_blocks_parallel(self.threads, *self._args)
         else:
-            kn.step_blocks(0, self._blocks, *args)
+            kn.step_blocks(0, self._blocks, *self._args)
         if self._noise:
             for i in np.flatnonzero(self.active):
                 self._add_noise(i)
@@ -381,11 +390,11 @@ class QuadBatch:
         physical, terms, meta = self._row0
         physical = physical.copy()  # one copy; the entries are views of it
         info = {
-            "state": physical[kn.B_STATE : kn.B_STATE + 12],
-            "rotor_speeds": physical[kn.B_ROTOR : kn.B_ROTOR + 4],
+            "state": physical[_STATE],
+            "rotor_speeds": physical[_ROTOR],
             "reward_terms": dict(zip(REWARD_TERMS, terms.tolist())),
         }
-        code = int(meta[kn.J_CODE])
+        code = meta.item(kn.J_CODE)
         if code:
             info["termination_reason"] = TERMINATION_REASONS[code]
         if self.is_checkpoint:

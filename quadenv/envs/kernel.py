@@ -71,8 +71,10 @@ B_ROTOR = 12  # 4, actual rotor speeds [rad/s] (differ from the command under mo
 B_PREV_DIST = 16  # distance to the current goal after the last step [m]
 B_LO = 17  # 3, flight volume, lower corner [m]
 B_HI = 20  # 3, flight volume, upper corner [m]
-B_REWARD = 23
-B_TERMS = 24  # NUM_TERMS, weighted reward terms of the last step
+B_MODEL = 23  # MODEL_SIZE, the simulated vehicle's parameters (MODEL_FIELDS order)
+B_FORCE = B_MODEL + MODEL_SIZE  # 3, external force on the vehicle [N, inertial] (wind)
+B_REWARD = B_FORCE + 3
+B_TERMS = B_REWARD + 1  # NUM_TERMS, weighted reward terms of the last step
 FBUF_SIZE = B_TERMS + NUM_TERMS
 
 # Per-env row of a step's info arrays `info` (N, INFO_SIZE), written by the step: what the info
@@ -224,7 +226,7 @@ def _goal(goals, i, g):
 
 
 @njit(nogil=True)
-def _load_block(start, stop, fbuf, ibuf, action, model, fconf, iconf, force, info, work, envs):
+def _load_block(start, stop, fbuf, ibuf, action, fconf, iconf, info, work, envs):
     """Phase 1 of a block of envs start..stop-1: check and clip each active env's action, decode
     it into a rotor command and fill a column of the work block. Returns the number of columns;
     ``envs`` maps them to envs. An env that is not stepped keeps its state and its observation row
@@ -247,10 +249,9 @@ def _load_block(start, stop, fbuf, ibuf, action, model, fconf, iconf, force, inf
              min(max(a[3], -1.0), 1.0))  # fmt: skip
         action[i, 0], action[i, 1], action[i, 2], action[i, 3] = a
         w0 = (fbuf[i, B_ROTOR], fbuf[i, B_ROTOR + 1], fbuf[i, B_ROTOR + 2], fbuf[i, B_ROTOR + 3])
-        fi = i if force.shape[0] > 1 else 0
         # (thrust_rates overwrites this command with its rate loop's before the physics)
-        fill_work(work, m, load_state(fbuf, i), w0, _command(a, nom, mode), model,
-                  i if model.shape[0] > 1 else 0, (force[fi, 0], force[fi, 1], force[fi, 2]),
+        force = (fbuf[i, B_FORCE], fbuf[i, B_FORCE + 1], fbuf[i, B_FORCE + 2])
+        fill_work(work, m, load_state(fbuf, i), w0, _command(a, nom, mode), fbuf, i, B_MODEL, force,
                   zero3, h)  # fmt: skip
         envs[m] = i
         m += 1
@@ -369,7 +370,7 @@ def _work_attitude(work, c):
 
 
 @njit(nogil=True)
-def step_blocks(first, last, fbuf, ibuf, action, model, fconf, iconf, force, goals, obs, info):
+def step_blocks(first, last, fbuf, ibuf, action, fconf, iconf, goals, obs, info):
     """One control period of the envs of blocks first..last-1 (BLOCK envs each; the last block of
     the batch may be shorter): the one-thread kernel."""
     n = fbuf.shape[0]
@@ -382,8 +383,8 @@ def step_blocks(first, last, fbuf, ibuf, action, model, fconf, iconf, force, goa
     envs = np.empty(BLOCK, dtype=np.int64)  # the env of each column of the work block
     for block in range(first, last):
         start = block * BLOCK
-        m = _load_block(start, min(start + BLOCK, n), fbuf, ibuf, action, model, fconf, iconf,
-                        force, info, work, envs)  # fmt: skip
+        m = _load_block(start, min(start + BLOCK, n), fbuf, ibuf, action, fconf, iconf, info, work,
+                        envs)  # fmt: skip
         for _ in range(outer):  # the physics of the whole block, several envs per instruction
             if rates:
                 _rate_commands(work, m, envs, action, fconf)
@@ -392,13 +393,13 @@ def step_blocks(first, last, fbuf, ibuf, action, model, fconf, iconf, force, goa
 
 
 @njit(nogil=True, parallel=True)
-def step_blocks_parallel(parts, fbuf, ibuf, action, model, fconf, iconf, force, goals, obs, info):
+def step_blocks_parallel(parts, fbuf, ibuf, action, fconf, iconf, goals, obs, info):
     """:func:`step_blocks` over all blocks, cut into ``parts`` contiguous runs run by numba's
     threads."""
     blocks = (fbuf.shape[0] + BLOCK - 1) // BLOCK
     for part in prange(parts):
-        step_blocks(part * blocks // parts, (part + 1) * blocks // parts, fbuf, ibuf, action, model,
-                    fconf, iconf, force, goals, obs, info)  # fmt: skip
+        step_blocks(part * blocks // parts, (part + 1) * blocks // parts, fbuf, ibuf, action, fconf,
+                    iconf, goals, obs, info)  # fmt: skip
 
 
 def num_blocks(n: int) -> int:

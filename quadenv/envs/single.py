@@ -111,7 +111,7 @@ class QuadEnv(BatchConfig, gym.Env):
             terminated = False
         if self.render_mode is not None:
             self._trail.append(b.state[0, 0:3].copy())
-        return b.obs[0].copy(), float(b.reward[0]), terminated, False, info
+        return b.obs[0].copy(), b.reward.item(0), terminated, False, info
 
     def render(self):
         if self.render_mode is None:
