@@ -204,9 +204,9 @@ def vector_case(n: int, near_hover: bool = False) -> tuple[Case, float | None]:
 def threads_note(vector_env, n: int) -> str:
     """How many threads the vector env's step kernel runs on, as far as its batch tells."""
     batch = getattr(vector_env, "_batch", None)
-    blocks = getattr(getattr(batch, "runner", None), "blocks", None)
-    if blocks is not None:
-        return f"kernel on {len(blocks)} thread{'s' if len(blocks) > 1 else ''}"
+    threads = getattr(batch, "threads", None)
+    if isinstance(threads, int):
+        return f"kernel on {threads} thread{'s' if threads > 1 else ''}"
     threshold = parallel_min_envs()
     if threshold is None:
         return ""
