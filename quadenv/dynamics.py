@@ -102,17 +102,10 @@ def derivative(s, w, w_dot, prm, force, torque, drag, gyroscopic):
     and torque (3-tuple) [N m, body] are external inputs; ``drag`` and ``gyroscopic`` switch
     Eq. 21's drag and Eq. 11's rotor term.
     """
-    return derivative_sc(s, sincos_angles(s), w, w_dot, prm, force, torque, drag, gyroscopic)
-
-
-@njit(inline="always")
-def derivative_sc(s, sc, w, w_dot, prm, force, torque, drag, gyroscopic):
-    """:func:`derivative` given the sines and cosines of the state's Euler angles (``sc``, as from
-    :func:`sincos_angles`)."""
     m = prm[M]
     thrust, tau_phi, tau_theta, tau_psi = wrench_from_omega(w, prm)
     tau_psi += rotor_inertia_yaw_torque(w_dot, prm)
-    s_phi, c_phi, s_the, c_the, s_psi, c_psi = sc
+    s_phi, c_phi, s_the, c_the, s_psi, c_psi = sincos_angles(s)
     vx, vy, vz = s[6], s[7], s[8]
     p, q, r = s[9], s[10], s[11]
     # Eq. 4: eta_dot = W_eta^-1 nu
@@ -254,6 +247,16 @@ def fill_work(work, c, s, w, w_cmd, model, row, col, force, torque, h):
         work[(W_LAG + j) * BLOCK + c] = lag[j]
 
 
+@njit(inline="always")
+def _axpy(x, a, k):
+    """x + a k for 12-tuples."""
+    return (
+        x[0] + a * k[0], x[1] + a * k[1], x[2] + a * k[2], x[3] + a * k[3],
+        x[4] + a * k[4], x[5] + a * k[5], x[6] + a * k[6], x[7] + a * k[7],
+        x[8] + a * k[8], x[9] + a * k[9], x[10] + a * k[10], x[11] + a * k[11],
+    )  # fmt: skip
+
+
 @njit(nogil=True)
 def _stage(work, n, weight, next_step, drag, gyroscopic):
     """One stage for the first n envs of a block: k = f(x) with x in the stage rows and the
@@ -267,18 +270,8 @@ def _stage(work, n, weight, next_step, drag, gyroscopic):
         k = derivative(_row12(work, W_X, c), w, w_dot, prm, force, torque, drag, gyroscopic)
         total = _row12(work, W_SUM, c)
         s = work_state(work, c)
-        _store12(work, W_SUM, c, (
-            total[0] + weight * k[0], total[1] + weight * k[1], total[2] + weight * k[2],
-            total[3] + weight * k[3], total[4] + weight * k[4], total[5] + weight * k[5],
-            total[6] + weight * k[6], total[7] + weight * k[7], total[8] + weight * k[8],
-            total[9] + weight * k[9], total[10] + weight * k[10], total[11] + weight * k[11],
-        ))  # fmt: skip
-        _store12(work, W_X, c, (
-            s[0] + next_step * k[0], s[1] + next_step * k[1], s[2] + next_step * k[2],
-            s[3] + next_step * k[3], s[4] + next_step * k[4], s[5] + next_step * k[5],
-            s[6] + next_step * k[6], s[7] + next_step * k[7], s[8] + next_step * k[8],
-            s[9] + next_step * k[9], s[10] + next_step * k[10], s[11] + next_step * k[11],
-        ))  # fmt: skip
+        _store12(work, W_SUM, c, _axpy(total, weight, k))
+        _store12(work, W_X, c, _axpy(s, next_step, k))
 
 
 @njit(inline="always")
