@@ -16,9 +16,11 @@ erratum E2). The Euler-Lagrange form of :mod:`quadenv.lagrange` is an independen
 the same angular motion and the tests hold the two together.
 
 Everything here is written once, for one env, on tuples of floats (which the compiler keeps in
-registers: no array views, no allocation), and compiled by numba; the public functions loop it over
-a leading batch axis. Rotor commands are held constant over a step (zero-order hold), as a
-controller running at the step rate would hold them.
+registers: no array views, no allocation), and compiled by numba. The integrator runs it over
+blocks of envs held as structure of arrays, so that the compiler evaluates several envs per
+instruction (:func:`advance_work`); the public functions run it over a leading batch axis. Rotor
+commands are held constant over a step (zero-order hold), as a controller running at the step
+rate would hold them.
 """
 
 from __future__ import annotations

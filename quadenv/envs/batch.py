@@ -26,11 +26,6 @@ _STATE = slice(kn.B_STATE, kn.B_STATE + 12)
 _ROTOR = slice(kn.B_ROTOR, kn.B_ROTOR + 4)
 
 
-def _distance(a, b):
-    """Euclidean distance over the last axis; one formula for one env and for many (bit-equal)."""
-    return np.sqrt(np.sum((a - b) ** 2, axis=-1))
-
-
 def observation_layout(task, include_last_action: bool) -> dict[str, slice]:
     """Name -> slice of the observation vector (documented in each env card)."""
     names: list[tuple[str, int]]
@@ -303,18 +298,10 @@ class QuadBatch:
         their order: course, start, vehicle parameters, gusts)."""
         if self._randomises:
             self._draw_model(i, rng)
-        row = self.fbuf[i]
-        row[kn.B_STATE : kn.B_STATE + 12] = start
-        row[kn.B_ROTOR : kn.B_ROTOR + 4] = self._hover_rotors  # in the air, rotors spin at hover
-        row[kn.B_PREV_DIST] = _distance(start[0:3], goals[0])
-        row[kn.B_LO : kn.B_LO + 3] = lo
-        row[kn.B_HI : kn.B_HI + 3] = hi
-        row[kn.B_REWARD :] = 0.0
-        self.action[i] = self.action_hover
-        self.goals[i, : goals.shape[0]] = goals
-        self.ibuf[i, kn.J_GOAL] = 0
-        self.ibuf[i, kn.J_GOALS] = goals.shape[0]
-        self.ibuf[i, kn.J_CODE] = kn.RUNNING
+        # the row writer of the common case, given the start itself: start + 0 (2 * 0 - 1) = start
+        kn.reset_rows(np.array([i], dtype=np.int64), np.zeros((1, 12)), start, np.zeros(12),
+                      self._hover_rotors, lo, hi, goals, self.action_hover, self.fbuf, self.ibuf,
+                      self.action, self.goals)  # fmt: skip
         if self._gusts:
             self.gust[i] = self.disturbances.gust_std * rng.standard_normal(3)
 
@@ -359,7 +346,12 @@ class QuadBatch:
             self.obs = np.empty_like(self.obs)
             self.info_rows = np.empty_like(self.info_rows)
         args = self._args
-        if args is None or args[6] is not self.obs or args[5] is not self.goals:
+        if (
+            args is None
+            or args[5] is not self.goals
+            or args[6] is not self.obs
+            or args[7] is not self.info_rows
+        ):
             self._args = (self.fbuf, self.ibuf, self.action, self.fconf, self.iconf, self.goals,
                           self.obs, self.info_rows)  # fmt: skip
         if self.threads > 1 and may_run_parallel():
