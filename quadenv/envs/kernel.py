@@ -369,6 +369,12 @@ def _work_attitude(work, c):
             work[b + 5 * n], work[b + 6 * n], work[b + 7 * n], work[b + 8 * n])  # fmt: skip
 
 
+@njit(inline="always")
+def num_blocks(n):
+    """Blocks of BLOCK envs that cover n envs."""
+    return (n + BLOCK - 1) // BLOCK
+
+
 @njit(nogil=True)
 def step_blocks(first, last, fbuf, ibuf, action, fconf, iconf, goals, obs, info):
     """One control period of the envs of blocks first..last-1 (BLOCK envs each; the last block of
@@ -396,15 +402,10 @@ def step_blocks(first, last, fbuf, ibuf, action, fconf, iconf, goals, obs, info)
 def step_blocks_parallel(parts, fbuf, ibuf, action, fconf, iconf, goals, obs, info):
     """:func:`step_blocks` over all blocks, cut into ``parts`` contiguous runs run by numba's
     threads."""
-    blocks = (fbuf.shape[0] + BLOCK - 1) // BLOCK
+    blocks = num_blocks(fbuf.shape[0])
     for part in prange(parts):
         step_blocks(part * blocks // parts, (part + 1) * blocks // parts, fbuf, ibuf, action, fconf,
                     iconf, goals, obs, info)  # fmt: skip
-
-
-def num_blocks(n: int) -> int:
-    """Blocks of BLOCK envs that cover n envs."""
-    return (n + BLOCK - 1) // BLOCK
 
 
 @njit
