@@ -8,6 +8,7 @@ explicit Euler.
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -90,3 +91,28 @@ def test_substeps_equal_repeated_steps(method, k):
 def test_substeps_are_more_accurate(reference):
     errors = [global_error("rk4", n, reference) for n in (100, 200, 400)]
     assert errors[0] > errors[1] > errors[2]
+
+
+def test_rk4_stays_fourth_order_with_the_motor_lag():
+    """The environments integrate the first-order motor lag exactly at each RK4 stage's time
+    (quadenv.rotors.lag_factors); a lag taken at the step's start instead would cut the order to
+    one. Rotor commands away from hover, a lag of 50 ms, 0.5 s of flight, substeps halving h."""
+    import gymnasium as gym
+
+    import quadenv  # noqa: F401
+
+    def final_state(substeps):
+        env = gym.make("quadenv/Hover-v0", disturbances={"motor_tau": 0.05}, substeps=substeps,
+                       action_mode="rotor_speeds")  # fmt: skip
+        env.reset(seed=0, options={"state": start_state()})
+        action = np.array([0.45, 0.40, 0.47, 0.42], dtype=np.float32)  # ~ 560-620 rad/s
+        for _ in range(50):
+            _, _, terminated, _, _ = env.step(action)
+            assert not terminated
+        return env.unwrapped.state
+
+    reference = final_state(64)
+    errors = [np.max(np.abs(final_state(k) - reference)) for k in (1, 2, 4)]
+    assert errors[0] > 1e-9  # the lag matters at this step
+    for coarse, fine in itertools.pairwise(errors):
+        assert 12.0 < coarse / fine < 20.0
