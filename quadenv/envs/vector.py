@@ -36,8 +36,12 @@ class QuadVectorEnv(BatchConfig, VectorEnv):
     Takes the arguments of the single env (its env card) and ``num_envs``, ``max_episode_steps``
     (truncation, counted inside), ``autoreset_mode`` (``NEXT_STEP``, the default, or
     ``SAME_STEP``) and ``num_threads`` (threads that step a batch of 256 envs or more; default:
-    the cores available). ``reset(seed=s)`` seeds env i with ``s + i``: env i then follows a single
+    the cores available; numba's threads, see :mod:`quadenv._threads` for processes forked after
+    a parallel step). ``reset(seed=s)`` seeds env i with ``s + i``: env i then follows a single
     env made with the same arguments and seeded ``s + i``, step for step, through its autoresets.
+
+    ``step`` and ``reset`` return new arrays each call (observations and info arrays are not
+    copied out of a buffer the env keeps writing), so a caller may keep them.
     """
 
     TASK: ClassVar[type]
