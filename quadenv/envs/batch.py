@@ -1,8 +1,15 @@
 """The batch of N simulated quadcopters that both the single and the vector env drive.
 
 It owns every per-env array (preallocated, EnvPool-style), one random generator per env, and the
-task; :meth:`QuadBatch.step` runs the fused kernel of :mod:`quadenv.envs.kernel` over the batch.
-The single env is a batch of one.
+task; :meth:`QuadBatch.run` calls the fused kernel of :mod:`quadenv.envs.kernel` over the batch,
+which steps each env or starts its next episode as the env's ``todo`` entry says. The single env
+is a batch of one.
+
+Episode starts draw from each env's own generator in a fixed order: course (a random layout),
+start state, vehicle parameters, gusts. Where the generator draws nothing but start states (a
+fixed course, no domain randomisation, gusts or observation noise), an env draws the uniforms of
+its next ``kernel.DRAWS`` starts at once: the same numbers, in the same order, as one draw per
+start, and the kernel starts an autoreset episode without a Python call per env.
 """
 
 from __future__ import annotations
@@ -21,9 +28,12 @@ from quadenv.tasks.hover import HoverTask
 from quadenv.tasks.terms import REWARD_TERMS, TERMINATION_REASONS
 
 _IDX = {name: MODEL_FIELDS.index(name) for name in MODEL_FIELDS}
+_DRAG = [_IDX["Ax"], _IDX["Ay"], _IDX["Az"]]
 _TERMS = slice(kn.B_TERMS, kn.B_TERMS + len(REWARD_TERMS))
 _STATE = slice(kn.B_STATE, kn.B_STATE + 12)
 _ROTOR = slice(kn.B_ROTOR, kn.B_ROTOR + 4)
+_DRAWS = slice(kn.B_DRAWS, kn.B_DRAWS + 12 * kn.DRAWS)  # an env's pre-drawn episode starts
+_LAST_DRAW = slice(kn.B_DRAWS + 12 * (kn.DRAWS - 1), kn.B_DRAWS + 12 * kn.DRAWS)
 
 
 def observation_layout(task, include_last_action: bool) -> dict[str, slice]:
@@ -142,7 +152,15 @@ class QuadBatch:
         self.true_params = true
 
         self.action_hover = self._hover_action()
-        self.fconf = np.zeros(kn.F_SIZE)
+        self._fixed_goals = None  # (goals, lo, hi, start centre) when every episode has the same
+        if not (self.is_checkpoint and task.checkpoints is None and task.layout == "random"):
+            goals = task.goals(None) if self.is_checkpoint else task.goals()
+            lo, hi = task.bounds(goals)
+            center = np.zeros(12)
+            center[0:3] = task.start_position if self.is_checkpoint else goals[0]
+            self._fixed_goals = (goals, lo, hi, center)
+        course = self._fixed_goals[0] if self._fixed_goals is not None else np.zeros((0, 3))
+        self.fconf = np.zeros(kn.F_COURSE + course.size)
         self.fconf[kn.F_RATE_GAIN : kn.F_RATE_GAIN + 3] = self.rate_loop.gain
         self.fconf[kn.F_RATE_MAX : kn.F_RATE_MAX + 3] = self.rate_loop.rate_max
         self.fconf[kn.F_ACTION_HOVER : kn.F_ACTION_HOVER + 4] = self.action_hover
@@ -151,6 +169,14 @@ class QuadBatch:
         self.fconf[kn.F_COS_TILT] = cos_deg(task.tilt_limit_deg)
         self.fconf[kn.F_REACH] = task.reach_radius if self.is_checkpoint else 0.0
         self.fconf[kn.F_NOMINAL : kn.F_NOMINAL + len(MODEL_FIELDS)] = self.params.as_array()
+        self.fconf[kn.F_HALF : kn.F_HALF + 12] = task.start.half_widths
+        self.fconf[kn.F_HOVER_OMEGA] = self.params.hover_omega
+        if self._fixed_goals is not None:
+            _, lo, hi, center = self._fixed_goals
+            self.fconf[kn.F_CENTER : kn.F_CENTER + 12] = center
+            self.fconf[kn.F_LO : kn.F_LO + 3] = lo
+            self.fconf[kn.F_HI : kn.F_HI + 3] = hi
+            self.fconf[kn.F_COURSE :] = course.ravel()
         self.iconf = np.zeros(kn.I_SIZE, dtype=np.int64)
         self.iconf[kn.I_MODE] = mode
         self.iconf[kn.I_SUBSTEPS] = self.substeps
@@ -159,6 +185,7 @@ class QuadBatch:
         self.iconf[kn.I_DRAG] = int(bool(drag))
         self.iconf[kn.I_GYRO] = int(bool(gyroscopic))
         self.iconf[kn.I_LAST_ACTION] = int(self.include_last_action)
+        self.iconf[kn.I_COURSE] = course.shape[0]
 
         capacity = task.max_checkpoints if self.is_checkpoint else 1
         # One float row and one integer row per env (layouts in quadenv.envs.kernel); the named
@@ -167,7 +194,8 @@ class QuadBatch:
         self.ibuf = np.zeros((n, kn.IBUF_SIZE), dtype=np.int64)
         self._bind_views()
         self.model[:] = true.as_array()
-        self.active[:] = 1
+        self.todo[:] = kn.TODO_STEP
+        self.draw_cursor[:] = kn.DRAWS  # no draws yet
         self.action = np.zeros((n, 4))
         self.goals = np.zeros((n, capacity, 3))
         self.obs = np.zeros((n, self.obs_size), dtype=np.float32)
@@ -178,22 +206,18 @@ class QuadBatch:
         self._noise = self.disturbances.observation_noise_std > 0.0
         self._gusts = self.disturbances.gust_std > 0.0
         self._randomises = self.disturbances.randomises
-        self._hover_rotors = np.full(4, self.params.hover_omega)
-        self._start_half = task.start.half_widths
-        self._fixed_goals = None  # (goals, lo, hi, start centre) when every episode has the same
-        if not (self.is_checkpoint and task.checkpoints is None and task.layout == "random"):
-            goals = task.goals(None) if self.is_checkpoint else task.goals()
-            lo, hi = task.bounds(goals)
-            center = np.zeros(12)
-            center[0:3] = task.start_position if self.is_checkpoint else goals[0]
-            self._fixed_goals = (goals, lo, hi, center)
+        # the generators draw nothing but start states: each draws DRAWS of them at once
+        self._batched_draws = self._fixed_goals is not None and not (
+            self._randomises or self._gusts or self._noise
+        )
         self.draws_per_step = self._has_wind or self._noise  # the step uses the generators
         self.threads = thread_count(n, num_threads)  # threads that step the batch
         self._args = None  # the kernel's arguments (rebuilt when obs or goals is replaced)
+        self._kernels = kn.step_kernels(mode)  # (serial, parallel)
         self._blocks = kn.num_blocks(n)
 
-    _VIEWS = ("state", "rotor", "model", "force", "reward", "terms", "goal_index", "code", "active",
-              "_row0")  # fmt: skip
+    _VIEWS = ("state", "rotor", "model", "force", "reward", "terms", "goal_index", "code", "todo",
+              "draw_cursor", "_row0")  # fmt: skip
 
     def _bind_views(self) -> None:
         self.state = self.fbuf[:, kn.B_STATE : kn.B_STATE + 12]
@@ -204,7 +228,8 @@ class QuadBatch:
         self.terms = self.fbuf[:, kn.B_TERMS : kn.B_TERMS + len(REWARD_TERMS)]
         self.goal_index = self.ibuf[:, kn.J_GOAL]
         self.code = self.ibuf[:, kn.J_CODE]
-        self.active = self.ibuf[:, kn.J_ACTIVE]
+        self.todo = self.ibuf[:, kn.J_TODO]  # what the next kernel call does (kernel.TODO_*)
+        self.draw_cursor = self.ibuf[:, kn.J_DRAW]
         # env 0's rows, for the single env's per-step info without re-slicing
         self._row0 = (self.fbuf[0, : kn.B_ROTOR + 4], self.fbuf[0, _TERMS], self.ibuf[0])
 
@@ -212,11 +237,13 @@ class QuadBatch:
         # pickle would turn the views into copies; they are rebuilt on load
         state = {k: v for k, v in self.__dict__.items() if k not in self._VIEWS}
         state["_args"] = None
+        del state["_kernels"]  # compiled closures; looked up again on load
         return state
 
     def __setstate__(self, state: dict) -> None:
         self.__dict__.update(state)
         self._bind_views()
+        self._kernels = kn.step_kernels(int(self.iconf[kn.I_MODE]))
 
     # ------------------------------------------------------------------------------------------
     def _hover_action(self) -> np.ndarray:
@@ -238,12 +265,20 @@ class QuadBatch:
             row[_IDX["b"]] *= 1.0 + factors[3]
         self.model[i] = row
 
-    def reset_env(self, i: int, rng: np.random.Generator, options: dict | None = None) -> None:
-        """Start episode of env i: draws from ``rng`` (kept as env i's generator) in a fixed order:
-        course, start state, vehicle parameters, gusts."""
-        self.rngs[i] = rng
+    def start_episode(self, i: int, rng: np.random.Generator, options: dict | None = None) -> None:
+        """Have the next kernel call (:meth:`run`, :meth:`step`) start a new episode of env i,
+        drawn from ``rng`` (kept as env i's generator) in a fixed order: course, start state,
+        vehicle parameters, gusts."""
+        if self.rngs[i] is not rng:
+            self.rngs[i] = rng
+            self.draw_cursor[i] = kn.DRAWS  # another generator's draws are not this one's
         if not options and self._fixed_goals is not None:  # the common case, on the hot path
-            self.reset_envs(np.array([i], dtype=np.int64))
+            if not self._batched_draws:
+                self._draw_start(i, rng)
+            elif self.draw_cursor[i] >= kn.DRAWS:
+                rng.random(out=self.fbuf[i, _DRAWS])
+                self.draw_cursor[i] = 0
+            self.todo[i] = kn.TODO_RESET
             return
         options = dict(options or {})
         state = options.pop("state", None)
@@ -266,52 +301,44 @@ class QuadBatch:
             if abs(start[4]) >= np.pi / 2:
                 raise ValueError("options['state'] has |theta| >= 90 degrees, where W_eta is singular")
         lo, hi = self.task.bounds(goals)
-        self._begin(i, rng, goals, start, lo, hi)
+        self.state[i] = start
+        self.fbuf[i, kn.B_LO : kn.B_LO + 3] = lo
+        self.fbuf[i, kn.B_HI : kn.B_HI + 3] = hi
+        self.goals[i, : goals.shape[0]] = goals
+        self.ibuf[i, kn.J_GOALS] = goals.shape[0]
+        self._draw_episode(i, rng)
+        self.todo[i] = kn.TODO_BEGIN
 
-    def reset_envs(self, index: np.ndarray) -> None:
-        """:meth:`reset_env` without options for the envs in ``index``, each with its own
-        generator: the same draws in the same order, with the rows written all at once."""
-        if self._fixed_goals is None:  # a course per episode: one at a time
+    def start_episodes(self, index: np.ndarray) -> None:
+        """:meth:`start_episode` without options for the envs in ``index``, each with its own
+        generator: the same draws in the same order."""
+        if not self._batched_draws:
             for i in index:
-                self.reset_env(int(i), self.rngs[i])
+                self.start_episode(int(i), self.rngs[i])
             return
-        goals, lo, hi, center = self._fixed_goals
-        starts = np.empty((len(index), 12))
-        rngs = self.rngs
-        if self._randomises or self._gusts:
-            for row, i in enumerate(index):
-                rng = rngs[i]
-                rng.random(out=starts[row])
-                if self._randomises:
-                    self._draw_model(int(i), rng)
-                if self._gusts:
-                    self.gust[i] = self.disturbances.gust_std * rng.standard_normal(3)
-        else:
-            for row, i in enumerate(index):
-                rngs[i].random(out=starts[row])
-        kn.reset_rows(np.asarray(index, dtype=np.int64), starts, center, self._start_half,
-                      self._hover_rotors, lo, hi, goals, self.action_hover, self.fbuf, self.ibuf,
-                      self.action, self.goals)  # fmt: skip
+        cursor = self.draw_cursor
+        empty = index[cursor[index] >= kn.DRAWS]
+        for i in empty:
+            self.rngs[i].random(out=self.fbuf[i, _DRAWS])
+        cursor[empty] = 0
+        self.todo[index] = kn.TODO_RESET
 
-    def _begin(self, i, rng, goals, start, lo, hi) -> None:
-        """Write env i's new episode (after the course and start draws, so that the draws keep
-        their order: course, start, vehicle parameters, gusts)."""
+    def _draw_start(self, i: int, rng: np.random.Generator) -> None:
+        """The draws of an episode start on the fixed course: the start state's uniforms (into
+        env i's last draw row, which the kernel then uses), vehicle parameters, gusts."""
+        rng.random(out=self.fbuf[i, _LAST_DRAW])
+        self.draw_cursor[i] = kn.DRAWS - 1
+        self._draw_episode(i, rng)
+
+    def _draw_episode(self, i: int, rng: np.random.Generator) -> None:
+        """The draws of an episode start after the course and the start state."""
         if self._randomises:
             self._draw_model(i, rng)
-        # the row writer of the common case, given the start itself: start + 0 (2 * 0 - 1) = start
-        kn.reset_rows(np.array([i], dtype=np.int64), np.zeros((1, 12)), start, np.zeros(12),
-                      self._hover_rotors, lo, hi, goals, self.action_hover, self.fbuf, self.ibuf,
-                      self.action, self.goals)  # fmt: skip
         if self._gusts:
             self.gust[i] = self.disturbances.gust_std * rng.standard_normal(3)
-
-    def observe(self, index: np.ndarray) -> None:
-        """Fill the observations of the envs in ``index`` (after their reset)."""
-        index = np.asarray(index, dtype=np.int64)
-        kn.observe_batch(index, self.fbuf, self.ibuf, self.goals, self.iconf, self.action, self.obs)
-        if self._noise:
-            for i in index:
-                self._add_noise(i)
+        if self._has_wind:  # the force of the first step's air, reported by the start's info
+            air = np.asarray(self.disturbances.wind_velocity) + self.gust[i]
+            self.force[i] = self.model[i, _DRAG] * air
 
     def _add_noise(self, i: int) -> None:
         noise = self.rngs[i].standard_normal(self.obs_size) * self.disturbances.observation_noise_std
@@ -322,26 +349,23 @@ class QuadBatch:
         if d.gust_std > 0.0:
             decay = np.exp(-self.dt / d.gust_timescale)
             spread = d.gust_std * np.sqrt(1.0 - decay**2)
-            for i in np.flatnonzero(self.active):
+            for i in np.flatnonzero(self.todo == kn.TODO_STEP):
                 self.gust[i] = self.gust[i] * decay + spread * self.rngs[i].standard_normal(3)
         air = np.asarray(d.wind_velocity) + self.gust  # (N, 3)
-        drag = self.model[:, [_IDX["Ax"], _IDX["Ay"], _IDX["Az"]]]
-        np.multiply(drag, air, out=self.force)  # the drag of Eq. 21 on the air-relative velocity
+        # the drag of Eq. 21 on the air-relative velocity
+        np.multiply(self.model[:, _DRAG], air, out=self.force)
 
-    def step(self, actions=None, fresh: bool = False) -> None:
-        """Advance the active envs by one control period; fills obs, reward, terms, code and the
-        info rows.
+    def run(self, fresh: bool = False) -> None:
+        """One kernel call: each env is stepped with its action in ``action``, starts the episode
+        :meth:`start_episode` prepared, or is left alone (``todo``: ``kernel.TODO_*``); stepped
+        envs and new episodes get their observation, reward terms, code and info row.
 
-        ``actions`` (N, 4) must be finite (the callers check); a non-finite one leaves its env
-        unchanged with code ``INVALID_ACTION``. ``fresh``: write the observations and info rows
-        into new arrays, which the caller may hand out without a copy (the vector env); the rows
-        of envs that are not stepped (inactive ones) are then the caller's to fill, after their
-        reset (:meth:`observe`, :meth:`info_snapshot`).
+        A non-finite action leaves its env unchanged with code ``INVALID_ACTION`` (the callers
+        check actions first). ``fresh``: write the observations and info rows into new arrays,
+        which the caller may hand out without a copy; the rows of envs left alone are then
+        undefined.
         """
-        if actions is not None:  # else the caller has filled self.action
-            self.action[...] = actions
-        if self._has_wind:
-            self._update_wind()
+        noisy = np.flatnonzero(self.todo != kn.TODO_SKIP) if self._noise else None
         if fresh:
             self.obs = np.empty_like(self.obs)
             self.info_rows = np.empty_like(self.info_rows)
@@ -354,21 +378,28 @@ class QuadBatch:
         ):
             self._args = (self.fbuf, self.ibuf, self.action, self.fconf, self.iconf, self.goals,
                           self.obs, self.info_rows)  # fmt: skip
+        serial, parallel = self._kernels
         if self.threads > 1 and may_run_parallel():
-            kn.step_blocks_parallel(self.threads, *self._args)
+            parallel(self.threads, *self._args)
         else:
-            kn.step_blocks(0, self._blocks, *self._args)
-        if self._noise:
-            for i in np.flatnonzero(self.active):
+            serial(0, self._blocks, *self._args)
+        if noisy is not None:
+            for i in noisy:
                 self._add_noise(i)
 
-    def info_snapshot(self, index=None) -> np.ndarray:
-        """Info rows (kernel layout) from the envs' present state: for all envs in a new array, or,
-        with ``index``, written into ``info_rows`` for those envs (after their reset)."""
-        rows = self.info_rows if index is not None else np.empty_like(self.info_rows)
-        index = slice(None) if index is None else index
-        rows[index, kn.INFO_STATE : kn.INFO_ROTOR + 4] = self.fbuf[index, kn.B_STATE : kn.B_ROTOR + 4]
-        rows[index, kn.INFO_TERMS :] = self.fbuf[index, _TERMS]
+    def step(self, actions=None, fresh: bool = False) -> None:
+        """Set the actions (N, 4), advance the wind, and :meth:`run` the kernel."""
+        if actions is not None:  # else the caller has filled self.action
+            self.action[...] = actions
+        if self._has_wind:
+            self._update_wind()
+        self.run(fresh)
+
+    def info_snapshot(self) -> np.ndarray:
+        """Info rows (kernel layout) of all envs from their present state, in a new array."""
+        rows = np.empty_like(self.info_rows)
+        rows[:, kn.INFO_STATE : kn.INFO_ROTOR + 4] = self.fbuf[:, kn.B_STATE : kn.B_ROTOR + 4]
+        rows[:, kn.INFO_TERMS :] = self.fbuf[:, _TERMS]
         return rows
 
     def vehicle_params(self, i: int) -> QuadParams:

@@ -2,14 +2,22 @@
 reward terms and termination in one compiled call over the batch.
 
 The batch is stepped in blocks of ``quadenv.dynamics.BLOCK`` envs, in three phases per block:
-load (per env: check and clip the action, decode it into a rotor command, fill a column of the
-block's structure-of-arrays work array), physics (:func:`quadenv.dynamics.advance_work`, the
-integrator of the public model API, several envs per instruction) and finish (per env: store the
-state, termination, goal switching, observation, reward terms, info row).
+load (per env, by what its ``J_TODO`` entry asks: check and clip the action, decode it into a
+rotor command and fill a column of the block's structure-of-arrays work array; or start a new
+episode), physics (:func:`quadenv.dynamics.advance_work`, the integrator of the public model API,
+several envs per instruction) and finish (per env: store the state, termination, goal switching,
+reward terms; then for stepped envs and new episodes alike the observation and the info row).
 
-Both the single env and the vector env call :func:`step_blocks` (the single env is a batch of
-one); a vector env of ``quadenv._threads.PARALLEL_MIN_ENVS`` envs or more calls
-:func:`step_blocks_parallel`, the same code over contiguous runs of blocks on numba's threads.
+Episode starts happen in the kernel too: an env marked ``TODO_RESET`` starts an episode of the
+batch's fixed course from its next pre-drawn uniforms (``B_DRAWS``, drawn by its own generator in
+Python), one marked ``TODO_BEGIN`` from a start state, flight volume and course that Python wrote
+(reset options, a course drawn per episode). So an autoreset costs no Python per env, and resets
+and steps share one compiled kernel.
+
+Both the single env and the vector env call the ``serial`` kernel of their action mode
+(:func:`step_kernels`; the single env is a batch of one); a vector env of
+``quadenv._threads.PARALLEL_MIN_ENVS`` envs or more calls its ``parallel`` kernel, the same code
+over contiguous runs of blocks on numba's threads.
 The layouts of the packed arguments are named below and built by :mod:`quadenv.envs.batch`;
 nothing outside those two modules indexes them.
 """
@@ -21,7 +29,7 @@ import math
 import numpy as np
 
 from quadenv._jit import njit, prange
-from quadenv.actions import ROTOR_SPEEDS, THRUST_RATES
+from quadenv.actions import ROTOR_SPEEDS, THRUST_RATES, THRUST_TORQUE
 from quadenv.dynamics import (
     BLOCK,
     W_CMD,
@@ -58,11 +66,17 @@ F_H = F_WEIGHTS + NUM_TERMS  # physics step [s]
 F_COS_TILT = F_H + 1  # cosine of the tilt limit
 F_REACH = F_COS_TILT + 1  # reach radius [m]; 0: the goal never advances (hover)
 F_NOMINAL = F_REACH + 1  # MODEL_SIZE: the nominal parameters, what the flight controller knows
-F_SIZE = F_NOMINAL + MODEL_SIZE
+# the episode start of TODO_RESET: state = centre + half * (2 u - 1) for uniform draws u
+F_CENTER = F_NOMINAL + MODEL_SIZE  # 12
+F_HALF = F_CENTER + 12  # 12
+F_HOVER_OMEGA = F_HALF + 12  # the rotor speed every episode starts at [rad/s]
+F_LO = F_HOVER_OMEGA + 1  # 3, flight volume of the fixed course, lower corner [m]
+F_HI = F_LO + 3  # 3, upper corner [m]
+F_COURSE = F_HI + 3  # 3 per goal (iconf[I_COURSE] of them): the fixed course; fconf ends there
 
 # Integer configuration vector `iconf`.
-I_MODE, I_SUBSTEPS, I_METHOD, I_TASK, I_DRAG, I_GYRO, I_LAST_ACTION = range(7)
-I_SIZE = 7
+I_MODE, I_SUBSTEPS, I_METHOD, I_TASK, I_DRAG, I_GYRO, I_LAST_ACTION, I_COURSE = range(8)
+I_SIZE = 8  # I_COURSE: goals of the fixed course (0: none; every episode start is TODO_BEGIN)
 TASK_HOVER, TASK_CHECKPOINT = 0, 1
 
 # Per-env float row `fbuf` (N, FBUF_SIZE): everything an env carries from step to step.
@@ -75,7 +89,9 @@ B_MODEL = 23  # MODEL_SIZE, the simulated vehicle's parameters (MODEL_FIELDS ord
 B_FORCE = B_MODEL + MODEL_SIZE  # 3, external force on the vehicle [N, inertial] (wind)
 B_REWARD = B_FORCE + 3
 B_TERMS = B_REWARD + 1  # NUM_TERMS, weighted reward terms of the last step
-FBUF_SIZE = B_TERMS + NUM_TERMS
+B_DRAWS = B_TERMS + NUM_TERMS  # DRAWS rows of 12 uniforms: the starts of the next episodes
+DRAWS = 8
+FBUF_SIZE = B_DRAWS + 12 * DRAWS
 
 # Per-env row of a step's info arrays `info` (N, INFO_SIZE), written by the step: what the info
 # dicts report.
@@ -88,9 +104,14 @@ INFO_SIZE = INFO_TERMS + NUM_TERMS
 J_GOAL = 0  # index of the current goal
 J_GOALS = 1  # number of goals
 J_CODE = 2  # termination code of the last step (TERMINATION_REASONS; INVALID_ACTION)
-J_ACTIVE = 3  # 1: step this env; 0: leave it alone (it is being reset)
-IBUF_SIZE = 4
+J_TODO = 3  # what the next kernel call does with the env (TODO_*)
+J_DRAW = 4  # the next unused row of B_DRAWS (DRAWS: none left)
+IBUF_SIZE = 5
 INVALID_ACTION = -1  # a non-finite action: the env was left unchanged
+# J_TODO: leave the env alone (nothing written); step it; start an episode from its next draws
+# and the fixed course; start the episode Python wrote (state, flight volume, course). A started
+# episode is observed, and the next call steps it.
+TODO_SKIP, TODO_STEP, TODO_RESET, TODO_BEGIN = range(4)
 
 
 @njit(inline="always")
@@ -125,16 +146,21 @@ def _rate_loop_command(a, s, nom, gain, rate_max):
 
 
 @njit(inline="always")
-def _command(a, nom, mode):
-    """Rotor command of the ``rotor_speeds`` or ``thrust_torque`` mapping (quadenv.actions)."""
+def _rotor_speeds_command(a, nom):
+    """Rotor command of the ``rotor_speeds`` mapping (quadenv.actions)."""
     lo, hi = nom[OMEGA_MIN], nom[OMEGA_MAX]
-    if mode == ROTOR_SPEEDS:
-        return (
-            lo + 0.5 * (a[0] + 1.0) * (hi - lo),
-            lo + 0.5 * (a[1] + 1.0) * (hi - lo),
-            lo + 0.5 * (a[2] + 1.0) * (hi - lo),
-            lo + 0.5 * (a[3] + 1.0) * (hi - lo),
-        )
+    return (
+        lo + 0.5 * (a[0] + 1.0) * (hi - lo),
+        lo + 0.5 * (a[1] + 1.0) * (hi - lo),
+        lo + 0.5 * (a[2] + 1.0) * (hi - lo),
+        lo + 0.5 * (a[3] + 1.0) * (hi - lo),
+    )
+
+
+@njit(inline="always")
+def _thrust_torque_command(a, nom):
+    """Rotor command of the ``thrust_torque`` mapping (quadenv.actions): the mixer."""
+    lo, hi = nom[OMEGA_MIN], nom[OMEGA_MAX]
     k, l, b = nom[K], nom[L], nom[B]
     span = hi * hi - lo * lo
     w, _ = mix_one(
@@ -225,46 +251,37 @@ def _goal(goals, i, g):
     return (goals[i, g, 0], goals[i, g, 1], goals[i, g, 2])
 
 
-@njit(nogil=True)
-def _load_block(start, stop, fbuf, ibuf, action, fconf, iconf, info, work, envs):
-    """Phase 1 of a block of envs start..stop-1: check and clip each active env's action, decode
-    it into a rotor command and fill a column of the work block. Returns the number of columns;
-    ``envs`` maps them to envs. An env that is not stepped keeps its state and its observation row
-    is left alone (the callers observe it after its reset)."""
-    nom = _nominal(fconf)  # what the flight controller knows
-    mode, h = iconf[I_MODE], fconf[F_H]
-    zero3 = (0.0, 0.0, 0.0)
-    m = 0
-    for i in range(start, stop):
-        a = (action[i, 0], action[i, 1], action[i, 2], action[i, 3])
-        finite = (math.isfinite(a[0]) and math.isfinite(a[1]) and math.isfinite(a[2])
-                  and math.isfinite(a[3]))  # fmt: skip
-        if ibuf[i, J_ACTIVE] == 0 or not finite:
-            if ibuf[i, J_ACTIVE] != 0:
-                ibuf[i, J_CODE] = INVALID_ACTION
-            _keep_info(i, fbuf, info)
-            continue
-        # out-of-range actions are clipped
-        a = (min(max(a[0], -1.0), 1.0), min(max(a[1], -1.0), 1.0), min(max(a[2], -1.0), 1.0),
-             min(max(a[3], -1.0), 1.0))  # fmt: skip
-        action[i, 0], action[i, 1], action[i, 2], action[i, 3] = a
-        w0 = (fbuf[i, B_ROTOR], fbuf[i, B_ROTOR + 1], fbuf[i, B_ROTOR + 2], fbuf[i, B_ROTOR + 3])
-        # (thrust_rates overwrites this command with its rate loop's before the physics)
-        force = (fbuf[i, B_FORCE], fbuf[i, B_FORCE + 1], fbuf[i, B_FORCE + 2])
-        fill_work(work, m, load_state(fbuf, i), w0, _command(a, nom, mode), fbuf, i, B_MODEL, force,
-                  zero3, h)  # fmt: skip
-        envs[m] = i
-        m += 1
-    return m
-
-
 @njit(inline="always")
-def _keep_info(i, fbuf, info):
-    """Env i's info row from its present state (an env that is not stepped)."""
-    for j in range(16):  # state and rotor speeds
-        info[i, INFO_STATE + j] = fbuf[i, B_STATE + j]
-    for j in range(NUM_TERMS):
-        info[i, INFO_TERMS + j] = fbuf[i, B_TERMS + j]
+def _start_episode(i, todo, fbuf, ibuf, action, fconf, iconf, goals):
+    """Env i's new episode: from its next draws and the fixed course (TODO_RESET) or from the
+    state, flight volume and course already in its rows (TODO_BEGIN). The rotors spin at hover
+    speed, the action is the one that holds hover, there are no reward terms yet."""
+    if todo == TODO_RESET:
+        u = B_DRAWS + 12 * ibuf[i, J_DRAW]
+        ibuf[i, J_DRAW] += 1
+        for j in range(12):
+            fbuf[i, B_STATE + j] = fconf[F_CENTER + j] + fconf[F_HALF + j] * (2.0 * fbuf[i, u + j] - 1.0)
+        for j in range(3):
+            fbuf[i, B_LO + j] = fconf[F_LO + j]
+            fbuf[i, B_HI + j] = fconf[F_HI + j]
+        count = iconf[I_COURSE]
+        for g in range(count):
+            for j in range(3):
+                goals[i, g, j] = fconf[F_COURSE + 3 * g + j]
+        ibuf[i, J_GOALS] = count
+    for j in range(4):
+        fbuf[i, B_ROTOR + j] = fconf[F_HOVER_OMEGA]
+        action[i, j] = fconf[F_ACTION_HOVER + j]
+    d2 = 0.0
+    for j in range(3):
+        d = fbuf[i, B_STATE + j] - goals[i, 0, j]
+        d2 += d * d
+    fbuf[i, B_PREV_DIST] = math.sqrt(d2)
+    for j in range(B_REWARD, B_DRAWS):
+        fbuf[i, j] = 0.0
+    ibuf[i, J_GOAL] = 0
+    ibuf[i, J_CODE] = RUNNING
+    ibuf[i, J_TODO] = TODO_STEP
 
 
 @njit(nogil=True)
@@ -296,11 +313,12 @@ def _attitudes(work, m):
 
 
 @njit(nogil=True)
-def _finish_block(work, m, envs, fbuf, ibuf, action, fconf, iconf, goals, obs, info):
-    """Phase 3. A column whose new state is not finite gets its env's last state and rotor speeds
-    back (so the observation is never NaN) and 0 in the finite row, else 1; R_IB of every
-    column's state goes into the attitude rows (a vectorised loop). Then per env: store the new
-    state, termination, goal switching, observation, reward terms and info row."""
+def _finish_block(work, m, total, envs, fbuf, ibuf, action, fconf, iconf, goals, obs, info):
+    """Phase 3. A stepped column whose new state is not finite gets its env's last state and
+    rotor speeds back (so the observation is never NaN) and 0 in the finite row, else 1; R_IB of
+    every column's state goes into the attitude rows (a vectorised loop). Then per stepped env:
+    store the new state, termination, goal switching and reward terms; and per env of the block's
+    columns, stepped or not: observation and info row."""
     for c in range(m):
         s = work_state(work, c)
         finite = True
@@ -313,7 +331,7 @@ def _finish_block(work, m, envs, fbuf, ibuf, action, fconf, iconf, goals, obs, i
                 work[(W_STATE + j) * BLOCK + c] = fbuf[i, B_STATE + j]
             for j in range(4):
                 work[(W_ROTOR + j) * BLOCK + c] = fbuf[i, B_ROTOR + j]
-    _attitudes(work, m)
+    _attitudes(work, total)
     a_hover = (fconf[F_ACTION_HOVER], fconf[F_ACTION_HOVER + 1], fconf[F_ACTION_HOVER + 2],
                fconf[F_ACTION_HOVER + 3])  # fmt: skip
     weights = (fconf[F_WEIGHTS], fconf[F_WEIGHTS + 1], fconf[F_WEIGHTS + 2], fconf[F_WEIGHTS + 3],
@@ -321,45 +339,48 @@ def _finish_block(work, m, envs, fbuf, ibuf, action, fconf, iconf, goals, obs, i
                fconf[F_WEIGHTS + 7])  # fmt: skip
     cos_tilt, reach = fconf[F_COS_TILT], fconf[F_REACH]
     task, last_action = iconf[I_TASK], iconf[I_LAST_ACTION] != 0
-    for c in range(m):
+    for c in range(total):
         i = envs[c]
-        s = work_state(work, c)  # the new state, or the last one if the new one is not finite
-        w = work_rotor(work, c)
-        finite = work[K_FINITE * BLOCK + c] != 0.0
+        s = work_state(work, c)  # the new state, the last one if the new one is not finite, or
+        w = work_rotor(work, c)  # the present one of an env not stepped
         R = _work_attitude(work, c)
-        store_state(fbuf, i, s)
+        a = (action[i, 0], action[i, 1], action[i, 2], action[i, 3])
+        g, count = ibuf[i, J_GOAL], ibuf[i, J_GOALS]
+        if c < m:
+            store_state(fbuf, i, s)
+            for j in range(4):
+                fbuf[i, B_ROTOR + j] = w[j]
+            lo = (fbuf[i, B_LO], fbuf[i, B_LO + 1], fbuf[i, B_LO + 2])
+            hi = (fbuf[i, B_HI], fbuf[i, B_HI + 1], fbuf[i, B_HI + 2])
+            goal, last = _goal(goals, i, g), g + 1 >= count
+            code, dist, progress, reached = _outcome(
+                s, R, lo, hi, cos_tilt, goal, fbuf[i, B_PREV_DIST], reach, last
+            )
+            if work[K_FINITE * BLOCK + c] == 0.0:
+                code = NON_FINITE
+                reached = False
+            if reached and code == RUNNING:  # on to the next checkpoint
+                g += 1
+                ibuf[i, J_GOAL] = g
+                goal = _goal(goals, i, g)
+                dist = math.sqrt((goal[0] - s[0]) ** 2 + (goal[1] - s[1]) ** 2 + (goal[2] - s[2]) ** 2)
+            fbuf[i, B_PREV_DIST] = dist
+            ibuf[i, J_CODE] = code
+            crashed = code == OUT_OF_BOUNDS or code == TILT or code == NON_FINITE
+            terms = _terms(weights, dist, progress, reached, R, s, a, a_hover, crashed)
+            reward = 0.0
+            for j in range(NUM_TERMS):
+                fbuf[i, B_TERMS + j] = terms[j]
+                reward += terms[j]
+            fbuf[i, B_REWARD] = reward
         for j in range(12):
             info[i, INFO_STATE + j] = s[j]
         for j in range(4):
-            fbuf[i, B_ROTOR + j] = w[j]
             info[i, INFO_ROTOR + j] = w[j]
-        a = (action[i, 0], action[i, 1], action[i, 2], action[i, 3])
-        g, count = ibuf[i, J_GOAL], ibuf[i, J_GOALS]
-        lo = (fbuf[i, B_LO], fbuf[i, B_LO + 1], fbuf[i, B_LO + 2])
-        hi = (fbuf[i, B_HI], fbuf[i, B_HI + 1], fbuf[i, B_HI + 2])
-        code, dist, progress, reached = _outcome(
-            s, R, lo, hi, cos_tilt, _goal(goals, i, g), fbuf[i, B_PREV_DIST], reach, g + 1 >= count
-        )
-        if not finite:
-            code = NON_FINITE
-            reached = False
-        if reached and code == RUNNING:  # on to the next checkpoint
-            g += 1
-            ibuf[i, J_GOAL] = g
-            goal = _goal(goals, i, g)
-            dist = math.sqrt((goal[0] - s[0]) ** 2 + (goal[1] - s[1]) ** 2 + (goal[2] - s[2]) ** 2)
-        fbuf[i, B_PREV_DIST] = dist
-        ibuf[i, J_CODE] = code
+        for j in range(NUM_TERMS):
+            info[i, INFO_TERMS + j] = fbuf[i, B_TERMS + j]
         _write_observation(obs, i, s, R, _goal(goals, i, g), _goal(goals, i, min(g + 1, count - 1)),
                            g / count, a, task, last_action)  # fmt: skip
-        crashed = code == OUT_OF_BOUNDS or code == TILT or code == NON_FINITE
-        terms = _terms(weights, dist, progress, reached, R, s, a, a_hover, crashed)
-        total = 0.0
-        for j in range(NUM_TERMS):
-            fbuf[i, B_TERMS + j] = terms[j]
-            info[i, INFO_TERMS + j] = terms[j]
-            total += terms[j]
-        fbuf[i, B_REWARD] = total
 
 
 @njit(inline="always")
@@ -375,85 +396,105 @@ def num_blocks(n):
     return (n + BLOCK - 1) // BLOCK
 
 
-@njit(nogil=True)
-def step_blocks(first, last, fbuf, ibuf, action, fconf, iconf, goals, obs, info):
-    """One control period of the envs of blocks first..last-1 (BLOCK envs each; the last block of
-    the batch may be shorter): the one-thread kernel."""
-    n = fbuf.shape[0]
-    substeps, method = iconf[I_SUBSTEPS], iconf[I_METHOD]
-    drag, gyro, h = iconf[I_DRAG] != 0, iconf[I_GYRO] != 0, fconf[F_H]
-    rates = iconf[I_MODE] == THRUST_RATES
-    # thrust_rates runs its rate loop at every physics step; the other modes hold one command
-    outer, inner = (substeps, 1) if rates else (1, substeps)
-    work = np.empty(K_SIZE * BLOCK)
-    envs = np.empty(BLOCK, dtype=np.int64)  # the env of each column of the work block
-    for block in range(first, last):
-        start = block * BLOCK
-        m = _load_block(start, min(start + BLOCK, n), fbuf, ibuf, action, fconf, iconf, info, work,
-                        envs)  # fmt: skip
-        for _ in range(outer):  # the physics of the whole block, several envs per instruction
-            if rates:
-                _rate_commands(work, m, envs, action, fconf)
-            advance_work(work, m, h, inner, method, drag, gyro)
-        _finish_block(work, m, envs, fbuf, ibuf, action, fconf, iconf, goals, obs, info)
+def _build_step_kernels(mode):
+    """The step kernels of one action mode: ``serial(first, last, fbuf, ibuf, action, fconf,
+    iconf, goals, obs, info)`` and ``parallel(parts, fbuf, ...)``. The mode is a constant of the
+    closures, so numba compiles only its branches (the rate loop for thrust_rates, the mixer for
+    thrust_torque), which shortens the first step's compile; each mode's kernels are compiled and
+    cached on first use."""
+    rates = mode == THRUST_RATES
 
-
-@njit(nogil=True, parallel=True)
-def step_blocks_parallel(parts, fbuf, ibuf, action, fconf, iconf, goals, obs, info):
-    """:func:`step_blocks` over all blocks, cut into ``parts`` contiguous runs run by numba's
-    threads."""
-    blocks = num_blocks(fbuf.shape[0])
-    for part in prange(parts):
-        step_blocks(part * blocks // parts, (part + 1) * blocks // parts, fbuf, ibuf, action, fconf,
-                    iconf, goals, obs, info)  # fmt: skip
-
-
-@njit
-def observe_batch(index, fbuf, ibuf, goals, iconf, action, obs):
-    """Observations of the envs in ``index`` (after a reset), without stepping."""
-    work = np.empty(K_SIZE * BLOCK)
-    for start in range(0, index.shape[0], BLOCK):
-        m = min(BLOCK, index.shape[0] - start)
-        for c in range(m):
-            for j in range(12):
-                work[(W_STATE + j) * BLOCK + c] = fbuf[index[start + c], B_STATE + j]
-        _attitudes(work, m)
-        for c in range(m):
-            i = index[start + c]
-            g, count = ibuf[i, J_GOAL], ibuf[i, J_GOALS]
+    @njit(nogil=True)
+    def load_block(start, stop, fbuf, ibuf, action, fconf, iconf, goals, work, envs):
+        """Phase 1 of a block of envs start..stop-1. Each env to step: check and clip its
+        action, decode it into a rotor command and fill a column of the work block. Each env to
+        start an episode: write the episode. An env whose action is not finite gets the code
+        INVALID_ACTION and nothing else. Returns (m, total): the m stepped envs hold columns
+        0..m-1, the new episodes columns m..total-1 with their states. ``envs`` maps columns to
+        envs."""
+        nom = _nominal(fconf)  # what the flight controller knows
+        h = fconf[F_H]
+        zero3, zero4 = (0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 0.0)
+        m = 0
+        k = 0  # new episodes, kept in envs[BLOCK:] until m is known
+        for i in range(start, stop):
+            todo = ibuf[i, J_TODO]
+            if todo == TODO_SKIP:
+                continue
+            if todo != TODO_STEP:
+                _start_episode(i, todo, fbuf, ibuf, action, fconf, iconf, goals)
+                envs[BLOCK + k] = i
+                k += 1
+                continue
             a = (action[i, 0], action[i, 1], action[i, 2], action[i, 3])
-            _write_observation(obs, i, load_state(fbuf, i), _work_attitude(work, c), _goal(goals, i, g),
-                               _goal(goals, i, min(g + 1, count - 1)), g / count, a, iconf[I_TASK],
-                               iconf[I_LAST_ACTION] != 0)  # fmt: skip
+            if not (math.isfinite(a[0]) and math.isfinite(a[1]) and math.isfinite(a[2])
+                    and math.isfinite(a[3])):  # fmt: skip
+                ibuf[i, J_CODE] = INVALID_ACTION  # nothing else is written
+                continue
+            # out-of-range actions are clipped
+            a = (min(max(a[0], -1.0), 1.0), min(max(a[1], -1.0), 1.0), min(max(a[2], -1.0), 1.0),
+                 min(max(a[3], -1.0), 1.0))  # fmt: skip
+            action[i, 0], action[i, 1], action[i, 2], action[i, 3] = a
+            w0 = (fbuf[i, B_ROTOR], fbuf[i, B_ROTOR + 1], fbuf[i, B_ROTOR + 2], fbuf[i, B_ROTOR + 3])
+            force = (fbuf[i, B_FORCE], fbuf[i, B_FORCE + 1], fbuf[i, B_FORCE + 2])
+            if mode == ROTOR_SPEEDS:
+                cmd = _rotor_speeds_command(a, nom)
+            elif mode == THRUST_TORQUE:
+                cmd = _thrust_torque_command(a, nom)
+            else:  # thrust_rates: its rate loop writes the command before each physics step
+                cmd = zero4
+            fill_work(work, m, load_state(fbuf, i), w0, cmd, fbuf, i, B_MODEL, force, zero3, h)
+            envs[m] = i
+            m += 1
+        for q in range(k):  # after the stepped columns (the physics only touches those)
+            c, i = m + q, envs[BLOCK + q]
+            envs[c] = i
+            for j in range(12):
+                work[(W_STATE + j) * BLOCK + c] = fbuf[i, B_STATE + j]
+            for j in range(4):
+                work[(W_ROTOR + j) * BLOCK + c] = fbuf[i, B_ROTOR + j]
+        return m, m + k
+
+    @njit(nogil=True)
+    def serial(first, last, fbuf, ibuf, action, fconf, iconf, goals, obs, info):
+        """One control period of the envs of blocks first..last-1 (BLOCK envs each; the last
+        block of the batch may be shorter), each env as its ``J_TODO`` entry says: the
+        one-thread kernel."""
+        n = fbuf.shape[0]
+        substeps, method = iconf[I_SUBSTEPS], iconf[I_METHOD]
+        drag, gyro, h = iconf[I_DRAG] != 0, iconf[I_GYRO] != 0, fconf[F_H]
+        # thrust_rates runs its rate loop at every physics step; the other modes hold one command
+        outer, inner = (substeps, 1) if rates else (1, substeps)
+        work = np.empty(K_SIZE * BLOCK)
+        envs = np.empty(2 * BLOCK, dtype=np.int64)  # the env of each column of the work block
+        for block in range(first, last):
+            start = block * BLOCK
+            m, total = load_block(start, min(start + BLOCK, n), fbuf, ibuf, action, fconf, iconf,
+                                  goals, work, envs)  # fmt: skip
+            for _ in range(outer):  # the physics of the whole block, several envs per instruction
+                if rates:
+                    _rate_commands(work, m, envs, action, fconf)
+                advance_work(work, m, h, inner, method, drag, gyro)
+            _finish_block(work, m, total, envs, fbuf, ibuf, action, fconf, iconf, goals, obs,
+                          info)  # fmt: skip
+
+    @njit(nogil=True, parallel=True)
+    def parallel(parts, fbuf, ibuf, action, fconf, iconf, goals, obs, info):
+        """``serial`` over all blocks, cut into ``parts`` contiguous runs run by numba's
+        threads."""
+        blocks = num_blocks(fbuf.shape[0])
+        for part in prange(parts):
+            serial(part * blocks // parts, (part + 1) * blocks // parts, fbuf, ibuf, action, fconf,
+                   iconf, goals, obs, info)  # fmt: skip
+
+    return serial, parallel
 
 
-@njit
-def reset_rows(index, u, center, half, rotors, lo, hi, goals, a_hover, fbuf, ibuf, action, goal_buf):
-    """Start an episode in the rows ``index`` (the common case: a course shared by every
-    episode). Row k's start state is ``center + half * (2 u[k] - 1)`` for its uniform draws u[k];
-    rotors spin at ``rotors``, the action is ``a_hover``, the flight volume is [lo, hi] and the
-    course ``goals`` (rows of 3)."""
-    count = goals.shape[0]
-    for k in range(index.shape[0]):
-        i = index[k]
-        for j in range(12):
-            fbuf[i, B_STATE + j] = center[j] + half[j] * (2.0 * u[k, j] - 1.0)
-        for j in range(4):
-            fbuf[i, B_ROTOR + j] = rotors[j]
-            action[i, j] = a_hover[j]
-        d2 = 0.0
-        for j in range(3):
-            d = fbuf[i, B_STATE + j] - goals[0, j]
-            d2 += d * d
-        fbuf[i, B_PREV_DIST] = math.sqrt(d2)
-        for j in range(3):
-            fbuf[i, B_LO + j] = lo[j]
-            fbuf[i, B_HI + j] = hi[j]
-        for j in range(B_REWARD, FBUF_SIZE):
-            fbuf[i, j] = 0.0
-        for g in range(count):
-            for j in range(3):
-                goal_buf[i, g, j] = goals[g, j]
-        ibuf[i, J_GOAL] = 0
-        ibuf[i, J_GOALS] = count
-        ibuf[i, J_CODE] = RUNNING
+_STEP_KERNELS: dict = {}
+
+
+def step_kernels(mode: int):
+    """(serial, parallel) step kernels of an action mode (quadenv.actions codes)."""
+    if mode not in _STEP_KERNELS:
+        _STEP_KERNELS[mode] = _build_step_kernels(mode)
+    return _STEP_KERNELS[mode]

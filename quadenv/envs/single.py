@@ -88,8 +88,8 @@ class QuadEnv(BatchConfig, gym.Env):
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
         b = self._batch
-        b.reset_env(0, self.np_random, options)
-        b.observe(np.zeros(1, dtype=np.int64))
+        b.start_episode(0, self.np_random, options)
+        b.run()  # the kernel writes the episode and its first observation
         self._trail.clear()
         self._trail.append(b.state[0, 0:3].copy())
         return b.obs[0].copy(), b.info()

@@ -122,42 +122,48 @@ class QuadVectorEnv(BatchConfig, VectorEnv):
             if len(seeds) != self.num_envs:
                 raise ValueError(f"seed must be an int or a list of {self.num_envs} seeds, got {seed!r}")
         b = self._batch
-        b.obs = b.obs.copy()  # the last returned observations belong to the caller
         index = np.flatnonzero(mask)
-        for i in index:
-            rng = b.rngs[i]
-            if seeds[i] is not None or rng is None:
-                rng, _ = seeding.np_random(seeds[i])
-            b.reset_env(int(i), rng, self._options_for(options, int(i)))
-        b.observe(index)
+        b.todo[:] = kn.TODO_SKIP
+        try:
+            for i in index:
+                rng = b.rngs[i]
+                if seeds[i] is not None or rng is None:
+                    rng, _ = seeding.np_random(seeds[i])
+                b.start_episode(int(i), rng, self._options_for(options, int(i)))
+            # the last returned arrays belong to the caller
+            b.obs, b.info_rows = b.obs.copy(), b.info_rows.copy()
+            b.run()  # the kernel writes the new episodes and their observations
+        finally:
+            b.todo[:] = kn.TODO_STEP
         self._elapsed[index] = 0
         self._needs_reset[index] = False
         return b.obs, self._infos(index, b.info_snapshot())
 
     def step(self, actions):
-        actions = check_action(actions, (self.num_envs, 4))
+        if not (
+            type(actions) is np.ndarray
+            and actions.dtype.kind == "f"
+            and actions.shape == (self.num_envs, 4)
+            and np.isfinite(actions).all()
+        ):
+            actions = check_action(actions, (self.num_envs, 4))  # raises what is wrong
         b = self._batch
-        resetting = np.flatnonzero(self._needs_reset) if self._needs_reset.any() else None
-        if resetting is not None and self.autoreset_mode == AutoresetMode.NEXT_STEP:
-            b.active[resetting] = False
-        b.step(actions, fresh=True)  # new obs and info arrays: returned without copies
+        resetting = None
+        if self._needs_reset.any():  # NEXT_STEP: the envs whose episode ended start a new one
+            resetting = np.flatnonzero(self._needs_reset)
+            b.start_episodes(resetting)
+        # one kernel call steps the others and starts these (reward 0, not terminated); the new
+        # obs and info arrays are returned without copies
+        b.step(actions, fresh=True)
         terminated = b.code != 0
         self._elapsed += 1
+        if resetting is not None:
+            self._elapsed[resetting] = 0
         if self.max_episode_steps is not None:
             truncated = (self._elapsed >= self.max_episode_steps) & ~terminated
         else:
             truncated = np.zeros(self.num_envs, dtype=np.bool_)
         reward = b.reward.copy()
-        info_index = self._all
-        if resetting is not None and self.autoreset_mode == AutoresetMode.NEXT_STEP:
-            b.active[resetting] = True
-            b.reset_envs(resetting)
-            b.observe(resetting)
-            b.info_snapshot(resetting)  # their infos report the new episode's start
-            self._elapsed[resetting] = 0
-            reward[resetting] = 0.0
-            terminated[resetting] = False
-            truncated[resetting] = False
         done = terminated | truncated
         if self.autoreset_mode == AutoresetMode.SAME_STEP and done.any():
             finished = np.flatnonzero(done)
@@ -165,24 +171,29 @@ class QuadVectorEnv(BatchConfig, VectorEnv):
             for i in finished:
                 final_obs[i] = b.obs[i].copy()
             final_info = self._infos(finished, b.info_rows)
-            b.reset_envs(finished)
-            b.observe(finished)
+            b.info_rows = b.info_rows.copy()  # final_info keeps the step's
+            b.todo[:] = kn.TODO_SKIP
+            try:
+                b.start_episodes(finished)
+                b.run()  # the new episodes, written into the step's arrays
+            finally:
+                b.todo[:] = kn.TODO_STEP
             self._elapsed[finished] = 0
-            infos = self._infos(self._all, b.info_snapshot())
+            infos = self._infos(self._all, b.info_rows)
             infos["final_obs"] = final_obs
             infos["_final_obs"] = done.copy()
             infos["final_info"] = final_info
             infos["_final_info"] = done.copy()
             self._needs_reset[:] = False
         else:
-            infos = self._infos(info_index, b.info_rows)
+            infos = self._infos(self._all, b.info_rows, ended=terminated.copy())
             self._needs_reset = done
         return b.obs, reward, terminated, truncated, infos
 
-    def _infos(self, index: np.ndarray, rows: np.ndarray) -> dict:
+    def _infos(self, index: np.ndarray, rows: np.ndarray, ended: np.ndarray | None = None) -> dict:
         """Gymnasium's vector info: arrays over all envs with ``_key`` masks for ``index``; the
         physical entries are views of ``rows`` (info rows in the kernel's layout, owned by the
-        dict from here on)."""
+        dict from here on). ``ended``: the envs of ``index`` whose episode terminated, if known."""
         b, n = self._batch, self.num_envs
         if len(index) == n:
             mask = self._all_true
@@ -201,9 +212,10 @@ class QuadVectorEnv(BatchConfig, VectorEnv):
             "reward_terms": terms,
             "_reward_terms": mask,
         }
-        ended = mask & (b.code != 0)
+        if ended is None:
+            ended = mask & (b.code != 0)
         if ended.any():
-            reasons = np.full(n, None, dtype=object)
+            reasons = np.empty(n, dtype=object)  # None
             reasons[ended] = _REASONS[b.code[ended]]
             infos["termination_reason"] = reasons
             infos["_termination_reason"] = ended
