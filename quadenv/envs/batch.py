@@ -213,7 +213,6 @@ class QuadBatch:
         self.draws_per_step = self._has_wind or self._noise  # the step uses the generators
         self.threads = thread_count(n, num_threads)  # threads that step the batch
         self._args = None  # the kernel's arguments (rebuilt when obs or goals is replaced)
-        self._kernels = kn.step_kernels(mode)  # (serial, parallel)
         self._blocks = kn.num_blocks(n)
 
     _VIEWS = ("state", "rotor", "model", "force", "reward", "terms", "goal_index", "code", "todo",
@@ -237,13 +236,11 @@ class QuadBatch:
         # pickle would turn the views into copies; they are rebuilt on load
         state = {k: v for k, v in self.__dict__.items() if k not in self._VIEWS}
         state["_args"] = None
-        del state["_kernels"]  # compiled closures; looked up again on load
         return state
 
     def __setstate__(self, state: dict) -> None:
         self.__dict__.update(state)
         self._bind_views()
-        self._kernels = kn.step_kernels(int(self.iconf[kn.I_MODE]))
 
     # ------------------------------------------------------------------------------------------
     def _hover_action(self) -> np.ndarray:
@@ -378,11 +375,10 @@ class QuadBatch:
         ):
             self._args = (self.fbuf, self.ibuf, self.action, self.fconf, self.iconf, self.goals,
                           self.obs, self.info_rows)  # fmt: skip
-        serial, parallel = self._kernels
         if self.threads > 1 and may_run_parallel():
-            parallel(self.threads, *self._args)
+            kn.step_blocks_parallel(self.threads, *self._args)
         else:
-            serial(0, self._blocks, *self._args)
+            kn.step_blocks(0, self._blocks, *self._args)
         if noisy is not None:
             for i in noisy:
                 self._add_noise(i)

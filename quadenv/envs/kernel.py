@@ -14,10 +14,9 @@ Python), one marked ``TODO_BEGIN`` from a start state, flight volume and course 
 (reset options, a course drawn per episode). So an autoreset costs no Python per env, and resets
 and steps share one compiled kernel.
 
-Both the single env and the vector env call the ``serial`` kernel of their action mode
-(:func:`step_kernels`; the single env is a batch of one); a vector env of
-``quadenv._threads.PARALLEL_MIN_ENVS`` envs or more calls its ``parallel`` kernel, the same code
-over contiguous runs of blocks on numba's threads.
+Both the single env and the vector env call :func:`step_blocks` (the single env is a batch of
+one); a vector env of ``quadenv._threads.PARALLEL_MIN_ENVS`` envs or more calls
+:func:`step_blocks_parallel`, the same code over contiguous runs of blocks on numba's threads.
 The layouts of the packed arguments are named below and built by :mod:`quadenv.envs.batch`;
 nothing outside those two modules indexes them.
 """
@@ -29,7 +28,7 @@ import math
 import numpy as np
 
 from quadenv._jit import njit, prange
-from quadenv.actions import ROTOR_SPEEDS, THRUST_RATES, THRUST_TORQUE
+from quadenv.actions import ROTOR_SPEEDS, THRUST_RATES
 from quadenv.dynamics import (
     BLOCK,
     W_CMD,
@@ -396,105 +395,100 @@ def num_blocks(n):
     return (n + BLOCK - 1) // BLOCK
 
 
-def _build_step_kernels(mode):
-    """The step kernels of one action mode: ``serial(first, last, fbuf, ibuf, action, fconf,
-    iconf, goals, obs, info)`` and ``parallel(parts, fbuf, ...)``. The mode is a constant of the
-    closures, so numba compiles only its branches (the rate loop for thrust_rates, the mixer for
-    thrust_torque), which shortens the first step's compile; each mode's kernels are compiled and
-    cached on first use."""
+@njit(nogil=True)
+def _load_block(start, stop, fbuf, ibuf, action, fconf, iconf, goals, work, envs):
+    """Phase 1 of a block of envs start..stop-1. Each env to step: check and clip its
+    action and fill a column of the work block (all but the rotor command). Each env to start
+    an episode: write the episode. An env whose action is not finite gets the code
+    INVALID_ACTION and nothing else. Returns (m, total): the m stepped envs hold columns
+    0..m-1, the new episodes columns m..total-1 with their states. ``envs`` maps columns to
+    envs."""
+    h = fconf[F_H]
+    zero3, zero4 = (0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 0.0)
+    m = 0
+    k = 0  # new episodes, kept in envs[BLOCK:] until m is known
+    for i in range(start, stop):
+        todo = ibuf[i, J_TODO]
+        if todo == TODO_SKIP:
+            continue
+        if todo != TODO_STEP:
+            _start_episode(i, todo, fbuf, ibuf, action, fconf, iconf, goals)
+            envs[BLOCK + k] = i
+            k += 1
+            continue
+        a = (action[i, 0], action[i, 1], action[i, 2], action[i, 3])
+        if not (math.isfinite(a[0]) and math.isfinite(a[1]) and math.isfinite(a[2])
+                and math.isfinite(a[3])):  # fmt: skip
+            ibuf[i, J_CODE] = INVALID_ACTION  # nothing else is written
+            continue
+        # out-of-range actions are clipped
+        a = (min(max(a[0], -1.0), 1.0), min(max(a[1], -1.0), 1.0), min(max(a[2], -1.0), 1.0),
+             min(max(a[3], -1.0), 1.0))  # fmt: skip
+        action[i, 0], action[i, 1], action[i, 2], action[i, 3] = a
+        w0 = (fbuf[i, B_ROTOR], fbuf[i, B_ROTOR + 1], fbuf[i, B_ROTOR + 2], fbuf[i, B_ROTOR + 3])
+        force = (fbuf[i, B_FORCE], fbuf[i, B_FORCE + 1], fbuf[i, B_FORCE + 2])
+        # the command is written by the mode's phase before the physics
+        fill_work(work, m, load_state(fbuf, i), w0, zero4, fbuf, i, B_MODEL, force, zero3, h)
+        envs[m] = i
+        m += 1
+    for q in range(k):  # after the stepped columns (the physics only touches those)
+        c, i = m + q, envs[BLOCK + q]
+        envs[c] = i
+        for j in range(12):
+            work[(W_STATE + j) * BLOCK + c] = fbuf[i, B_STATE + j]
+        for j in range(4):
+            work[(W_ROTOR + j) * BLOCK + c] = fbuf[i, B_ROTOR + j]
+    return m, m + k
+
+
+@njit(inline="always")
+def _commands(work, m, envs, action, fconf, mode):
+    """Rotor commands of the first m columns from their envs' actions: the ``rotor_speeds``
+    mapping or the mixer (``thrust_torque``); ``thrust_rates`` writes its own at each physics
+    step (:func:`_rate_commands`)."""
+    if mode == THRUST_RATES:
+        return
+    nom = _nominal(fconf)
+    for c in range(m):
+        i = envs[c]
+        a = (action[i, 0], action[i, 1], action[i, 2], action[i, 3])
+        if mode == ROTOR_SPEEDS:
+            cmd = _rotor_speeds_command(a, nom)
+        else:
+            cmd = _thrust_torque_command(a, nom)
+        for j in range(4):
+            work[(W_CMD + j) * BLOCK + c] = cmd[j]
+
+
+@njit(nogil=True)
+def step_blocks(first, last, fbuf, ibuf, action, fconf, iconf, goals, obs, info):
+    """One control period of the envs of blocks first..last-1 (BLOCK envs each; the last block
+    of the batch may be shorter), each env as its ``J_TODO`` entry says: the one-thread kernel."""
+    n, mode = fbuf.shape[0], iconf[I_MODE]
+    substeps, method = iconf[I_SUBSTEPS], iconf[I_METHOD]
+    drag, gyro, h = iconf[I_DRAG] != 0, iconf[I_GYRO] != 0, fconf[F_H]
     rates = mode == THRUST_RATES
-
-    @njit(nogil=True)
-    def load_block(start, stop, fbuf, ibuf, action, fconf, iconf, goals, work, envs):
-        """Phase 1 of a block of envs start..stop-1. Each env to step: check and clip its
-        action, decode it into a rotor command and fill a column of the work block. Each env to
-        start an episode: write the episode. An env whose action is not finite gets the code
-        INVALID_ACTION and nothing else. Returns (m, total): the m stepped envs hold columns
-        0..m-1, the new episodes columns m..total-1 with their states. ``envs`` maps columns to
-        envs."""
-        nom = _nominal(fconf)  # what the flight controller knows
-        h = fconf[F_H]
-        zero3, zero4 = (0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 0.0)
-        m = 0
-        k = 0  # new episodes, kept in envs[BLOCK:] until m is known
-        for i in range(start, stop):
-            todo = ibuf[i, J_TODO]
-            if todo == TODO_SKIP:
-                continue
-            if todo != TODO_STEP:
-                _start_episode(i, todo, fbuf, ibuf, action, fconf, iconf, goals)
-                envs[BLOCK + k] = i
-                k += 1
-                continue
-            a = (action[i, 0], action[i, 1], action[i, 2], action[i, 3])
-            if not (math.isfinite(a[0]) and math.isfinite(a[1]) and math.isfinite(a[2])
-                    and math.isfinite(a[3])):  # fmt: skip
-                ibuf[i, J_CODE] = INVALID_ACTION  # nothing else is written
-                continue
-            # out-of-range actions are clipped
-            a = (min(max(a[0], -1.0), 1.0), min(max(a[1], -1.0), 1.0), min(max(a[2], -1.0), 1.0),
-                 min(max(a[3], -1.0), 1.0))  # fmt: skip
-            action[i, 0], action[i, 1], action[i, 2], action[i, 3] = a
-            w0 = (fbuf[i, B_ROTOR], fbuf[i, B_ROTOR + 1], fbuf[i, B_ROTOR + 2], fbuf[i, B_ROTOR + 3])
-            force = (fbuf[i, B_FORCE], fbuf[i, B_FORCE + 1], fbuf[i, B_FORCE + 2])
-            if mode == ROTOR_SPEEDS:
-                cmd = _rotor_speeds_command(a, nom)
-            elif mode == THRUST_TORQUE:
-                cmd = _thrust_torque_command(a, nom)
-            else:  # thrust_rates: its rate loop writes the command before each physics step
-                cmd = zero4
-            fill_work(work, m, load_state(fbuf, i), w0, cmd, fbuf, i, B_MODEL, force, zero3, h)
-            envs[m] = i
-            m += 1
-        for q in range(k):  # after the stepped columns (the physics only touches those)
-            c, i = m + q, envs[BLOCK + q]
-            envs[c] = i
-            for j in range(12):
-                work[(W_STATE + j) * BLOCK + c] = fbuf[i, B_STATE + j]
-            for j in range(4):
-                work[(W_ROTOR + j) * BLOCK + c] = fbuf[i, B_ROTOR + j]
-        return m, m + k
-
-    @njit(nogil=True)
-    def serial(first, last, fbuf, ibuf, action, fconf, iconf, goals, obs, info):
-        """One control period of the envs of blocks first..last-1 (BLOCK envs each; the last
-        block of the batch may be shorter), each env as its ``J_TODO`` entry says: the
-        one-thread kernel."""
-        n = fbuf.shape[0]
-        substeps, method = iconf[I_SUBSTEPS], iconf[I_METHOD]
-        drag, gyro, h = iconf[I_DRAG] != 0, iconf[I_GYRO] != 0, fconf[F_H]
-        # thrust_rates runs its rate loop at every physics step; the other modes hold one command
-        outer, inner = (substeps, 1) if rates else (1, substeps)
-        work = np.empty(K_SIZE * BLOCK)
-        envs = np.empty(2 * BLOCK, dtype=np.int64)  # the env of each column of the work block
-        for block in range(first, last):
-            start = block * BLOCK
-            m, total = load_block(start, min(start + BLOCK, n), fbuf, ibuf, action, fconf, iconf,
-                                  goals, work, envs)  # fmt: skip
-            for _ in range(outer):  # the physics of the whole block, several envs per instruction
-                if rates:
-                    _rate_commands(work, m, envs, action, fconf)
-                advance_work(work, m, h, inner, method, drag, gyro)
-            _finish_block(work, m, total, envs, fbuf, ibuf, action, fconf, iconf, goals, obs,
-                          info)  # fmt: skip
-
-    @njit(nogil=True, parallel=True)
-    def parallel(parts, fbuf, ibuf, action, fconf, iconf, goals, obs, info):
-        """``serial`` over all blocks, cut into ``parts`` contiguous runs run by numba's
-        threads."""
-        blocks = num_blocks(fbuf.shape[0])
-        for part in prange(parts):
-            serial(part * blocks // parts, (part + 1) * blocks // parts, fbuf, ibuf, action, fconf,
-                   iconf, goals, obs, info)  # fmt: skip
-
-    return serial, parallel
+    # thrust_rates runs its rate loop at every physics step; the other modes hold one command
+    outer, inner = (substeps, 1) if rates else (1, substeps)
+    work = np.empty(K_SIZE * BLOCK)
+    envs = np.empty(2 * BLOCK, dtype=np.int64)  # the env of each column of the work block
+    for block in range(first, last):
+        start = block * BLOCK
+        m, total = _load_block(start, min(start + BLOCK, n), fbuf, ibuf, action, fconf, iconf,
+                               goals, work, envs)  # fmt: skip
+        _commands(work, m, envs, action, fconf, mode)
+        for _ in range(outer):  # the physics of the whole block, several envs per instruction
+            if rates:
+                _rate_commands(work, m, envs, action, fconf)
+            advance_work(work, m, h, inner, method, drag, gyro)
+        _finish_block(work, m, total, envs, fbuf, ibuf, action, fconf, iconf, goals, obs, info)
 
 
-_STEP_KERNELS: dict = {}
-
-
-def step_kernels(mode: int):
-    """(serial, parallel) step kernels of an action mode (quadenv.actions codes)."""
-    if mode not in _STEP_KERNELS:
-        _STEP_KERNELS[mode] = _build_step_kernels(mode)
-    return _STEP_KERNELS[mode]
+@njit(nogil=True, parallel=True)
+def step_blocks_parallel(parts, fbuf, ibuf, action, fconf, iconf, goals, obs, info):
+    """:func:`step_blocks` over all blocks, cut into ``parts`` contiguous runs run by numba's
+    threads."""
+    blocks = num_blocks(fbuf.shape[0])
+    for part in prange(parts):
+        step_blocks(part * blocks // parts, (part + 1) * blocks // parts, fbuf, ibuf, action, fconf,
+                    iconf, goals, obs, info)  # fmt: skip
