@@ -1,8 +1,8 @@
 """The native vector environments: a ``gymnasium.vector.VectorEnv`` over one :class:`QuadBatch`.
 
 ``gymnasium.make_vec("quadenv/Hover-v0", num_envs=N)`` builds them (``vector_entry_point``). The
-N envs step in one compiled pass (on all cores from 256 envs up); autoreset, step counting and
-truncation happen inside.
+N envs step in one compiled pass (on all cores from 256 envs up), their autoresets included; step
+counting and truncation happen inside.
 
 Seeding: ``reset(seed=s)`` seeds env i with ``s + i`` (as Gymnasium's ``SyncVectorEnv`` does), so
 env i of a vector env seeded s follows, step for step, a single env (``gymnasium.make``) seeded
