@@ -230,23 +230,37 @@ def _work_inputs(work, c):
 
 
 @njit(inline="always")
-def fill_work(work, c, s, w, w_cmd, model, row, col, force, torque, h):
-    """Column c of a work block: state s, rotors w, command w_cmd (tuples), the parameters
-    ``model[row, col : col + MODEL_SIZE]``, the external force and torque (tuples) and the lag
-    factors for steps of h."""
+def fill_state(work, c, s, w, w_cmd, force, torque):
+    """Column c of a work block: state s, rotors w, command w_cmd, the external force and torque
+    (tuples)."""
     for j in range(12):
         work[(W_STATE + j) * BLOCK + c] = s[j]
     for j in range(4):
         work[(W_ROTOR + j) * BLOCK + c] = w[j]
         work[(W_CMD + j) * BLOCK + c] = w_cmd[j]
-    for j in range(MODEL_SIZE):
-        work[(W_PARAMS + j) * BLOCK + c] = model[row, col + j]
     for j in range(3):
         work[(W_FORCE + j) * BLOCK + c] = force[j]
         work[(W_TORQUE + j) * BLOCK + c] = torque[j]
+
+
+@njit(inline="always")
+def fill_vehicle(work, c, model, row, col, h):
+    """Column c of a work block: the parameters ``model[row, col : col + MODEL_SIZE]`` and the
+    lag factors for steps of h."""
+    for j in range(MODEL_SIZE):
+        work[(W_PARAMS + j) * BLOCK + c] = model[row, col + j]
     lag = lag_factors(model[row, col + MOTOR_TAU], h)
     for j in range(4):
         work[(W_LAG + j) * BLOCK + c] = lag[j]
+
+
+@njit(inline="always")
+def fill_work(work, c, s, w, w_cmd, model, row, col, force, torque, h):
+    """Column c of a work block: state s, rotors w, command w_cmd (tuples), the parameters
+    ``model[row, col : col + MODEL_SIZE]``, the external force and torque (tuples) and the lag
+    factors for steps of h."""
+    fill_state(work, c, s, w, w_cmd, force, torque)
+    fill_vehicle(work, c, model, row, col, h)
 
 
 @njit(inline="always")

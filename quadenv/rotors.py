@@ -64,7 +64,7 @@ def wrench_from_omega(w, prm):
     return thrust, tau_phi, tau_theta, tau_psi
 
 
-@njit
+@njit(inline="always")
 def mix_one(thrust, tau_phi, tau_theta, tau_psi, prm):
     """Rotor speeds (4-tuple) for one wrench, and whether saturation acted.
 
@@ -72,6 +72,9 @@ def mix_one(thrust, tau_phi, tau_theta, tau_psi, prm):
     ``u1 = c - a - y, u3 = c + a - y, u2 = c - r + y, u4 = c + r + y`` with ``c = T / 4k``,
     ``a = tau_theta / 2kl``, ``r = tau_phi / 2kl``, ``y = tau_psi / 4b``. The policy of the module
     docstring acts on (a, r), then y, then c.
+
+    Every case is computed and the right one selected (conditional expressions, no branches), so
+    that a loop over a batch compiles to vector instructions.
     """
     k, l, b = prm[K], prm[L], prm[B]
     u_min = prm[OMEGA_MIN] * prm[OMEGA_MIN]
@@ -81,39 +84,27 @@ def mix_one(thrust, tau_phi, tau_theta, tau_psi, prm):
     a = tau_theta / (2.0 * k * l)
     r = tau_phi / (2.0 * k * l)
     y = tau_psi / (4.0 * b)
-    saturated = False
     # 1. roll and pitch: each opposite pair needs a spread of 2|a| (resp. 2|r|) within the span.
     tilt = max(abs(a), abs(r))
-    if 2.0 * tilt > span:
-        if math.isinf(tilt):
-            # tau / (2 k l) overflowed (|tau| > ~1e302 N m): scale the torques themselves, as
-            # inf * 0 would give NaN speeds.
-            tau_max = max(abs(tau_theta), abs(tau_phi))
-            a = 0.5 * span * (tau_theta / tau_max)
-            r = 0.5 * span * (tau_phi / tau_max)
-        else:
-            scale = 0.5 * span / tilt
-            a *= scale
-            r *= scale
-        saturated = True
+    tilted = 2.0 * tilt > span
+    # where tau / (2 k l) overflowed (|tau| > ~1e302 N m) the torques themselves are scaled, as
+    # inf * 0 would give NaN speeds
+    overflow = math.isinf(tilt)
+    tau_max = max(abs(tau_theta), abs(tau_phi))
+    scale = 0.5 * span / tilt
+    a = (0.5 * span * (tau_theta / tau_max) if overflow else a * scale) if tilted else a
+    r = (0.5 * span * (tau_phi / tau_max) if overflow else r * scale) if tilted else r
     # 2. yaw: pair (1, 3) sits at c - y with half spread |a|, pair (2, 4) at c + y with |r|;
     #    a common c exists iff |y| <= (span - |a| - |r|) / 2.
     y_max = 0.5 * (span - abs(a) - abs(r))
-    if y > y_max:
-        y = y_max
-        saturated = True
-    elif y < -y_max:
-        y = -y_max
-        saturated = True
+    yaw_high, yaw_low = y > y_max, y < -y_max
+    y = y_max if yaw_high else (-y_max if yaw_low else y)
     # 3. thrust: the collective level that keeps all four inside [u_min, u_max].
     c_lo = max(u_min + abs(a) + y, u_min + abs(r) - y)
     c_hi = min(u_max - abs(a) + y, u_max - abs(r) - y)
-    if c < c_lo:
-        c = c_lo
-        saturated = True
-    elif c > c_hi:
-        c = c_hi
-        saturated = True
+    low, high = c < c_lo, c > c_hi
+    c = c_lo if low else (c_hi if high else c)
+    saturated = tilted or yaw_high or yaw_low or low or high
     # Eq. 24; the clip only removes rounding at the limits.
     w = (
         math.sqrt(min(max(c - a - y, u_min), u_max)),

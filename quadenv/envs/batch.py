@@ -29,11 +29,10 @@ from quadenv.tasks.terms import REWARD_TERMS, TERMINATION_REASONS
 
 _IDX = {name: MODEL_FIELDS.index(name) for name in MODEL_FIELDS}
 _DRAG = [_IDX["Ax"], _IDX["Ay"], _IDX["Az"]]
-_TERMS = slice(kn.B_TERMS, kn.B_TERMS + len(REWARD_TERMS))
-_STATE = slice(kn.B_STATE, kn.B_STATE + 12)
-_ROTOR = slice(kn.B_ROTOR, kn.B_ROTOR + 4)
-_DRAWS = slice(kn.B_DRAWS, kn.B_DRAWS + 12 * kn.DRAWS)  # an env's pre-drawn episode starts
-_LAST_DRAW = slice(kn.B_DRAWS + 12 * (kn.DRAWS - 1), kn.B_DRAWS + 12 * kn.DRAWS)
+_INFO_STATE = slice(kn.INFO_STATE, kn.INFO_STATE + 12)
+_INFO_ROTOR = slice(kn.INFO_ROTOR, kn.INFO_ROTOR + 4)
+_INFO_TERMS = slice(kn.INFO_TERMS, kn.INFO_TERMS + len(REWARD_TERMS))
+_LAST_DRAW = slice(12 * (kn.DRAWS - 1), 12 * kn.DRAWS)  # the last set of an env's draws
 
 
 def observation_layout(task, include_last_action: bool) -> dict[str, slice]:
@@ -169,6 +168,7 @@ class QuadBatch:
         self.fconf[kn.F_COS_TILT] = cos_deg(task.tilt_limit_deg)
         self.fconf[kn.F_REACH] = task.reach_radius if self.is_checkpoint else 0.0
         self.fconf[kn.F_NOMINAL : kn.F_NOMINAL + len(MODEL_FIELDS)] = self.params.as_array()
+        self.fconf[kn.F_TRUE : kn.F_TRUE + len(MODEL_FIELDS)] = true.as_array()
         self.fconf[kn.F_HALF : kn.F_HALF + 12] = task.start.half_widths
         self.fconf[kn.F_HOVER_OMEGA] = self.params.hover_omega
         if self._fixed_goals is not None:
@@ -186,6 +186,7 @@ class QuadBatch:
         self.iconf[kn.I_GYRO] = int(bool(gyroscopic))
         self.iconf[kn.I_LAST_ACTION] = int(self.include_last_action)
         self.iconf[kn.I_COURSE] = course.shape[0]
+        self.iconf[kn.I_VEHICLES] = int(self.disturbances.randomises)
 
         capacity = task.max_checkpoints if self.is_checkpoint else 1
         # One float row and one integer row per env (layouts in quadenv.envs.kernel); the named
@@ -196,10 +197,11 @@ class QuadBatch:
         self.model[:] = true.as_array()
         self.todo[:] = kn.TODO_STEP
         self.draw_cursor[:] = kn.DRAWS  # no draws yet
-        self.action = np.zeros((n, 4))
+        self.draws = np.zeros((n, 12 * kn.DRAWS))  # each env's pre-drawn episode starts
         self.goals = np.zeros((n, capacity, 3))
         self.obs = np.zeros((n, self.obs_size), dtype=np.float32)
         self.info_rows = np.zeros((n, kn.INFO_SIZE))  # the last step's info arrays (kernel layout)
+        self.out = np.zeros((kn.OUT_SIZE, n))  # the last step's rewards and flags (kernel.O_*)
         self.gust = np.zeros((n, 3))
         self.rngs: list[np.random.Generator | None] = [None] * n
         self._has_wind = self.disturbances.has_wind
@@ -212,35 +214,34 @@ class QuadBatch:
         )
         self.draws_per_step = self._has_wind or self._noise  # the step uses the generators
         self.threads = thread_count(n, num_threads)  # threads that step the batch
-        self._args = None  # the kernel's arguments (rebuilt when obs or goals is replaced)
+        self._bind_args()  # the kernel's arguments, rebound whenever an array is replaced
         self._blocks = kn.num_blocks(n)
 
-    _VIEWS = ("state", "rotor", "model", "force", "reward", "terms", "goal_index", "code", "todo",
-              "draw_cursor", "_row0")  # fmt: skip
+    _VIEWS = ("state", "rotor", "model", "force", "action", "goal_index", "code", "todo",
+              "draw_cursor", "_info0", "_meta0")  # fmt: skip
 
     def _bind_views(self) -> None:
         self.state = self.fbuf[:, kn.B_STATE : kn.B_STATE + 12]
         self.rotor = self.fbuf[:, kn.B_ROTOR : kn.B_ROTOR + 4]
         self.model = self.fbuf[:, kn.B_MODEL : kn.B_MODEL + len(MODEL_FIELDS)]  # simulated vehicles
         self.force = self.fbuf[:, kn.B_FORCE : kn.B_FORCE + 3]  # wind force [N]
-        self.reward = self.fbuf[:, kn.B_REWARD]
-        self.terms = self.fbuf[:, kn.B_TERMS : kn.B_TERMS + len(REWARD_TERMS)]
+        self.action = self.fbuf[:, kn.B_ACTION : kn.B_ACTION + 4]  # the next step's actions
+        self._meta0 = self.ibuf[0]  # the single env's integer row
         self.goal_index = self.ibuf[:, kn.J_GOAL]
         self.code = self.ibuf[:, kn.J_CODE]
         self.todo = self.ibuf[:, kn.J_TODO]  # what the next kernel call does (kernel.TODO_*)
         self.draw_cursor = self.ibuf[:, kn.J_DRAW]
-        # env 0's rows, for the single env's per-step info without re-slicing
-        self._row0 = (self.fbuf[0, : kn.B_ROTOR + 4], self.fbuf[0, _TERMS], self.ibuf[0])
 
     def __getstate__(self) -> dict:
         # pickle would turn the views into copies; they are rebuilt on load
         state = {k: v for k, v in self.__dict__.items() if k not in self._VIEWS}
-        state["_args"] = None
+        del state["_args"]
         return state
 
     def __setstate__(self, state: dict) -> None:
         self.__dict__.update(state)
         self._bind_views()
+        self._bind_args()
 
     # ------------------------------------------------------------------------------------------
     def _hover_action(self) -> np.ndarray:
@@ -273,7 +274,7 @@ class QuadBatch:
             if not self._batched_draws:
                 self._draw_start(i, rng)
             elif self.draw_cursor[i] >= kn.DRAWS:
-                rng.random(out=self.fbuf[i, _DRAWS])
+                rng.random(out=self.draws[i])
                 self.draw_cursor[i] = 0
             self.todo[i] = kn.TODO_RESET
             return
@@ -289,6 +290,7 @@ class QuadBatch:
             grown = np.zeros((self.num_envs, goals.shape[0], 3))
             grown[:, : self.goals.shape[1]] = self.goals
             self.goals = grown
+            self._bind_args()
         if state is None:
             start = self.task.sample_start(rng, goals)
         else:
@@ -313,17 +315,17 @@ class QuadBatch:
             for i in index:
                 self.start_episode(int(i), self.rngs[i])
             return
-        cursor = self.draw_cursor
+        cursor, rngs, draws = self.draw_cursor, self.rngs, self.draws
         empty = index[cursor[index] >= kn.DRAWS]
-        for i in empty:
-            self.rngs[i].random(out=self.fbuf[i, _DRAWS])
+        for i in empty.tolist():
+            rngs[i].random(out=draws[i])
         cursor[empty] = 0
         self.todo[index] = kn.TODO_RESET
 
     def _draw_start(self, i: int, rng: np.random.Generator) -> None:
         """The draws of an episode start on the fixed course: the start state's uniforms (into
         env i's last draw row, which the kernel then uses), vehicle parameters, gusts."""
-        rng.random(out=self.fbuf[i, _LAST_DRAW])
+        rng.random(out=self.draws[i, _LAST_DRAW])
         self.draw_cursor[i] = kn.DRAWS - 1
         self._draw_episode(i, rng)
 
@@ -352,51 +354,78 @@ class QuadBatch:
         # the drag of Eq. 21 on the air-relative velocity
         np.multiply(self.model[:, _DRAG], air, out=self.force)
 
-    def run(self, fresh: bool = False) -> None:
+    def run(self, fresh: bool = False) -> int:
         """One kernel call: each env is stepped with its action in ``action``, starts the episode
         :meth:`start_episode` prepared, or is left alone (``todo``: ``kernel.TODO_*``); stepped
-        envs and new episodes get their observation, reward terms, code and info row.
+        envs and new episodes get their observation, reward terms, reward, terminated and
+        truncated flags, code and info row. Under ``autoreset`` an env whose episode ended is
+        marked to start the next one; returns how many of them need :meth:`draw_marked`.
 
         A non-finite action leaves its env unchanged with code ``INVALID_ACTION`` (the callers
-        check actions first). ``fresh``: write the observations and info rows into new arrays,
-        which the caller may hand out without a copy; the rows of envs left alone are then
-        undefined.
+        check actions first). ``fresh``: write the observations, info rows, rewards and flags into
+        new arrays, which the caller may hand out without a copy; the rows of envs left alone are
+        then undefined.
         """
         noisy = np.flatnonzero(self.todo != kn.TODO_SKIP) if self._noise else None
         if fresh:
-            self.obs = np.empty_like(self.obs)
-            self.info_rows = np.empty_like(self.info_rows)
-        args = self._args
-        if (
-            args is None
-            or args[5] is not self.goals
-            or args[6] is not self.obs
-            or args[7] is not self.info_rows
-        ):
-            self._args = (self.fbuf, self.ibuf, self.action, self.fconf, self.iconf, self.goals,
-                          self.obs, self.info_rows)  # fmt: skip
+            self.new_outputs()
         if self.threads > 1 and may_run_parallel():
-            kn.step_blocks_parallel(self.threads, *self._args)
+            marked = kn.step_blocks_parallel(self.threads, *self._args)
         else:
-            kn.step_blocks(0, self._blocks, *self._args)
+            marked = kn.step_blocks(0, self._blocks, *self._args)
         if noisy is not None:
             for i in noisy:
                 self._add_noise(i)
+        return marked
 
-    def step(self, actions=None, fresh: bool = False) -> None:
+    def _bind_args(self) -> None:
+        self._args = (self.fbuf, self.ibuf, self.fconf, self.iconf, self.goals, self.draws,
+                      self.obs, self.info_rows, self.out)  # fmt: skip
+        self._info0 = self.info_rows[0]  # the single env's info row
+
+    def new_outputs(self, keep: bool = False) -> None:
+        """Let the next kernel call write into new output arrays (observations, info rows,
+        rewards and flags), so that the arrays handed out so far stay the caller's. ``keep``: the
+        new observations and info rows start as copies of the old (the rows of envs left alone
+        keep their values); else they are undefined until written."""
+        new = np.ndarray.copy if keep else np.empty_like
+        self.obs, self.info_rows = new(self.obs), new(self.info_rows)
+        self.out = np.empty_like(self.out)
+        self._bind_args()
+
+    @property
+    def rewards(self) -> np.ndarray:
+        """The last kernel call's rewards (N,), a view of its outputs."""
+        return self.out[kn.O_REWARD]
+
+    def flags(self) -> tuple[np.ndarray, np.ndarray]:
+        """The last kernel call's terminated and truncated flags, as new bool arrays (N,)."""
+        return self.out[kn.O_TERMINATED] != 0.0, self.out[kn.O_TRUNCATED] != 0.0
+
+    def step(self, actions=None, fresh: bool = False) -> int:
         """Set the actions (N, 4), advance the wind, and :meth:`run` the kernel."""
         if actions is not None:  # else the caller has filled self.action
             self.action[...] = actions
         if self._has_wind:
             self._update_wind()
-        self.run(fresh)
+        return self.run(fresh)
 
-    def info_snapshot(self) -> np.ndarray:
-        """Info rows (kernel layout) of all envs from their present state, in a new array."""
-        rows = np.empty_like(self.info_rows)
-        rows[:, kn.INFO_STATE : kn.INFO_ROTOR + 4] = self.fbuf[:, kn.B_STATE : kn.B_ROTOR + 4]
-        rows[:, kn.INFO_TERMS :] = self.fbuf[:, _TERMS]
-        return rows
+    def set_autoreset(self, enabled: bool, max_episode_steps: int | None) -> None:
+        """Truncation after ``max_episode_steps`` (None: never), counted in the kernel, and
+        whether the kernel marks an ended episode for its autoreset at the next call (a vector env
+        in NEXT_STEP mode)."""
+        self.iconf[kn.I_MAX_STEPS] = max_episode_steps or 0
+        if not enabled:
+            self.iconf[kn.I_AUTORESET] = kn.AUTORESET_NONE
+        elif self._batched_draws:
+            self.iconf[kn.I_AUTORESET] = kn.AUTORESET_DRAWS
+        else:
+            self.iconf[kn.I_AUTORESET] = kn.AUTORESET_PYTHON
+
+    def draw_marked(self) -> None:
+        """Draw the next episode start of every env that the kernel marked ``TODO_DRAW`` (its
+        episode ended), each from its own generator: :meth:`start_episodes`."""
+        self.start_episodes(np.flatnonzero(self.out[kn.O_DRAW]))
 
     def vehicle_params(self, i: int) -> QuadParams:
         """The simulated vehicle of env i this episode (differs from ``params`` under domain
@@ -406,18 +435,18 @@ class QuadBatch:
     # The single env's info --------------------------------------------------------------------
     def info(self) -> dict:
         """The info dict of env 0 after its last reset or step (the single env's)."""
-        physical, terms, meta = self._row0
-        physical = physical.copy()  # one copy; the entries are views of it
+        row = self._info0.copy()  # one copy; the arrays are views of it
         info = {
-            "state": physical[_STATE],
-            "rotor_speeds": physical[_ROTOR],
-            "reward_terms": dict(zip(REWARD_TERMS, terms.tolist())),
+            "state": row[_INFO_STATE],
+            "rotor_speeds": row[_INFO_ROTOR],
+            "reward_terms": dict(zip(REWARD_TERMS, row[_INFO_TERMS].tolist())),
         }
+        meta = self._meta0
         code = meta.item(kn.J_CODE)
         if code:
             info["termination_reason"] = TERMINATION_REASONS[code]
         if self.is_checkpoint:
-            info["checkpoint_index"] = int(meta[kn.J_GOAL])
+            info["checkpoint_index"] = meta.item(kn.J_GOAL)
             info["is_success"] = code == kn.SUCCESS
         if self._has_wind:
             info["wind_force"] = self.force[0].copy()

@@ -1,18 +1,23 @@
 """The fused env step: action decoding, mixer, rate loop, motor lag, integration, observation,
 reward terms and termination in one compiled call over the batch.
 
-The batch is stepped in blocks of ``quadenv.dynamics.BLOCK`` envs, in three phases per block:
-load (per env, by what its ``J_TODO`` entry asks: check and clip the action, decode it into a
-rotor command and fill a column of the block's structure-of-arrays work array; or start a new
-episode), physics (:func:`quadenv.dynamics.advance_work`, the integrator of the public model API,
-several envs per instruction) and finish (per env: store the state, termination, goal switching,
-reward terms; then for stepped envs and new episodes alike the observation and the info row).
+The batch is stepped in blocks of ``quadenv.dynamics.BLOCK`` envs, in four phases per block:
+load (per env, by what its ``J_TODO`` entry asks: check and clip the action and fill a column of
+the block's structure-of-arrays work array with it, the state, rotor speeds and external force,
+and the vehicle's parameters where the vehicles differ, else once per call for all columns; or
+start a new episode), commands (the action mappings and the mixer, several envs per instruction),
+physics (:func:`quadenv.dynamics.advance_work`, the integrator of the public model API, several
+envs per instruction) and finish (per env: store the state, termination, truncation, goal
+switching, reward terms; then for stepped envs and new episodes alike the observation, the info
+row and the outputs).
 
 Episode starts happen in the kernel too: an env marked ``TODO_RESET`` starts an episode of the
-batch's fixed course from its next pre-drawn uniforms (``B_DRAWS``, drawn by its own generator in
-Python), one marked ``TODO_BEGIN`` from a start state, flight volume and course that Python wrote
-(reset options, a course drawn per episode). So an autoreset costs no Python per env, and resets
-and steps share one compiled kernel.
+batch's fixed course from its next pre-drawn uniforms (its row of ``draws``, drawn by its own
+generator in Python), one marked ``TODO_BEGIN`` from a start state, flight volume and course that
+Python wrote (reset options, a course drawn per episode). The kernel also counts each episode's
+steps, truncates, and in a vector env's NEXT_STEP mode marks an ended episode for its start at the
+next call (I_AUTORESET). So an autoreset costs no Python per env while an env has pre-drawn starts
+left, and resets and steps share one compiled kernel.
 
 Both the single env and the vector env call :func:`step_blocks` (the single env is a batch of
 one); a vector env of ``quadenv._threads.PARALLEL_MIN_ENVS`` envs or more calls
@@ -36,7 +41,8 @@ from quadenv.dynamics import (
     W_SIZE,
     W_STATE,
     advance_work,
-    fill_work,
+    fill_state,
+    fill_vehicle,
     load_state,
     sincos_angles,
     store_state,
@@ -54,7 +60,8 @@ RUNNING, SUCCESS, OUT_OF_BOUNDS, TILT, NON_FINITE = range(len(TERMINATION_REASON
 # The kernel's work block: the integrator's rows (quadenv.dynamics), then R_IB of the new states.
 K_ATTITUDE = W_SIZE  # 9, row-major
 K_FINITE = K_ATTITUDE + 9  # 1: 1.0 if the step gave a finite state, else 0.0
-K_SIZE = K_FINITE + 1
+K_ACTION = K_FINITE + 1  # 4, the clipped action
+K_SIZE = K_ACTION + 4
 
 # Float configuration vector `fconf`.
 F_RATE_GAIN = 0  # 3
@@ -66,7 +73,8 @@ F_COS_TILT = F_H + 1  # cosine of the tilt limit
 F_REACH = F_COS_TILT + 1  # reach radius [m]; 0: the goal never advances (hover)
 F_NOMINAL = F_REACH + 1  # MODEL_SIZE: the nominal parameters, what the flight controller knows
 # the episode start of TODO_RESET: state = centre + half * (2 u - 1) for uniform draws u
-F_CENTER = F_NOMINAL + MODEL_SIZE  # 12
+F_TRUE = F_NOMINAL + MODEL_SIZE  # MODEL_SIZE: the simulated vehicle of every env (I_VEHICLES 0)
+F_CENTER = F_TRUE + MODEL_SIZE  # 12
 F_HALF = F_CENTER + 12  # 12
 F_HOVER_OMEGA = F_HALF + 12  # the rotor speed every episode starts at [rad/s]
 F_LO = F_HOVER_OMEGA + 1  # 3, flight volume of the fixed course, lower corner [m]
@@ -75,7 +83,15 @@ F_COURSE = F_HI + 3  # 3 per goal (iconf[I_COURSE] of them): the fixed course; f
 
 # Integer configuration vector `iconf`.
 I_MODE, I_SUBSTEPS, I_METHOD, I_TASK, I_DRAG, I_GYRO, I_LAST_ACTION, I_COURSE = range(8)
-I_SIZE = 8  # I_COURSE: goals of the fixed course (0: none; every episode start is TODO_BEGIN)
+# I_COURSE: goals of the fixed course (0: none; every episode start is TODO_BEGIN)
+I_MAX_STEPS = 8  # steps after which an episode is truncated (0: never)
+I_AUTORESET = 9  # what the kernel does with an env whose episode ended (AUTORESET_*)
+I_VEHICLES = 10  # 1: each env's vehicle is its own (B_MODEL); 0: every env's is F_TRUE
+I_SIZE = 11
+# I_AUTORESET: nothing (the single env; a vector env in SAME_STEP mode); mark it TODO_DRAW for
+# Python to draw its next start (NEXT_STEP); or, where its generator draws start states only,
+# mark it TODO_RESET while pre-drawn starts are left, else TODO_DRAW (NEXT_STEP).
+AUTORESET_NONE, AUTORESET_PYTHON, AUTORESET_DRAWS = range(3)
 TASK_HOVER, TASK_CHECKPOINT = 0, 1
 
 # Per-env float row `fbuf` (N, FBUF_SIZE): everything an env carries from step to step.
@@ -84,13 +100,20 @@ B_ROTOR = 12  # 4, actual rotor speeds [rad/s] (differ from the command under mo
 B_PREV_DIST = 16  # distance to the current goal after the last step [m]
 B_LO = 17  # 3, flight volume, lower corner [m]
 B_HI = 20  # 3, flight volume, upper corner [m]
-B_MODEL = 23  # MODEL_SIZE, the simulated vehicle's parameters (MODEL_FIELDS order)
-B_FORCE = B_MODEL + MODEL_SIZE  # 3, external force on the vehicle [N, inertial] (wind)
-B_REWARD = B_FORCE + 3
-B_TERMS = B_REWARD + 1  # NUM_TERMS, weighted reward terms of the last step
-B_DRAWS = B_TERMS + NUM_TERMS  # DRAWS rows of 12 uniforms: the starts of the next episodes
-DRAWS = 8
-FBUF_SIZE = B_DRAWS + 12 * DRAWS
+B_FORCE = 23  # 3, external force on the vehicle [N, inertial] (wind)
+B_ACTION = 26  # 4, the action of the next step (written by Python; clipped by the kernel)
+# MODEL_SIZE, the simulated vehicle's parameters (MODEL_FIELDS order); a step reads them only
+# where the vehicles differ (I_VEHICLES), else the batch's (F_TRUE)
+B_MODEL = B_ACTION + 4
+FBUF_SIZE = B_MODEL + MODEL_SIZE
+# Per-env row of `draws` (N, 12 * DRAWS): DRAWS sets of 12 uniforms, the starts of the next
+# episodes (kept apart from fbuf, which a step reads and writes: its rows stay short).
+DRAWS = 16
+
+# Rows of a step's outputs `out` (OUT_SIZE, N), one column per env: reward, and 1.0 or 0.0 for
+# terminated, truncated, and "marked TODO_DRAW".
+O_REWARD, O_TERMINATED, O_TRUNCATED, O_DRAW = range(4)
+OUT_SIZE = 4
 
 # Per-env row of a step's info arrays `info` (N, INFO_SIZE), written by the step: what the info
 # dicts report.
@@ -104,13 +127,15 @@ J_GOAL = 0  # index of the current goal
 J_GOALS = 1  # number of goals
 J_CODE = 2  # termination code of the last step (TERMINATION_REASONS; INVALID_ACTION)
 J_TODO = 3  # what the next kernel call does with the env (TODO_*)
-J_DRAW = 4  # the next unused row of B_DRAWS (DRAWS: none left)
-IBUF_SIZE = 5
+J_DRAW = 4  # the next unused set of the env's draws (DRAWS: none left)
+J_ELAPSED = 5  # steps of the episode so far
+IBUF_SIZE = 6
 INVALID_ACTION = -1  # a non-finite action: the env was left unchanged
 # J_TODO: leave the env alone (nothing written); step it; start an episode from its next draws
 # and the fixed course; start the episode Python wrote (state, flight volume, course). A started
-# episode is observed, and the next call steps it.
-TODO_SKIP, TODO_STEP, TODO_RESET, TODO_BEGIN = range(4)
+# episode is observed, and the next call steps it. TODO_DRAW: the episode ended and Python has to
+# draw the next start before the next call (written by the kernel under I_AUTORESET only).
+TODO_SKIP, TODO_STEP, TODO_RESET, TODO_BEGIN, TODO_DRAW = range(5)
 
 
 @njit(inline="always")
@@ -251,15 +276,16 @@ def _goal(goals, i, g):
 
 
 @njit(inline="always")
-def _start_episode(i, todo, fbuf, ibuf, action, fconf, iconf, goals):
+def _start_episode(i, todo, fbuf, ibuf, fconf, iconf, goals, draws):
     """Env i's new episode: from its next draws and the fixed course (TODO_RESET) or from the
     state, flight volume and course already in its rows (TODO_BEGIN). The rotors spin at hover
     speed, the action is the one that holds hover, there are no reward terms yet."""
     if todo == TODO_RESET:
-        u = B_DRAWS + 12 * ibuf[i, J_DRAW]
+        u = 12 * ibuf[i, J_DRAW]
         ibuf[i, J_DRAW] += 1
         for j in range(12):
-            fbuf[i, B_STATE + j] = fconf[F_CENTER + j] + fconf[F_HALF + j] * (2.0 * fbuf[i, u + j] - 1.0)
+            half, u_j = fconf[F_HALF + j], draws[i, u + j]
+            fbuf[i, B_STATE + j] = fconf[F_CENTER + j] + half * (2.0 * u_j - 1.0)
         for j in range(3):
             fbuf[i, B_LO + j] = fconf[F_LO + j]
             fbuf[i, B_HI + j] = fconf[F_HI + j]
@@ -270,31 +296,29 @@ def _start_episode(i, todo, fbuf, ibuf, action, fconf, iconf, goals):
         ibuf[i, J_GOALS] = count
     for j in range(4):
         fbuf[i, B_ROTOR + j] = fconf[F_HOVER_OMEGA]
-        action[i, j] = fconf[F_ACTION_HOVER + j]
     d2 = 0.0
     for j in range(3):
         d = fbuf[i, B_STATE + j] - goals[i, 0, j]
         d2 += d * d
     fbuf[i, B_PREV_DIST] = math.sqrt(d2)
-    for j in range(B_REWARD, B_DRAWS):
-        fbuf[i, j] = 0.0
     ibuf[i, J_GOAL] = 0
     ibuf[i, J_CODE] = RUNNING
     ibuf[i, J_TODO] = TODO_STEP
+    ibuf[i, J_ELAPSED] = 0
 
 
 @njit(nogil=True)
-def _rate_commands(work, m, envs, action, fconf):
-    """The rate loop's rotor commands for the states of the work block (thrust_rates mode)."""
+def _rate_commands(work, m, fconf):
+    """The rate loop's rotor commands for the states of the work block (thrust_rates mode):
+    one vectorised pass."""
     nom = _nominal(fconf)
     gain = (fconf[F_RATE_GAIN], fconf[F_RATE_GAIN + 1], fconf[F_RATE_GAIN + 2])
     rate_max = (fconf[F_RATE_MAX], fconf[F_RATE_MAX + 1], fconf[F_RATE_MAX + 2])
+    n = BLOCK
     for c in range(m):
-        i = envs[c]
-        a = (action[i, 0], action[i, 1], action[i, 2], action[i, 3])
-        cmd = _rate_loop_command(a, work_state(work, c), nom, gain, rate_max)
-        for j in range(4):
-            work[(W_CMD + j) * BLOCK + c] = cmd[j]
+        cmd = _rate_loop_command(_work_action(work, c), work_state(work, c), nom, gain, rate_max)
+        b = W_CMD * n + c
+        work[b], work[b + n], work[b + 2 * n], work[b + 3 * n] = cmd
 
 
 @njit(nogil=True)
@@ -312,12 +336,14 @@ def _attitudes(work, m):
 
 
 @njit(nogil=True)
-def _finish_block(work, m, total, envs, fbuf, ibuf, action, fconf, iconf, goals, obs, info):
+def _finish_block(work, m, total, envs, fbuf, ibuf, fconf, iconf, goals, obs, info, out):
     """Phase 3. A stepped column whose new state is not finite gets its env's last state and
     rotor speeds back (so the observation is never NaN) and 0 in the finite row, else 1; R_IB of
     every column's state goes into the attitude rows (a vectorised loop). Then per stepped env:
-    store the new state, termination, goal switching and reward terms; and per env of the block's
-    columns, stepped or not: observation and info row."""
+    store the new state, termination, truncation, goal switching and reward terms, and mark an
+    ended episode for its autoreset (I_AUTORESET); and per env of the block's columns, stepped or
+    not: observation, info row and outputs (``out``). Returns the number of envs marked
+    TODO_DRAW."""
     for c in range(m):
         s = work_state(work, c)
         finite = True
@@ -338,13 +364,17 @@ def _finish_block(work, m, total, envs, fbuf, ibuf, action, fconf, iconf, goals,
                fconf[F_WEIGHTS + 7])  # fmt: skip
     cos_tilt, reach = fconf[F_COS_TILT], fconf[F_REACH]
     task, last_action = iconf[I_TASK], iconf[I_LAST_ACTION] != 0
+    max_steps, autoreset = iconf[I_MAX_STEPS], iconf[I_AUTORESET]
+    marked = 0
     for c in range(total):
         i = envs[c]
         s = work_state(work, c)  # the new state, the last one if the new one is not finite, or
         w = work_rotor(work, c)  # the present one of an env not stepped
         R = _work_attitude(work, c)
-        a = (action[i, 0], action[i, 1], action[i, 2], action[i, 3])
+        a = _work_action(work, c) if c < m else a_hover
         g, count = ibuf[i, J_GOAL], ibuf[i, J_GOALS]
+        terminated = truncated = draw = False  # a new episode's: no reward terms yet
+        terms = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
         if c < m:
             store_state(fbuf, i, s)
             for j in range(4):
@@ -367,19 +397,38 @@ def _finish_block(work, m, total, envs, fbuf, ibuf, action, fconf, iconf, goals,
             ibuf[i, J_CODE] = code
             crashed = code == OUT_OF_BOUNDS or code == TILT or code == NON_FINITE
             terms = _terms(weights, dist, progress, reached, R, s, a, a_hover, crashed)
-            reward = 0.0
-            for j in range(NUM_TERMS):
-                fbuf[i, B_TERMS + j] = terms[j]
-                reward += terms[j]
-            fbuf[i, B_REWARD] = reward
+            elapsed = ibuf[i, J_ELAPSED] + 1
+            ibuf[i, J_ELAPSED] = elapsed
+            terminated = code != RUNNING
+            truncated = not terminated and max_steps > 0 and elapsed >= max_steps
+            if autoreset != AUTORESET_NONE and (terminated or truncated):
+                if autoreset == AUTORESET_DRAWS and ibuf[i, J_DRAW] < DRAWS:
+                    ibuf[i, J_TODO] = TODO_RESET
+                else:
+                    ibuf[i, J_TODO] = TODO_DRAW
+                    draw = True
+                    marked += 1
+        reward = 0.0
+        for j in range(NUM_TERMS):
+            info[i, INFO_TERMS + j] = terms[j]
+            reward += terms[j]
+        out[O_REWARD, i] = reward
+        out[O_TERMINATED, i] = 1.0 if terminated else 0.0
+        out[O_TRUNCATED, i] = 1.0 if truncated else 0.0
+        out[O_DRAW, i] = 1.0 if draw else 0.0
         for j in range(12):
             info[i, INFO_STATE + j] = s[j]
         for j in range(4):
             info[i, INFO_ROTOR + j] = w[j]
-        for j in range(NUM_TERMS):
-            info[i, INFO_TERMS + j] = fbuf[i, B_TERMS + j]
         _write_observation(obs, i, s, R, _goal(goals, i, g), _goal(goals, i, min(g + 1, count - 1)),
                            g / count, a, task, last_action)  # fmt: skip
+    return marked
+
+
+@njit(inline="always")
+def _work_action(work, c):
+    b, n = K_ACTION * BLOCK + c, BLOCK
+    return (work[b], work[b + n], work[b + 2 * n], work[b + 3 * n])
 
 
 @njit(inline="always")
@@ -396,7 +445,7 @@ def num_blocks(n):
 
 
 @njit(nogil=True)
-def _load_block(start, stop, fbuf, ibuf, action, fconf, iconf, goals, work, envs):
+def _load_block(start, stop, fbuf, ibuf, fconf, iconf, goals, draws, work, envs):
     """Phase 1 of a block of envs start..stop-1. Each env to step: check and clip its
     action and fill a column of the work block (all but the rotor command). Each env to start
     an episode: write the episode. An env whose action is not finite gets the code
@@ -405,6 +454,7 @@ def _load_block(start, stop, fbuf, ibuf, action, fconf, iconf, goals, work, envs
     envs."""
     h = fconf[F_H]
     zero3, zero4 = (0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 0.0)
+    per_env = iconf[I_VEHICLES] != 0  # else step_blocks wrote the batch's vehicle once per call
     m = 0
     k = 0  # new episodes, kept in envs[BLOCK:] until m is known
     for i in range(start, stop):
@@ -412,11 +462,11 @@ def _load_block(start, stop, fbuf, ibuf, action, fconf, iconf, goals, work, envs
         if todo == TODO_SKIP:
             continue
         if todo != TODO_STEP:
-            _start_episode(i, todo, fbuf, ibuf, action, fconf, iconf, goals)
+            _start_episode(i, todo, fbuf, ibuf, fconf, iconf, goals, draws)
             envs[BLOCK + k] = i
             k += 1
             continue
-        a = (action[i, 0], action[i, 1], action[i, 2], action[i, 3])
+        a = (fbuf[i, B_ACTION], fbuf[i, B_ACTION + 1], fbuf[i, B_ACTION + 2], fbuf[i, B_ACTION + 3])
         if not (math.isfinite(a[0]) and math.isfinite(a[1]) and math.isfinite(a[2])
                 and math.isfinite(a[3])):  # fmt: skip
             ibuf[i, J_CODE] = INVALID_ACTION  # nothing else is written
@@ -424,11 +474,14 @@ def _load_block(start, stop, fbuf, ibuf, action, fconf, iconf, goals, work, envs
         # out-of-range actions are clipped
         a = (min(max(a[0], -1.0), 1.0), min(max(a[1], -1.0), 1.0), min(max(a[2], -1.0), 1.0),
              min(max(a[3], -1.0), 1.0))  # fmt: skip
-        action[i, 0], action[i, 1], action[i, 2], action[i, 3] = a
+        b = K_ACTION * BLOCK + m
+        work[b], work[b + BLOCK], work[b + 2 * BLOCK], work[b + 3 * BLOCK] = a
         w0 = (fbuf[i, B_ROTOR], fbuf[i, B_ROTOR + 1], fbuf[i, B_ROTOR + 2], fbuf[i, B_ROTOR + 3])
         force = (fbuf[i, B_FORCE], fbuf[i, B_FORCE + 1], fbuf[i, B_FORCE + 2])
         # the command is written by the mode's phase before the physics
-        fill_work(work, m, load_state(fbuf, i), w0, zero4, fbuf, i, B_MODEL, force, zero3, h)
+        fill_state(work, m, load_state(fbuf, i), w0, zero4, force, zero3)
+        if per_env:
+            fill_vehicle(work, m, fbuf, i, B_MODEL, h)
         envs[m] = i
         m += 1
     for q in range(k):  # after the stepped columns (the physics only touches those)
@@ -442,28 +495,29 @@ def _load_block(start, stop, fbuf, ibuf, action, fconf, iconf, goals, work, envs
 
 
 @njit(inline="always")
-def _commands(work, m, envs, action, fconf, mode):
-    """Rotor commands of the first m columns from their envs' actions: the ``rotor_speeds``
-    mapping or the mixer (``thrust_torque``); ``thrust_rates`` writes its own at each physics
-    step (:func:`_rate_commands`)."""
+def _commands(work, m, fconf, mode):
+    """Rotor commands of the first m columns from their actions: the ``rotor_speeds`` mapping or
+    the mixer (``thrust_torque``), one vectorised pass; ``thrust_rates`` writes its own at each
+    physics step (:func:`_rate_commands`)."""
     if mode == THRUST_RATES:
         return
     nom = _nominal(fconf)
+    n = BLOCK
     for c in range(m):
-        i = envs[c]
-        a = (action[i, 0], action[i, 1], action[i, 2], action[i, 3])
+        a = _work_action(work, c)
         if mode == ROTOR_SPEEDS:
             cmd = _rotor_speeds_command(a, nom)
         else:
             cmd = _thrust_torque_command(a, nom)
-        for j in range(4):
-            work[(W_CMD + j) * BLOCK + c] = cmd[j]
+        b = W_CMD * n + c
+        work[b], work[b + n], work[b + 2 * n], work[b + 3 * n] = cmd
 
 
 @njit(nogil=True)
-def step_blocks(first, last, fbuf, ibuf, action, fconf, iconf, goals, obs, info):
+def step_blocks(first, last, fbuf, ibuf, fconf, iconf, goals, draws, obs, info, out):
     """One control period of the envs of blocks first..last-1 (BLOCK envs each; the last block
-    of the batch may be shorter), each env as its ``J_TODO`` entry says: the one-thread kernel."""
+    of the batch may be shorter), each env as its ``J_TODO`` entry says: the one-thread kernel.
+    Returns the number of envs marked TODO_DRAW."""
     n, mode = fbuf.shape[0], iconf[I_MODE]
     substeps, method = iconf[I_SUBSTEPS], iconf[I_METHOD]
     drag, gyro, h = iconf[I_DRAG] != 0, iconf[I_GYRO] != 0, fconf[F_H]
@@ -472,23 +526,32 @@ def step_blocks(first, last, fbuf, ibuf, action, fconf, iconf, goals, obs, info)
     outer, inner = (substeps, 1) if rates else (1, substeps)
     work = np.empty(K_SIZE * BLOCK)
     envs = np.empty(2 * BLOCK, dtype=np.int64)  # the env of each column of the work block
+    if iconf[I_VEHICLES] == 0:  # every env flies the same vehicle: its rows once for all blocks
+        vehicle = fconf.reshape((1, fconf.shape[0]))
+        for c in range(min(BLOCK, n)):
+            fill_vehicle(work, c, vehicle, 0, F_TRUE, h)
+    marked = 0
     for block in range(first, last):
         start = block * BLOCK
-        m, total = _load_block(start, min(start + BLOCK, n), fbuf, ibuf, action, fconf, iconf,
-                               goals, work, envs)  # fmt: skip
-        _commands(work, m, envs, action, fconf, mode)
+        m, total = _load_block(start, min(start + BLOCK, n), fbuf, ibuf, fconf, iconf, goals, draws,
+                               work, envs)  # fmt: skip
+        _commands(work, m, fconf, mode)
         for _ in range(outer):  # the physics of the whole block, several envs per instruction
             if rates:
-                _rate_commands(work, m, envs, action, fconf)
+                _rate_commands(work, m, fconf)
             advance_work(work, m, h, inner, method, drag, gyro)
-        _finish_block(work, m, total, envs, fbuf, ibuf, action, fconf, iconf, goals, obs, info)
+        marked += _finish_block(work, m, total, envs, fbuf, ibuf, fconf, iconf, goals, obs, info,
+                                out)  # fmt: skip
+    return marked
 
 
 @njit(nogil=True, parallel=True)
-def step_blocks_parallel(parts, fbuf, ibuf, action, fconf, iconf, goals, obs, info):
+def step_blocks_parallel(parts, fbuf, ibuf, fconf, iconf, goals, draws, obs, info, out):
     """:func:`step_blocks` over all blocks, cut into ``parts`` contiguous runs run by numba's
     threads."""
     blocks = num_blocks(fbuf.shape[0])
+    marked = 0
     for part in prange(parts):
-        step_blocks(part * blocks // parts, (part + 1) * blocks // parts, fbuf, ibuf, action, fconf,
-                    iconf, goals, obs, info)  # fmt: skip
+        marked += step_blocks(part * blocks // parts, (part + 1) * blocks // parts, fbuf, ibuf,
+                              fconf, iconf, goals, draws, obs, info, out)  # fmt: skip
+    return marked

@@ -10,7 +10,7 @@ import numpy as np
 from gymnasium import spaces
 
 from quadenv.envs.batch import BatchConfig, QuadBatch
-from quadenv.envs.kernel import INVALID_ACTION, J_GOALS
+from quadenv.envs.kernel import INVALID_ACTION, J_GOALS, O_REWARD
 from quadenv.tasks.checkpoint import CheckpointTask
 from quadenv.tasks.hover import HoverTask
 
@@ -111,7 +111,7 @@ class QuadEnv(BatchConfig, gym.Env):
             terminated = False
         if self.render_mode is not None:
             self._trail.append(b.state[0, 0:3].copy())
-        return b.obs[0].copy(), b.reward.item(0), terminated, False, info
+        return b.obs[0].copy(), b.out.item(O_REWARD, 0), terminated, False, info
 
     def render(self):
         if self.render_mode is None:

@@ -75,8 +75,8 @@ class QuadVectorEnv(BatchConfig, VectorEnv):
         self.single_observation_space = spaces.Box(-np.inf, np.inf, (b.obs_size,), np.float32)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
-        self._elapsed = np.zeros(self.num_envs, dtype=np.int64)
-        self._needs_reset = np.zeros(self.num_envs, dtype=np.bool_)
+        # the kernel counts the steps, truncates, and in NEXT_STEP mode marks ended episodes
+        b.set_autoreset(self.autoreset_mode == AutoresetMode.NEXT_STEP, max_episode_steps)
         self._all = np.arange(self.num_envs)
         self._all_true = np.ones(self.num_envs, dtype=np.bool_)
         self._all_true.flags.writeable = False
@@ -123,6 +123,8 @@ class QuadVectorEnv(BatchConfig, VectorEnv):
                 raise ValueError(f"seed must be an int or a list of {self.num_envs} seeds, got {seed!r}")
         b = self._batch
         index = np.flatnonzero(mask)
+        pending = b.todo.copy()  # the envs not reset keep their marked autoresets
+        pending[index] = kn.TODO_STEP
         b.todo[:] = kn.TODO_SKIP
         try:
             for i in index:
@@ -130,14 +132,13 @@ class QuadVectorEnv(BatchConfig, VectorEnv):
                 if seeds[i] is not None or rng is None:
                     rng, _ = seeding.np_random(seeds[i])
                 b.start_episode(int(i), rng, self._options_for(options, int(i)))
-            # the last returned arrays belong to the caller
-            b.obs, b.info_rows = b.obs.copy(), b.info_rows.copy()
-            b.run()  # the kernel writes the new episodes and their observations
+            # the last returned arrays belong to the caller; the rows of the envs not reset
+            # keep their last step's values (masked out)
+            b.new_outputs(keep=True)
+            b.run()  # the kernel writes the new episodes, their observations and info rows
         finally:
-            b.todo[:] = kn.TODO_STEP
-        self._elapsed[index] = 0
-        self._needs_reset[index] = False
-        return b.obs, self._infos(index, b.info_snapshot())
+            b.todo[:] = pending
+        return b.obs, self._infos(index, b.info_rows)
 
     def step(self, actions):
         if not (
@@ -148,46 +149,35 @@ class QuadVectorEnv(BatchConfig, VectorEnv):
         ):
             actions = check_action(actions, (self.num_envs, 4))  # raises what is wrong
         b = self._batch
-        resetting = None
-        if self._needs_reset.any():  # NEXT_STEP: the envs whose episode ended start a new one
-            resetting = np.flatnonzero(self._needs_reset)
-            b.start_episodes(resetting)
-        # one kernel call steps the others and starts these (reward 0, not terminated); the new
-        # obs and info arrays are returned without copies
-        b.step(actions, fresh=True)
-        terminated = b.code != 0
-        self._elapsed += 1
-        if resetting is not None:
-            self._elapsed[resetting] = 0
-        if self.max_episode_steps is not None:
-            truncated = (self._elapsed >= self.max_episode_steps) & ~terminated
-        else:
-            truncated = np.zeros(self.num_envs, dtype=np.bool_)
-        reward = b.reward.copy()
-        done = terminated | truncated
-        if self.autoreset_mode == AutoresetMode.SAME_STEP and done.any():
+        # One kernel call steps the envs and starts the episodes that ended at the last step
+        # (NEXT_STEP: reward 0, not terminated), marked by the kernel itself; it counts the steps
+        # and truncates. The new arrays it writes are returned without copies.
+        marked = b.step(actions, fresh=True)
+        reward, (terminated, truncated) = b.rewards, b.flags()
+        done = terminated | truncated if self.autoreset_mode == AutoresetMode.SAME_STEP else None
+        if done is not None and done.any():
             finished = np.flatnonzero(done)
             final_obs = np.full(self.num_envs, None, dtype=object)
             for i in finished:
                 final_obs[i] = b.obs[i].copy()
             final_info = self._infos(finished, b.info_rows)
-            b.info_rows = b.info_rows.copy()  # final_info keeps the step's
+            # final_info keeps the step's info rows; the step's flags and rewards are returned
+            b.new_outputs(keep=True)
             b.todo[:] = kn.TODO_SKIP
             try:
                 b.start_episodes(finished)
-                b.run()  # the new episodes, written into the step's arrays
+                b.run()  # the new episodes, into copies of the step's obs and infos
             finally:
                 b.todo[:] = kn.TODO_STEP
-            self._elapsed[finished] = 0
             infos = self._infos(self._all, b.info_rows)
             infos["final_obs"] = final_obs
             infos["_final_obs"] = done.copy()
             infos["final_info"] = final_info
             infos["_final_info"] = done.copy()
-            self._needs_reset[:] = False
         else:
             infos = self._infos(self._all, b.info_rows, ended=terminated.copy())
-            self._needs_reset = done
+            if marked:  # their generators draw the next starts (after the infos: wind_force)
+                b.draw_marked()
         return b.obs, reward, terminated, truncated, infos
 
     def _infos(self, index: np.ndarray, rows: np.ndarray, ended: np.ndarray | None = None) -> dict:
