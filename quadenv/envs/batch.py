@@ -198,6 +198,8 @@ class QuadBatch:
         self.todo[:] = kn.TODO_STEP
         self.draw_cursor[:] = kn.DRAWS  # no draws yet
         self.draws = np.zeros((n, 12 * kn.DRAWS))  # each env's pre-drawn episode starts
+        self.action = np.zeros((n, 4))  # the next step's actions
+        self._action0 = self.action[0]
         self.goals = np.zeros((n, capacity, 3))
         self.obs = np.zeros((n, self.obs_size), dtype=np.float32)
         self.info_rows = np.zeros((n, kn.INFO_SIZE))  # the last step's info arrays (kernel layout)
@@ -217,15 +219,14 @@ class QuadBatch:
         self._bind_args()  # the kernel's arguments, rebound whenever an array is replaced
         self._blocks = kn.num_blocks(n)
 
-    _VIEWS = ("state", "rotor", "model", "force", "action", "goal_index", "code", "todo",
-              "draw_cursor", "_info0", "_meta0")  # fmt: skip
+    _VIEWS = ("state", "rotor", "model", "force", "goal_index", "code", "todo", "draw_cursor",
+              "_action0", "_meta0", "_obs0", "_info0")  # fmt: skip
 
     def _bind_views(self) -> None:
         self.state = self.fbuf[:, kn.B_STATE : kn.B_STATE + 12]
         self.rotor = self.fbuf[:, kn.B_ROTOR : kn.B_ROTOR + 4]
         self.model = self.fbuf[:, kn.B_MODEL : kn.B_MODEL + len(MODEL_FIELDS)]  # simulated vehicles
         self.force = self.fbuf[:, kn.B_FORCE : kn.B_FORCE + 3]  # wind force [N]
-        self.action = self.fbuf[:, kn.B_ACTION : kn.B_ACTION + 4]  # the next step's actions
         self._meta0 = self.ibuf[0]  # the single env's integer row
         self.goal_index = self.ibuf[:, kn.J_GOAL]
         self.code = self.ibuf[:, kn.J_CODE]
@@ -241,6 +242,7 @@ class QuadBatch:
     def __setstate__(self, state: dict) -> None:
         self.__dict__.update(state)
         self._bind_views()
+        self._action0 = self.action[0]
         self._bind_args()
 
     # ------------------------------------------------------------------------------------------
@@ -379,9 +381,9 @@ class QuadBatch:
         return marked
 
     def _bind_args(self) -> None:
-        self._args = (self.fbuf, self.ibuf, self.fconf, self.iconf, self.goals, self.draws,
-                      self.obs, self.info_rows, self.out)  # fmt: skip
-        self._info0 = self.info_rows[0]  # the single env's info row
+        self._args = (self.fbuf, self.ibuf, self.action, self.fconf, self.iconf, self.goals,
+                      self.draws, self.obs, self.info_rows, self.out)  # fmt: skip
+        self._obs0, self._info0 = self.obs[0], self.info_rows[0]  # the single env's rows
 
     def new_outputs(self, keep: bool = False) -> None:
         """Let the next kernel call write into new output arrays (observations, info rows,
@@ -422,10 +424,11 @@ class QuadBatch:
         else:
             self.iconf[kn.I_AUTORESET] = kn.AUTORESET_PYTHON
 
-    def draw_marked(self) -> None:
-        """Draw the next episode start of every env that the kernel marked ``TODO_DRAW`` (its
-        episode ended), each from its own generator: :meth:`start_episodes`."""
-        self.start_episodes(np.flatnonzero(self.out[kn.O_DRAW]))
+    def draw_marked(self, marked: int) -> None:
+        """Draw the next episode start of each of the ``marked`` envs (the count :meth:`run`
+        returned) that the kernel marked ``TODO_DRAW`` (its episode ended), each from its own
+        generator: :meth:`start_episodes`."""
+        self.start_episodes(self.out[kn.O_DRAW, :marked].astype(np.intp))
 
     def vehicle_params(self, i: int) -> QuadParams:
         """The simulated vehicle of env i this episode (differs from ``params`` under domain

@@ -101,17 +101,17 @@ B_PREV_DIST = 16  # distance to the current goal after the last step [m]
 B_LO = 17  # 3, flight volume, lower corner [m]
 B_HI = 20  # 3, flight volume, upper corner [m]
 B_FORCE = 23  # 3, external force on the vehicle [N, inertial] (wind)
-B_ACTION = 26  # 4, the action of the next step (written by Python; clipped by the kernel)
 # MODEL_SIZE, the simulated vehicle's parameters (MODEL_FIELDS order); a step reads them only
 # where the vehicles differ (I_VEHICLES), else the batch's (F_TRUE)
-B_MODEL = B_ACTION + 4
+B_MODEL = B_FORCE + 3
 FBUF_SIZE = B_MODEL + MODEL_SIZE
 # Per-env row of `draws` (N, 12 * DRAWS): DRAWS sets of 12 uniforms, the starts of the next
 # episodes (kept apart from fbuf, which a step reads and writes: its rows stay short).
-DRAWS = 16
+DRAWS = 32
 
-# Rows of a step's outputs `out` (OUT_SIZE, N), one column per env: reward, and 1.0 or 0.0 for
-# terminated, truncated, and "marked TODO_DRAW".
+# Rows of a step's outputs `out` (OUT_SIZE, N): per env its reward, and 1.0 or 0.0 for terminated
+# and truncated; and the indices of the envs marked TODO_DRAW, first to last, as many as the
+# kernel returns (the rest of the row is undefined).
 O_REWARD, O_TERMINATED, O_TRUNCATED, O_DRAW = range(4)
 OUT_SIZE = 4
 
@@ -158,15 +158,14 @@ def _thrust(a0, nom):
 
 
 @njit(inline="always")
-def _rate_loop_command(a, s, nom, gain, rate_max):
-    """Rotor command of the inner rate loop: tau = I K (nu_c - nu) + nu x I nu (RateLoop)."""
+def _rate_loop_wrench(a, s, nom, gain, rate_max):
+    """Thrust and torques of the inner rate loop: tau = I K (nu_c - nu) + nu x I nu (RateLoop)."""
     p, q, r = s[9], s[10], s[11]
     ixx, iyy, izz = nom[IXX], nom[IYY], nom[IZZ]
     tx = ixx * gain[0] * (a[1] * rate_max[0] - p) + (izz - iyy) * q * r
     ty = iyy * gain[1] * (a[2] * rate_max[1] - q) + (ixx - izz) * p * r
     tz = izz * gain[2] * (a[3] * rate_max[2] - r) + (iyy - ixx) * p * q
-    w, _ = mix_one(_thrust(a[0], nom), tx, ty, tz, nom)
-    return w
+    return _thrust(a[0], nom), tx, ty, tz
 
 
 @njit(inline="always")
@@ -182,15 +181,12 @@ def _rotor_speeds_command(a, nom):
 
 
 @njit(inline="always")
-def _thrust_torque_command(a, nom):
-    """Rotor command of the ``thrust_torque`` mapping (quadenv.actions): the mixer."""
+def _thrust_torque_wrench(a, nom):
+    """Thrust and torques of the ``thrust_torque`` mapping (quadenv.actions)."""
     lo, hi = nom[OMEGA_MIN], nom[OMEGA_MAX]
     k, l, b = nom[K], nom[L], nom[B]
     span = hi * hi - lo * lo
-    w, _ = mix_one(
-        _thrust(a[0], nom), a[1] * l * k * span, a[2] * l * k * span, a[3] * 2.0 * b * span, nom
-    )
-    return w
+    return _thrust(a[0], nom), a[1] * l * k * span, a[2] * l * k * span, a[3] * 2.0 * b * span
 
 
 @njit(inline="always")
@@ -316,9 +312,23 @@ def _rate_commands(work, m, fconf):
     rate_max = (fconf[F_RATE_MAX], fconf[F_RATE_MAX + 1], fconf[F_RATE_MAX + 2])
     n = BLOCK
     for c in range(m):
-        cmd = _rate_loop_command(_work_action(work, c), work_state(work, c), nom, gain, rate_max)
+        wrench = _rate_loop_wrench(_work_action(work, c), work_state(work, c), nom, gain, rate_max)
         b = W_CMD * n + c
-        work[b], work[b + n], work[b + 2 * n], work[b + 3 * n] = cmd
+        work[b], work[b + n], work[b + 2 * n], work[b + 3 * n] = wrench
+    _mix_rows(work, m, fconf)
+
+
+@njit(nogil=True)
+def _mix_rows(work, m, fconf):
+    """The mixer (Eq. 24 with its saturation policy) over the first m columns of a work block,
+    in place: the command rows hold thrust and torques before, rotor speeds after. One vectorised
+    pass, and the one place the kernel compiles the mixer."""
+    nom = _nominal(fconf)
+    n = BLOCK
+    for c in range(m):
+        b = W_CMD * n + c
+        w, _ = mix_one(work[b], work[b + n], work[b + 2 * n], work[b + 3 * n], nom)
+        work[b], work[b + n], work[b + 2 * n], work[b + 3 * n] = w
 
 
 @njit(nogil=True)
@@ -336,21 +346,22 @@ def _attitudes(work, m):
 
 
 @njit(nogil=True)
-def _finish_block(work, m, total, envs, fbuf, ibuf, fconf, iconf, goals, obs, info, out):
+def _finish_block(work, m, total, envs, fbuf, ibuf, fconf, iconf, goals, obs, info, out, marked):
     """Phase 3. A stepped column whose new state is not finite gets its env's last state and
     rotor speeds back (so the observation is never NaN) and 0 in the finite row, else 1; R_IB of
     every column's state goes into the attitude rows (a vectorised loop). Then per stepped env:
     store the new state, termination, truncation, goal switching and reward terms, and mark an
     ended episode for its autoreset (I_AUTORESET); and per env of the block's columns, stepped or
-    not: observation, info row and outputs (``out``). Returns the number of envs marked
-    TODO_DRAW."""
-    for c in range(m):
+    not: observation, info row and outputs (``out``). The envs marked TODO_DRAW go into the
+    O_DRAW row from ``out[O_DRAW, marked]`` on; returns ``marked`` plus their number."""
+    for c in range(m):  # branch-free, one vectorised pass: x * 0 is 0 for finite x, else NaN
         s = work_state(work, c)
-        finite = True
-        for j in range(12):
-            finite = finite and math.isfinite(s[j])
-        work[K_FINITE * BLOCK + c] = 1.0 if finite else 0.0
-        if not finite:
+        z = (s[0] * 0.0 + s[1] * 0.0 + s[2] * 0.0 + s[3] * 0.0 + s[4] * 0.0 + s[5] * 0.0
+             + s[6] * 0.0 + s[7] * 0.0 + s[8] * 0.0 + s[9] * 0.0 + s[10] * 0.0
+             + s[11] * 0.0)  # fmt: skip
+        work[K_FINITE * BLOCK + c] = 1.0 if z == 0.0 else 0.0
+    for c in range(m):
+        if work[K_FINITE * BLOCK + c] == 0.0:
             i = envs[c]
             for j in range(12):
                 work[(W_STATE + j) * BLOCK + c] = fbuf[i, B_STATE + j]
@@ -365,7 +376,6 @@ def _finish_block(work, m, total, envs, fbuf, ibuf, fconf, iconf, goals, obs, in
     cos_tilt, reach = fconf[F_COS_TILT], fconf[F_REACH]
     task, last_action = iconf[I_TASK], iconf[I_LAST_ACTION] != 0
     max_steps, autoreset = iconf[I_MAX_STEPS], iconf[I_AUTORESET]
-    marked = 0
     for c in range(total):
         i = envs[c]
         s = work_state(work, c)  # the new state, the last one if the new one is not finite, or
@@ -373,7 +383,7 @@ def _finish_block(work, m, total, envs, fbuf, ibuf, fconf, iconf, goals, obs, in
         R = _work_attitude(work, c)
         a = _work_action(work, c) if c < m else a_hover
         g, count = ibuf[i, J_GOAL], ibuf[i, J_GOALS]
-        terminated = truncated = draw = False  # a new episode's: no reward terms yet
+        terminated = truncated = False  # a new episode's: no reward terms yet
         terms = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
         if c < m:
             store_state(fbuf, i, s)
@@ -406,7 +416,7 @@ def _finish_block(work, m, total, envs, fbuf, ibuf, fconf, iconf, goals, obs, in
                     ibuf[i, J_TODO] = TODO_RESET
                 else:
                     ibuf[i, J_TODO] = TODO_DRAW
-                    draw = True
+                    out[O_DRAW, marked] = i
                     marked += 1
         reward = 0.0
         for j in range(NUM_TERMS):
@@ -415,7 +425,6 @@ def _finish_block(work, m, total, envs, fbuf, ibuf, fconf, iconf, goals, obs, in
         out[O_REWARD, i] = reward
         out[O_TERMINATED, i] = 1.0 if terminated else 0.0
         out[O_TRUNCATED, i] = 1.0 if truncated else 0.0
-        out[O_DRAW, i] = 1.0 if draw else 0.0
         for j in range(12):
             info[i, INFO_STATE + j] = s[j]
         for j in range(4):
@@ -445,7 +454,7 @@ def num_blocks(n):
 
 
 @njit(nogil=True)
-def _load_block(start, stop, fbuf, ibuf, fconf, iconf, goals, draws, work, envs):
+def _load_block(start, stop, fbuf, ibuf, action, fconf, iconf, goals, draws, work, envs):
     """Phase 1 of a block of envs start..stop-1. Each env to step: check and clip its
     action and fill a column of the work block (all but the rotor command). Each env to start
     an episode: write the episode. An env whose action is not finite gets the code
@@ -466,7 +475,7 @@ def _load_block(start, stop, fbuf, ibuf, fconf, iconf, goals, draws, work, envs)
             envs[BLOCK + k] = i
             k += 1
             continue
-        a = (fbuf[i, B_ACTION], fbuf[i, B_ACTION + 1], fbuf[i, B_ACTION + 2], fbuf[i, B_ACTION + 3])
+        a = (action[i, 0], action[i, 1], action[i, 2], action[i, 3])
         if not (math.isfinite(a[0]) and math.isfinite(a[1]) and math.isfinite(a[2])
                 and math.isfinite(a[3])):  # fmt: skip
             ibuf[i, J_CODE] = INVALID_ACTION  # nothing else is written
@@ -503,21 +512,22 @@ def _commands(work, m, fconf, mode):
         return
     nom = _nominal(fconf)
     n = BLOCK
+    speeds = mode == ROTOR_SPEEDS
     for c in range(m):
         a = _work_action(work, c)
-        if mode == ROTOR_SPEEDS:
-            cmd = _rotor_speeds_command(a, nom)
-        else:
-            cmd = _thrust_torque_command(a, nom)
+        cmd = _rotor_speeds_command(a, nom) if speeds else _thrust_torque_wrench(a, nom)
         b = W_CMD * n + c
         work[b], work[b + n], work[b + 2 * n], work[b + 3 * n] = cmd
+    if not speeds:
+        _mix_rows(work, m, fconf)
 
 
 @njit(nogil=True)
-def step_blocks(first, last, fbuf, ibuf, fconf, iconf, goals, draws, obs, info, out):
+def step_blocks(first, last, fbuf, ibuf, action, fconf, iconf, goals, draws, obs, info, out):
     """One control period of the envs of blocks first..last-1 (BLOCK envs each; the last block
     of the batch may be shorter), each env as its ``J_TODO`` entry says: the one-thread kernel.
-    Returns the number of envs marked TODO_DRAW."""
+    Returns the number of envs marked TODO_DRAW, whose indices it writes into
+    ``out[O_DRAW, first * BLOCK:]``."""
     n, mode = fbuf.shape[0], iconf[I_MODE]
     substeps, method = iconf[I_SUBSTEPS], iconf[I_METHOD]
     drag, gyro, h = iconf[I_DRAG] != 0, iconf[I_GYRO] != 0, fconf[F_H]
@@ -530,28 +540,35 @@ def step_blocks(first, last, fbuf, ibuf, fconf, iconf, goals, draws, obs, info, 
         vehicle = fconf.reshape((1, fconf.shape[0]))
         for c in range(min(BLOCK, n)):
             fill_vehicle(work, c, vehicle, 0, F_TRUE, h)
-    marked = 0
+    marked = first * BLOCK  # where the next marked env's index goes in the O_DRAW row
     for block in range(first, last):
         start = block * BLOCK
-        m, total = _load_block(start, min(start + BLOCK, n), fbuf, ibuf, fconf, iconf, goals, draws,
-                               work, envs)  # fmt: skip
+        m, total = _load_block(start, min(start + BLOCK, n), fbuf, ibuf, action, fconf, iconf,
+                               goals, draws, work, envs)  # fmt: skip
         _commands(work, m, fconf, mode)
         for _ in range(outer):  # the physics of the whole block, several envs per instruction
             if rates:
                 _rate_commands(work, m, fconf)
             advance_work(work, m, h, inner, method, drag, gyro)
-        marked += _finish_block(work, m, total, envs, fbuf, ibuf, fconf, iconf, goals, obs, info,
-                                out)  # fmt: skip
-    return marked
+        marked = _finish_block(work, m, total, envs, fbuf, ibuf, fconf, iconf, goals, obs, info,
+                               out, marked)  # fmt: skip
+    return marked - first * BLOCK
 
 
 @njit(nogil=True, parallel=True)
-def step_blocks_parallel(parts, fbuf, ibuf, fconf, iconf, goals, draws, obs, info, out):
+def step_blocks_parallel(parts, fbuf, ibuf, action, fconf, iconf, goals, draws, obs, info, out):
     """:func:`step_blocks` over all blocks, cut into ``parts`` contiguous runs run by numba's
-    threads."""
+    threads; then the indices of the envs marked TODO_DRAW are moved to the front of the O_DRAW
+    row, in order."""
     blocks = num_blocks(fbuf.shape[0])
-    marked = 0
+    counts = np.empty(parts, dtype=np.int64)
     for part in prange(parts):
-        marked += step_blocks(part * blocks // parts, (part + 1) * blocks // parts, fbuf, ibuf,
-                              fconf, iconf, goals, draws, obs, info, out)  # fmt: skip
+        counts[part] = step_blocks(part * blocks // parts, (part + 1) * blocks // parts, fbuf, ibuf,
+                                   action, fconf, iconf, goals, draws, obs, info, out)  # fmt: skip
+    marked = 0
+    for part in range(parts):
+        first = part * blocks // parts * BLOCK
+        for k in range(counts[part]):
+            out[O_DRAW, marked] = out[O_DRAW, first + k]
+            marked += 1
     return marked

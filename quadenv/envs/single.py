@@ -100,7 +100,7 @@ class QuadEnv(BatchConfig, gym.Env):
             action = check_action(action, (4,))  # raises for a wrong shape
         if b.draws_per_step:  # validate before any random draw, so a bad action changes nothing
             check_action(action, (4,))
-        b.action[0] = action
+        b._action0[:] = action
         b.step()
         info = b.info()
         if "termination_reason" in info:
@@ -111,7 +111,7 @@ class QuadEnv(BatchConfig, gym.Env):
             terminated = False
         if self.render_mode is not None:
             self._trail.append(b.state[0, 0:3].copy())
-        return b.obs[0].copy(), b.out.item(O_REWARD, 0), terminated, False, info
+        return b._obs0.copy(), b.out.item(O_REWARD, 0), terminated, False, info
 
     def render(self):
         if self.render_mode is None:

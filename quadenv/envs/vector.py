@@ -177,7 +177,7 @@ class QuadVectorEnv(BatchConfig, VectorEnv):
         else:
             infos = self._infos(self._all, b.info_rows, ended=terminated.copy())
             if marked:  # their generators draw the next starts (after the infos: wind_force)
-                b.draw_marked()
+                b.draw_marked(marked)
         return b.obs, reward, terminated, truncated, infos
 
     def _infos(self, index: np.ndarray, rows: np.ndarray, ended: np.ndarray | None = None) -> dict:
