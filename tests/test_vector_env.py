@@ -218,3 +218,64 @@ def test_a_forked_child_of_a_parallel_process_still_steps():
     child.join(120)
     assert child.exitcode == 0, f"the forked child ended with {child.exitcode}"
     np.testing.assert_array_equal(queue.get(timeout=10), expected)
+
+
+def test_parallel_autoresets_across_refills_equal_the_serial_kernel():
+    """Every env ends its episode at every other step, through two refills of its pre-drawn
+    starts: the threaded kernel marks the same envs for new draws, in both halves of the batch,
+    as the serial one, and starts the same episodes."""
+    from quadenv.envs import kernel as kn
+
+    n = 300
+    envs = [gym.make_vec("quadenv/Hover-v0", num_envs=n, max_episode_steps=1, num_threads=t)
+            for t in (2, 1)]  # fmt: skip
+    assert [env.unwrapped._batch.threads for env in envs] == [2, 1]
+    for env in envs:
+        env.reset(seed=5)
+    act = np.zeros((n, 4), dtype=np.float32)
+    for step in range(4 * kn.DRAWS + 4):
+        (obs_a, rew_a, term_a, trunc_a, _), (obs_b, rew_b, term_b, trunc_b, _) = (
+            env.step(act) for env in envs
+        )
+        np.testing.assert_array_equal(obs_a, obs_b)
+        np.testing.assert_array_equal(rew_a, rew_b)
+        assert trunc_a.all() == (step % 2 == 0) and (trunc_a == trunc_b).all()
+        assert not term_a.any() and not term_b.any()
+    cursors = [env.unwrapped._batch.draw_cursor for env in envs]
+    np.testing.assert_array_equal(cursors[0], cursors[1])
+
+
+def test_a_partial_reset_keeps_the_pending_autoresets_of_the_other_envs():
+    venv = gym.make_vec("quadenv/Hover-v0", num_envs=2, max_episode_steps=3)
+    venv.reset(seed=0)
+    act = np.zeros((2, 4), dtype=np.float32)
+    for _ in range(3):
+        _, _, _, trunc, _ = venv.step(act)
+    assert trunc.all()  # both episodes ended: each starts a new one at its next step
+    venv.reset(options={"reset_mask": np.array([True, False])})
+    obs, rew, term, trunc, info = venv.step(act)
+    # env 1 still autoresets (reward 0, its state the new start); env 0 steps its new episode
+    assert rew[1] == 0.0 and rew[0] != 0.0 and not trunc.any()
+    np.testing.assert_array_equal(info["state"][1], venv.unwrapped.state[1])
+    _, _, _, trunc, _ = venv.step(act)
+    _, _, _, trunc, _ = venv.step(act)
+    assert trunc[0] and not trunc[1]  # env 0's episode began at the reset, env 1's a step later
+
+
+def test_one_vehicle_for_all_envs_steps_as_per_env_vehicles():
+    """Without domain randomisation the kernel reads the batch's one vehicle instead of each
+    env's row of parameters: the same numbers, bit for bit (motor lag on, so the lag rows count)."""
+    from quadenv.envs import kernel as kn
+
+    kwargs = {"num_envs": 70, "max_episode_steps": 30, "disturbances": {"motor_tau": 0.02}}
+    shared, per_env = (gym.make_vec("quadenv/Hover-v0", **kwargs) for _ in range(2))
+    assert shared.unwrapped._batch.iconf[kn.I_VEHICLES] == 0
+    per_env.unwrapped._batch.iconf[kn.I_VEHICLES] = 1
+    shared.reset(seed=2)
+    per_env.reset(seed=2)
+    rng = np.random.default_rng(3)
+    for _ in range(40):
+        act = actions(rng, 70)
+        a, b = shared.step(act), per_env.step(act)
+        np.testing.assert_array_equal(a[0], b[0])
+        np.testing.assert_array_equal(a[4]["rotor_speeds"], b[4]["rotor_speeds"])
