@@ -216,8 +216,10 @@ class QuadBatch:
         )
         self.draws_per_step = self._has_wind or self._noise  # the step uses the generators
         self.threads = thread_count(n, num_threads)  # threads that step the batch
-        self._bind_args()  # the kernel's arguments, rebound whenever an array is replaced
+        # the kernel's scratch: a work block per thread (allocated once, not at each call)
+        self.scratch = np.zeros((self.threads, kn.K_SIZE * kn.BLOCK))
         self._blocks = kn.num_blocks(n)
+        self._bind_args()  # the kernel's arguments, rebound whenever an array is replaced
 
     _VIEWS = ("state", "rotor", "model", "force", "goal_index", "code", "todo", "draw_cursor",
               "_action0", "_meta0", "_obs0", "_info0")  # fmt: skip
@@ -236,7 +238,7 @@ class QuadBatch:
     def __getstate__(self) -> dict:
         # pickle would turn the views into copies; they are rebuilt on load
         state = {k: v for k, v in self.__dict__.items() if k not in self._VIEWS}
-        del state["_args"]
+        del state["_args"], state["_parallel_args"]
         return state
 
     def __setstate__(self, state: dict) -> None:
@@ -372,17 +374,19 @@ class QuadBatch:
         if fresh:
             self.new_outputs()
         if self.threads > 1 and may_run_parallel():
-            marked = kn.step_blocks_parallel(self.threads, *self._args)
+            marked = kn.step_blocks_parallel(*self._parallel_args)
         else:
-            marked = kn.step_blocks(0, self._blocks, *self._args)
+            marked = kn.step_blocks(*self._args)
         if noisy is not None:
             for i in noisy:
                 self._add_noise(i)
         return marked
 
     def _bind_args(self) -> None:
-        self._args = (self.fbuf, self.ibuf, self.action, self.fconf, self.iconf, self.goals,
-                      self.draws, self.obs, self.info_rows, self.out)  # fmt: skip
+        arrays = (self.fbuf, self.ibuf, self.action, self.fconf, self.iconf, self.goals,
+                  self.draws, self.obs, self.info_rows, self.out)  # fmt: skip
+        self._args = (0, self._blocks, *arrays, self.scratch[0])  # step_blocks
+        self._parallel_args = (self.threads, *arrays, self.scratch)  # step_blocks_parallel
         self._obs0, self._info0 = self.obs[0], self.info_rows[0]  # the single env's rows
 
     def new_outputs(self, keep: bool = False) -> None:

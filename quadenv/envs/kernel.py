@@ -61,7 +61,9 @@ RUNNING, SUCCESS, OUT_OF_BOUNDS, TILT, NON_FINITE = range(len(TERMINATION_REASON
 K_ATTITUDE = W_SIZE  # 9, row-major
 K_FINITE = K_ATTITUDE + 9  # 1: 1.0 if the step gave a finite state, else 0.0
 K_ACTION = K_FINITE + 1  # 4, the clipped action
-K_SIZE = K_ACTION + 4
+K_ENV = K_ACTION + 4  # 1: the env of the column (a float holding an index)
+K_NEW = K_ENV + 1  # 1: the envs starting an episode, until the stepped columns are counted
+K_SIZE = K_NEW + 1
 
 # Float configuration vector `fconf`.
 F_RATE_GAIN = 0  # 3
@@ -346,7 +348,7 @@ def _attitudes(work, m):
 
 
 @njit(nogil=True)
-def _finish_block(work, m, total, envs, fbuf, ibuf, fconf, iconf, goals, obs, info, out, marked):
+def _finish_block(work, m, total, fbuf, ibuf, fconf, iconf, goals, obs, info, out, marked):
     """Phase 3. A stepped column whose new state is not finite gets its env's last state and
     rotor speeds back (so the observation is never NaN) and 0 in the finite row, else 1; R_IB of
     every column's state goes into the attitude rows (a vectorised loop). Then per stepped env:
@@ -362,7 +364,7 @@ def _finish_block(work, m, total, envs, fbuf, ibuf, fconf, iconf, goals, obs, in
         work[K_FINITE * BLOCK + c] = 1.0 if z == 0.0 else 0.0
     for c in range(m):
         if work[K_FINITE * BLOCK + c] == 0.0:
-            i = envs[c]
+            i = _env(work, c)
             for j in range(12):
                 work[(W_STATE + j) * BLOCK + c] = fbuf[i, B_STATE + j]
             for j in range(4):
@@ -377,7 +379,7 @@ def _finish_block(work, m, total, envs, fbuf, ibuf, fconf, iconf, goals, obs, in
     task, last_action = iconf[I_TASK], iconf[I_LAST_ACTION] != 0
     max_steps, autoreset = iconf[I_MAX_STEPS], iconf[I_AUTORESET]
     for c in range(total):
-        i = envs[c]
+        i = _env(work, c)
         s = work_state(work, c)  # the new state, the last one if the new one is not finite, or
         w = work_rotor(work, c)  # the present one of an env not stepped
         R = _work_attitude(work, c)
@@ -435,6 +437,11 @@ def _finish_block(work, m, total, envs, fbuf, ibuf, fconf, iconf, goals, obs, in
 
 
 @njit(inline="always")
+def _env(work, c):
+    return int(work[K_ENV * BLOCK + c])
+
+
+@njit(inline="always")
 def _work_action(work, c):
     b, n = K_ACTION * BLOCK + c, BLOCK
     return (work[b], work[b + n], work[b + 2 * n], work[b + 3 * n])
@@ -454,25 +461,25 @@ def num_blocks(n):
 
 
 @njit(nogil=True)
-def _load_block(start, stop, fbuf, ibuf, action, fconf, iconf, goals, draws, work, envs):
+def _load_block(start, stop, fbuf, ibuf, action, fconf, iconf, goals, draws, work):
     """Phase 1 of a block of envs start..stop-1. Each env to step: check and clip its
     action and fill a column of the work block (all but the rotor command). Each env to start
     an episode: write the episode. An env whose action is not finite gets the code
     INVALID_ACTION and nothing else. Returns (m, total): the m stepped envs hold columns
-    0..m-1, the new episodes columns m..total-1 with their states. ``envs`` maps columns to
-    envs."""
+    0..m-1, the new episodes columns m..total-1 with their states; the K_ENV row maps columns
+    to envs."""
     h = fconf[F_H]
     zero3, zero4 = (0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 0.0)
     per_env = iconf[I_VEHICLES] != 0  # else step_blocks wrote the batch's vehicle once per call
     m = 0
-    k = 0  # new episodes, kept in envs[BLOCK:] until m is known
+    k = 0  # new episodes, kept in the K_NEW row until m is known
     for i in range(start, stop):
         todo = ibuf[i, J_TODO]
         if todo == TODO_SKIP:
             continue
         if todo != TODO_STEP:
             _start_episode(i, todo, fbuf, ibuf, fconf, iconf, goals, draws)
-            envs[BLOCK + k] = i
+            work[K_NEW * BLOCK + k] = i
             k += 1
             continue
         a = (action[i, 0], action[i, 1], action[i, 2], action[i, 3])
@@ -491,11 +498,11 @@ def _load_block(start, stop, fbuf, ibuf, action, fconf, iconf, goals, draws, wor
         fill_state(work, m, load_state(fbuf, i), w0, zero4, force, zero3)
         if per_env:
             fill_vehicle(work, m, fbuf, i, B_MODEL, h)
-        envs[m] = i
+        work[K_ENV * BLOCK + m] = i
         m += 1
     for q in range(k):  # after the stepped columns (the physics only touches those)
-        c, i = m + q, envs[BLOCK + q]
-        envs[c] = i
+        c, i = m + q, int(work[K_NEW * BLOCK + q])
+        work[K_ENV * BLOCK + c] = i
         for j in range(12):
             work[(W_STATE + j) * BLOCK + c] = fbuf[i, B_STATE + j]
         for j in range(4):
@@ -523,19 +530,18 @@ def _commands(work, m, fconf, mode):
 
 
 @njit(nogil=True)
-def step_blocks(first, last, fbuf, ibuf, action, fconf, iconf, goals, draws, obs, info, out):
+def step_blocks(first, last, fbuf, ibuf, action, fconf, iconf, goals, draws, obs, info, out,
+                work):  # fmt: skip
     """One control period of the envs of blocks first..last-1 (BLOCK envs each; the last block
     of the batch may be shorter), each env as its ``J_TODO`` entry says: the one-thread kernel.
-    Returns the number of envs marked TODO_DRAW, whose indices it writes into
-    ``out[O_DRAW, first * BLOCK:]``."""
+    ``work`` is the call's scratch, one work block (K_SIZE * BLOCK). Returns the number of envs
+    marked TODO_DRAW, whose indices it writes into ``out[O_DRAW, first * BLOCK:]``."""
     n, mode = fbuf.shape[0], iconf[I_MODE]
     substeps, method = iconf[I_SUBSTEPS], iconf[I_METHOD]
     drag, gyro, h = iconf[I_DRAG] != 0, iconf[I_GYRO] != 0, fconf[F_H]
     rates = mode == THRUST_RATES
     # thrust_rates runs its rate loop at every physics step; the other modes hold one command
     outer, inner = (substeps, 1) if rates else (1, substeps)
-    work = np.empty(K_SIZE * BLOCK)
-    envs = np.empty(2 * BLOCK, dtype=np.int64)  # the env of each column of the work block
     if iconf[I_VEHICLES] == 0:  # every env flies the same vehicle: its rows once for all blocks
         vehicle = fconf.reshape((1, fconf.shape[0]))
         for c in range(min(BLOCK, n)):
@@ -544,27 +550,29 @@ def step_blocks(first, last, fbuf, ibuf, action, fconf, iconf, goals, draws, obs
     for block in range(first, last):
         start = block * BLOCK
         m, total = _load_block(start, min(start + BLOCK, n), fbuf, ibuf, action, fconf, iconf,
-                               goals, draws, work, envs)  # fmt: skip
+                               goals, draws, work)  # fmt: skip
         _commands(work, m, fconf, mode)
         for _ in range(outer):  # the physics of the whole block, several envs per instruction
             if rates:
                 _rate_commands(work, m, fconf)
             advance_work(work, m, h, inner, method, drag, gyro)
-        marked = _finish_block(work, m, total, envs, fbuf, ibuf, fconf, iconf, goals, obs, info,
-                               out, marked)  # fmt: skip
+        marked = _finish_block(work, m, total, fbuf, ibuf, fconf, iconf, goals, obs, info, out,
+                               marked)  # fmt: skip
     return marked - first * BLOCK
 
 
 @njit(nogil=True, parallel=True)
-def step_blocks_parallel(parts, fbuf, ibuf, action, fconf, iconf, goals, draws, obs, info, out):
+def step_blocks_parallel(parts, fbuf, ibuf, action, fconf, iconf, goals, draws, obs, info, out,
+                         work):  # fmt: skip
     """:func:`step_blocks` over all blocks, cut into ``parts`` contiguous runs run by numba's
-    threads; then the indices of the envs marked TODO_DRAW are moved to the front of the O_DRAW
-    row, in order."""
+    threads, each with its own scratch work block (``work``: parts, K_SIZE * BLOCK); then the
+    indices of the envs marked TODO_DRAW are moved to the front of the O_DRAW row, in order."""
     blocks = num_blocks(fbuf.shape[0])
     counts = np.empty(parts, dtype=np.int64)
     for part in prange(parts):
         counts[part] = step_blocks(part * blocks // parts, (part + 1) * blocks // parts, fbuf, ibuf,
-                                   action, fconf, iconf, goals, draws, obs, info, out)  # fmt: skip
+                                   action, fconf, iconf, goals, draws, obs, info, out,
+                                   work[part])  # fmt: skip
     marked = 0
     for part in range(parts):
         first = part * blocks // parts * BLOCK
