@@ -198,6 +198,20 @@ def _store12(work, r, c, x):
 
 
 @njit(inline="always")
+def row4(work, r, c):
+    """Rows r .. r + 3 of column c of a work block, as a 4-tuple."""
+    b, n = r * BLOCK + c, BLOCK
+    return (work[b], work[b + n], work[b + 2 * n], work[b + 3 * n])
+
+
+@njit(inline="always")
+def store4(work, r, c, x):
+    """A 4-tuple x into rows r .. r + 3 of column c of a work block."""
+    b, n = r * BLOCK + c, BLOCK
+    work[b], work[b + n], work[b + 2 * n], work[b + 3 * n] = x[0], x[1], x[2], x[3]
+
+
+@njit(inline="always")
 def work_state(work, c):
     """The state in column c of a work block, as a 12-tuple."""
     return _row12(work, W_STATE, c)
@@ -206,16 +220,14 @@ def work_state(work, c):
 @njit(inline="always")
 def work_rotor(work, c):
     """The rotor speeds in column c of a work block, as a 4-tuple."""
-    b, n = W_ROTOR * BLOCK + c, BLOCK
-    return (work[b], work[b + n], work[b + 2 * n], work[b + 3 * n])
+    return row4(work, W_ROTOR, c)
 
 
 @njit(inline="always")
 def _work_inputs(work, c):
     """Column c's held inputs of a step, as tuples: command, parameters, force, torque."""
     n = BLOCK
-    b = W_CMD * n + c
-    cmd = (work[b], work[b + n], work[b + 2 * n], work[b + 3 * n])
+    cmd = row4(work, W_CMD, c)
     b = W_PARAMS * n + c
     prm = (
         work[b], work[b + n], work[b + 2 * n], work[b + 3 * n], work[b + 4 * n], work[b + 5 * n],
@@ -325,12 +337,9 @@ def advance_work(work, n, h, steps, method, drag, gyroscopic):
                 for c in range(n):
                     work[(W_STATE + r) * BLOCK + c] += sixth * work[(W_SUM + r) * BLOCK + c]
         for c in range(n):  # the rotors at the end of the step: the lag at e_h
-            b = W_CMD * BLOCK + c
-            cmd = (work[b], work[b + BLOCK], work[b + 2 * BLOCK], work[b + 3 * BLOCK])
-            w, _ = rotor_lag(work_rotor(work, c), cmd, work[(W_LAG + 2) * BLOCK + c],
-                             work[(W_LAG + 3) * BLOCK + c])  # fmt: skip
-            b = W_ROTOR * BLOCK + c
-            work[b], work[b + BLOCK], work[b + 2 * BLOCK], work[b + 3 * BLOCK] = w
+            w, _ = rotor_lag(work_rotor(work, c), row4(work, W_CMD, c),
+                             work[(W_LAG + 2) * BLOCK + c], work[(W_LAG + 3) * BLOCK + c])  # fmt: skip
+            store4(work, W_ROTOR, c, w)
 
 
 def _derivative_batch_py(state, omega, model, force, torque, drag, gyroscopic, out):

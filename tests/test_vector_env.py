@@ -77,13 +77,18 @@ def test_same_step_autoreset_reports_final_observation():
     assert not trunc.any() and rew[0] != 0.0
 
 
-def test_next_step_autoreset_ignores_the_action():
+def two_envs_whose_episodes_just_ended():
+    """A vector env of two whose episodes were truncated at the last step (3 steps each)."""
     venv = gym.make_vec("quadenv/Hover-v0", num_envs=2, max_episode_steps=3)
     venv.reset(seed=0)
-    act = np.zeros((2, 4), dtype=np.float32)
     for _ in range(3):
-        _, _, _, trunc, _ = venv.step(act)
+        _, _, _, trunc, _ = venv.step(np.zeros((2, 4), dtype=np.float32))
     assert trunc.all()
+    return venv
+
+
+def test_next_step_autoreset_ignores_the_action():
+    venv = two_envs_whose_episodes_just_ended()
     obs, rew, term, trunc, _ = venv.step(np.ones((2, 4), dtype=np.float32))
     assert (rew == 0).all() and not term.any() and not trunc.any()
     fresh = gym.make_vec("quadenv/Hover-v0", num_envs=2, max_episode_steps=3)
@@ -246,12 +251,8 @@ def test_parallel_autoresets_across_refills_equal_the_serial_kernel():
 
 
 def test_a_partial_reset_keeps_the_pending_autoresets_of_the_other_envs():
-    venv = gym.make_vec("quadenv/Hover-v0", num_envs=2, max_episode_steps=3)
-    venv.reset(seed=0)
+    venv = two_envs_whose_episodes_just_ended()  # each starts a new episode at its next step
     act = np.zeros((2, 4), dtype=np.float32)
-    for _ in range(3):
-        _, _, _, trunc, _ = venv.step(act)
-    assert trunc.all()  # both episodes ended: each starts a new one at its next step
     venv.reset(options={"reset_mask": np.array([True, False])})
     obs, rew, term, trunc, info = venv.step(act)
     # env 1 still autoresets (reward 0, its state the new start); env 0 steps its new episode

@@ -44,7 +44,9 @@ from quadenv.dynamics import (
     fill_state,
     fill_vehicle,
     load_state,
+    row4,
     sincos_angles,
+    store4,
     store_state,
     work_rotor,
     work_state,
@@ -312,11 +314,9 @@ def _rate_commands(work, m, fconf):
     nom = _nominal(fconf)
     gain = (fconf[F_RATE_GAIN], fconf[F_RATE_GAIN + 1], fconf[F_RATE_GAIN + 2])
     rate_max = (fconf[F_RATE_MAX], fconf[F_RATE_MAX + 1], fconf[F_RATE_MAX + 2])
-    n = BLOCK
     for c in range(m):
-        wrench = _rate_loop_wrench(_work_action(work, c), work_state(work, c), nom, gain, rate_max)
-        b = W_CMD * n + c
-        work[b], work[b + n], work[b + 2 * n], work[b + 3 * n] = wrench
+        wrench = _rate_loop_wrench(row4(work, K_ACTION, c), work_state(work, c), nom, gain, rate_max)
+        store4(work, W_CMD, c, wrench)
     _mix_rows(work, m, fconf)
 
 
@@ -326,11 +326,10 @@ def _mix_rows(work, m, fconf):
     in place: the command rows hold thrust and torques before, rotor speeds after. One vectorised
     pass, and the one place the kernel compiles the mixer."""
     nom = _nominal(fconf)
-    n = BLOCK
     for c in range(m):
-        b = W_CMD * n + c
-        w, _ = mix_one(work[b], work[b + n], work[b + 2 * n], work[b + 3 * n], nom)
-        work[b], work[b + n], work[b + 2 * n], work[b + 3 * n] = w
+        wrench = row4(work, W_CMD, c)
+        w, _ = mix_one(wrench[0], wrench[1], wrench[2], wrench[3], nom)
+        store4(work, W_CMD, c, w)
 
 
 @njit(nogil=True)
@@ -383,7 +382,7 @@ def _finish_block(work, m, total, fbuf, ibuf, fconf, iconf, goals, obs, info, ou
         s = work_state(work, c)  # the new state, the last one if the new one is not finite, or
         w = work_rotor(work, c)  # the present one of an env not stepped
         R = _work_attitude(work, c)
-        a = _work_action(work, c) if c < m else a_hover
+        a = row4(work, K_ACTION, c) if c < m else a_hover
         g, count = ibuf[i, J_GOAL], ibuf[i, J_GOALS]
         terminated = truncated = False  # a new episode's: no reward terms yet
         terms = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
@@ -442,12 +441,6 @@ def _env(work, c):
 
 
 @njit(inline="always")
-def _work_action(work, c):
-    b, n = K_ACTION * BLOCK + c, BLOCK
-    return (work[b], work[b + n], work[b + 2 * n], work[b + 3 * n])
-
-
-@njit(inline="always")
 def _work_attitude(work, c):
     b, n = K_ATTITUDE * BLOCK + c, BLOCK
     return (work[b], work[b + n], work[b + 2 * n], work[b + 3 * n], work[b + 4 * n],
@@ -490,8 +483,7 @@ def _load_block(start, stop, fbuf, ibuf, action, fconf, iconf, goals, draws, wor
         # out-of-range actions are clipped
         a = (min(max(a[0], -1.0), 1.0), min(max(a[1], -1.0), 1.0), min(max(a[2], -1.0), 1.0),
              min(max(a[3], -1.0), 1.0))  # fmt: skip
-        b = K_ACTION * BLOCK + m
-        work[b], work[b + BLOCK], work[b + 2 * BLOCK], work[b + 3 * BLOCK] = a
+        store4(work, K_ACTION, m, a)
         w0 = (fbuf[i, B_ROTOR], fbuf[i, B_ROTOR + 1], fbuf[i, B_ROTOR + 2], fbuf[i, B_ROTOR + 3])
         force = (fbuf[i, B_FORCE], fbuf[i, B_FORCE + 1], fbuf[i, B_FORCE + 2])
         # the command is written by the mode's phase before the physics
@@ -518,13 +510,11 @@ def _commands(work, m, fconf, mode):
     if mode == THRUST_RATES:
         return
     nom = _nominal(fconf)
-    n = BLOCK
     speeds = mode == ROTOR_SPEEDS
     for c in range(m):
-        a = _work_action(work, c)
+        a = row4(work, K_ACTION, c)
         cmd = _rotor_speeds_command(a, nom) if speeds else _thrust_torque_wrench(a, nom)
-        b = W_CMD * n + c
-        work[b], work[b + n], work[b + 2 * n], work[b + 3 * n] = cmd
+        store4(work, W_CMD, c, cmd)
     if not speeds:
         _mix_rows(work, m, fconf)
 
