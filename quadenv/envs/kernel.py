@@ -279,7 +279,8 @@ def _goal(goals, i, g):
 def _start_episode(i, todo, fbuf, ibuf, fconf, iconf, goals, draws):
     """Env i's new episode: from its next draws and the fixed course (TODO_RESET) or from the
     state, flight volume and course already in its rows (TODO_BEGIN). The rotors spin at hover
-    speed, the action is the one that holds hover, there are no reward terms yet."""
+    speed; the finish phase observes the episode with the hover action as its last action and no
+    reward terms yet."""
     if todo == TODO_RESET:
         u = 12 * ibuf[i, J_DRAW]
         ibuf[i, J_DRAW] += 1
