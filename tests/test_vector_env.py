@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import weakref
 
 import gymnasium as gym
 import numpy as np
@@ -121,6 +122,60 @@ def test_returned_arrays_belong_to_the_caller(autoreset_mode):
     # the info of a step reports the state its observation shows
     np.testing.assert_array_equal(info["_state"], [True, False, True, False])
     np.testing.assert_allclose(obs[:, 3:6], info["state"][:, 6:9], rtol=1e-6)
+
+
+def test_arrays_the_caller_dropped_are_written_again_and_held_ones_never():
+    # the vector env writes a step's arrays again once nothing outside it refers to them: a
+    # view, a reward row or a nested info dict the caller keeps must keep the array its own
+    venv = gym.make_vec("quadenv/Hover-v0", num_envs=4)
+    venv.reset(seed=0)
+    rng = np.random.default_rng(0)
+
+    def step():
+        return venv.step(rng.uniform(-0.3, 0.3, (4, 4)).astype(np.float32))
+
+    obs, reward, _, _, info = step()
+    gone = weakref.ref(obs), weakref.ref(info["state"].base), weakref.ref(reward.base)
+    del obs, reward, info
+    obs, reward, _, _, info = step()
+    assert gone[0]() is obs and gone[1]() is info["state"].base and gone[2]() is reward.base
+    # each kind of reference on its own keeps its array
+    held = {
+        "obs row": obs[1],
+        "reward": reward,
+        "alive term": info["reward_terms"]["alive"],
+        "state rows": info["state"][2:],
+    }
+    del obs, reward, info
+    kept = {name: value.copy() for name, value in held.items()}
+    for _ in range(3):
+        step()
+    for name, value in held.items():
+        np.testing.assert_array_equal(value, kept[name], err_msg=name)
+
+
+@pytest.mark.parametrize("keep", [False, True])
+def test_termination_reasons_are_each_steps_own(keep):
+    # two envs fall from different heights and end at different steps; the reasons array of the
+    # second is written again (keep=False) or new (keep=True) and names only the second env
+    venv = gym.make_vec("quadenv/Hover-v0", num_envs=2, action_mode="rotor_speeds")
+    start = np.zeros((2, 12))
+    start[:, 2] = (1.0, 1.5)
+    venv.reset(seed=0, options={"state": start})
+    rotors_off = -np.ones((2, 4), dtype=np.float32)
+    ended, held = [], []
+    for _ in range(300):
+        _, _, terminated, _, info = venv.step(rotors_off)
+        if terminated.any():
+            ended.append(info["termination_reason"].tolist())
+            if keep:
+                held.append((info["termination_reason"], ended[-1]))
+        del info
+        if len(ended) == 2:
+            break
+    assert ended == [["out_of_bounds", None], [None, "out_of_bounds"]]
+    for reasons, names in held:
+        assert reasons.tolist() == names
 
 
 def test_seeds_and_reset_mask():

@@ -14,6 +14,8 @@ start, and the kernel starts an autoreset episode without a Python call per env.
 
 from __future__ import annotations
 
+import sys
+
 import numpy as np
 
 from quadenv import actions as act
@@ -33,6 +35,21 @@ _INFO_STATE = slice(kn.INFO_STATE, kn.INFO_STATE + 12)
 _INFO_ROTOR = slice(kn.INFO_ROTOR, kn.INFO_ROTOR + 4)
 _INFO_TERMS = slice(kn.INFO_TERMS, kn.INFO_TERMS + len(REWARD_TERMS))
 _LAST_DRAW = slice(12 * (kn.DRAWS - 1), 12 * kn.DRAWS)  # the last set of an env's draws
+# CPython with its global interpreter lock: a reference count is exact, and no other thread
+# takes a reference while the batch reads it (elsewhere every output array is new each call)
+_EXACT_REFCOUNTS = (
+    sys.implementation.name == "cpython" and getattr(sys, "_is_gil_enabled", lambda: True)()
+)
+
+
+def refcount(array: np.ndarray) -> int | None:
+    """The reference count of an array the envs hand out, where it is exact (else None).
+
+    Taken once while only the env refers to the array and again before the env writes it anew:
+    the same count means no caller holds it any more (every name, container, view through its
+    ``base``, buffer export and DLPack capsule counts), so writing it again cannot change what a
+    caller sees. Both counts must be taken the same way (the same names bound)."""
+    return sys.getrefcount(array) if _EXACT_REFCOUNTS else None
 
 
 def observation_layout(task, include_last_action: bool) -> dict[str, slice]:
@@ -388,16 +405,40 @@ class QuadBatch:
         self._args = (0, self._blocks, *arrays, self.scratch[0])  # step_blocks
         self._parallel_args = (self.threads, *arrays, self.scratch)  # step_blocks_parallel
         self._obs0, self._info0 = self.obs[0], self.info_rows[0]  # the single env's rows
+        del arrays
+        # the output arrays' reference counts with nobody else holding them (new_outputs)
+        self._own_refs = (refcount(self.obs), refcount(self.info_rows), refcount(self.out))
 
     def new_outputs(self, keep: bool = False) -> None:
-        """Let the next kernel call write into new output arrays (observations, info rows,
-        rewards and flags), so that the arrays handed out so far stay the caller's. ``keep``: the
-        new observations and info rows start as copies of the old (the rows of envs left alone
-        keep their values); else they are undefined until written."""
+        """Let the next kernel call write its observations, info rows, rewards and flags into
+        arrays that no caller holds, so that the arrays handed out so far stay the caller's.
+
+        An output array that nothing outside the batch refers to any more is written again (a
+        caller that dropped it cannot tell, and its memory is still in the cache); one that a
+        caller still holds, itself or through a view, an export or a dict, is replaced by a new
+        one. CPython's reference count tells them apart: every reference, view (through its
+        ``base``), buffer export and DLPack capsule counts. ``keep``: new observations and info
+        rows start as copies of the old (the rows of envs left alone keep their values); else
+        they are undefined until written. The flags and rewards are always written anew."""
+        held = self._held_outputs()
+        if not any(held):
+            return
         new = np.ndarray.copy if keep else np.empty_like
-        self.obs, self.info_rows = new(self.obs), new(self.info_rows)
-        self.out = np.empty_like(self.out)
+        if held[0]:
+            self.obs = new(self.obs)
+        if held[1]:
+            self.info_rows = new(self.info_rows)
+        if held[2]:
+            self.out = np.empty_like(self.out)
         self._bind_args()
+
+    def _held_outputs(self) -> tuple[bool, bool, bool]:
+        """Whether anything outside the batch refers to its observation, info-row and output
+        arrays (True where the reference counts cannot tell)."""
+        free = self._own_refs
+        if free[0] is None:
+            return True, True, True
+        return refcount(self.obs) != free[0], refcount(self.info_rows) != free[1], refcount(self.out) != free[2]
 
     @property
     def rewards(self) -> np.ndarray:
@@ -407,6 +448,12 @@ class QuadBatch:
     def flags(self) -> tuple[np.ndarray, np.ndarray]:
         """The last kernel call's terminated and truncated flags, as new bool arrays (N,)."""
         return self.out[kn.O_TERMINATED] != 0.0, self.out[kn.O_TRUNCATED] != 0.0
+
+    def termination_codes(self, index: np.ndarray) -> np.ndarray:
+        """The termination codes (``TERMINATION_REASONS`` indices) of the envs ``index`` whose
+        episode the last kernel call terminated (read from its outputs, where the step's flags
+        are)."""
+        return self.out[kn.O_TERMINATED].take(index).astype(np.intp)
 
     def step(self, actions=None, fresh: bool = False) -> int:
         """Set the actions (N, 4), advance the wind, and :meth:`run` the kernel."""

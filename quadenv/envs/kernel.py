@@ -113,9 +113,10 @@ FBUF_SIZE = B_MODEL + MODEL_SIZE
 # episodes (kept apart from fbuf, which a step reads and writes: its rows stay short).
 DRAWS = 32
 
-# Rows of a step's outputs `out` (OUT_SIZE, N): per env its reward, and 1.0 or 0.0 for terminated
-# and truncated; and the indices of the envs marked TODO_DRAW, first to last, as many as the
-# kernel returns (the rest of the row is undefined).
+# Rows of a step's outputs `out` (OUT_SIZE, N): per env its reward; its termination code if the
+# step terminated its episode, else 0.0 (RUNNING); 1.0 or 0.0 for truncated; and the indices of
+# the envs marked TODO_DRAW, first to last, as many as the kernel returns (the rest of the row is
+# undefined).
 O_REWARD, O_TERMINATED, O_TRUNCATED, O_DRAW = range(4)
 OUT_SIZE = 4
 
@@ -425,7 +426,7 @@ def _finish_block(work, m, total, fbuf, ibuf, fconf, iconf, goals, obs, info, ou
             info[i, INFO_TERMS + j] = terms[j]
             reward += terms[j]
         out[O_REWARD, i] = reward
-        out[O_TERMINATED, i] = 1.0 if terminated else 0.0
+        out[O_TERMINATED, i] = ibuf[i, J_CODE] if terminated else RUNNING
         out[O_TRUNCATED, i] = 1.0 if truncated else 0.0
         for j in range(12):
             info[i, INFO_STATE + j] = s[j]

@@ -21,13 +21,14 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from quadenv.envs import kernel as kn
-from quadenv.envs.batch import CONFIG_KEYS, BatchConfig, QuadBatch
+from quadenv.envs.batch import CONFIG_KEYS, BatchConfig, QuadBatch, refcount
 from quadenv.envs.single import CheckpointEnv, HoverEnv, check_action, make_task
 from quadenv.tasks.checkpoint import CheckpointTask
 from quadenv.tasks.hover import HoverTask
 from quadenv.tasks.terms import REWARD_TERMS, TERMINATION_REASONS
 
 _REASONS = np.array(TERMINATION_REASONS, dtype=object)
+_TERM_MASKS = tuple(f"_{name}" for name in REWARD_TERMS)
 
 
 class QuadVectorEnv(BatchConfig, VectorEnv):
@@ -40,8 +41,10 @@ class QuadVectorEnv(BatchConfig, VectorEnv):
     a parallel step). ``reset(seed=s)`` seeds env i with ``s + i``: env i then follows a single
     env made with the same arguments and seeded ``s + i``, step for step, through its autoresets.
 
-    ``step`` and ``reset`` return new arrays each call (observations and info arrays are not
-    copied out of a buffer the env keeps writing), so a caller may keep them.
+    ``step`` and ``reset`` hand out arrays that no later call writes into while the caller holds
+    them (itself, a view of it, or a dict it is in), so a caller may keep them without a copy. An
+    array the caller has let go of is written again by the next call, which keeps it in the
+    cache; the others are new.
     """
 
     TASK: ClassVar[type]
@@ -80,6 +83,7 @@ class QuadVectorEnv(BatchConfig, VectorEnv):
         self._all = np.arange(self.num_envs)
         self._all_true = np.ones(self.num_envs, dtype=np.bool_)
         self._all_true.flags.writeable = False
+        self._reasons: np.ndarray | None = None  # the last termination reasons handed out
 
     @property
     def state(self) -> np.ndarray:
@@ -151,7 +155,7 @@ class QuadVectorEnv(BatchConfig, VectorEnv):
         b = self._batch
         # One kernel call steps the envs and starts the episodes that ended at the last step
         # (NEXT_STEP: reward 0, not terminated), marked by the kernel itself; it counts the steps
-        # and truncates. The new arrays it writes are returned without copies.
+        # and truncates. The arrays it writes are returned without copies.
         marked = b.step(actions, fresh=True)
         reward, (terminated, truncated) = b.rewards, b.flags()
         done = terminated | truncated if self.autoreset_mode == AutoresetMode.SAME_STEP else None
@@ -191,9 +195,8 @@ class QuadVectorEnv(BatchConfig, VectorEnv):
             mask = np.zeros(n, dtype=np.bool_)
             mask[index] = True
             mask.flags.writeable = False  # one mask serves every key
-        terms_t = rows[:, kn.INFO_TERMS :].T
-        terms = {name: terms_t[j] for j, name in enumerate(REWARD_TERMS)}
-        terms.update({f"_{name}": mask for name in REWARD_TERMS})
+        terms = dict(zip(REWARD_TERMS, rows[:, kn.INFO_TERMS :].T))
+        terms.update(dict.fromkeys(_TERM_MASKS, mask))
         infos = {
             "state": rows[:, kn.INFO_STATE : kn.INFO_STATE + 12],
             "_state": mask,
@@ -202,12 +205,15 @@ class QuadVectorEnv(BatchConfig, VectorEnv):
             "reward_terms": terms,
             "_reward_terms": mask,
         }
-        if ended is None:
+        if ended is None:  # a reset's infos, or a final info
             ended = mask & (b.code != 0)
-        if ended.any():
-            reasons = np.empty(n, dtype=object)  # None
-            reasons[ended] = _REASONS[b.code[ended]]
-            infos["termination_reason"] = reasons
+            codes = b.code[ended].astype(np.intp)
+        else:  # a step's infos: the codes are in the step's outputs
+            codes = None
+        index = ended.nonzero()[0]
+        if index.size:
+            codes = b.termination_codes(index) if codes is None else codes
+            infos["termination_reason"] = self._termination_reasons(index, codes)
             infos["_termination_reason"] = ended
         if b.is_checkpoint:
             infos["checkpoint_index"] = b.goal_index.copy()
@@ -218,6 +224,22 @@ class QuadVectorEnv(BatchConfig, VectorEnv):
             infos["wind_force"] = b.force.copy()
             infos["_wind_force"] = mask
         return infos
+
+
+    def _termination_reasons(self, ended: np.ndarray, codes: np.ndarray) -> np.ndarray:
+        """The termination reasons of the envs ``ended`` (indices; their termination codes) in an
+        object array over all envs (None elsewhere): the last one handed out if no caller holds
+        it any more (building and freeing an object array of N entries costs more than the step's
+        other infos)."""
+        reasons = self._reasons
+        if reasons is not None and refcount(reasons) == self._reasons_refs:
+            reasons[self._reasons_at] = None
+        else:
+            reasons = self._reasons = np.empty(self.num_envs, dtype=object)  # None
+            self._reasons_refs = refcount(reasons)  # with the same names bound as above
+        reasons[ended] = _REASONS.take(codes)
+        self._reasons_at = ended
+        return reasons
 
 
 class HoverVectorEnv(QuadVectorEnv):
