@@ -134,11 +134,27 @@ def test_arrays_the_caller_dropped_are_written_again_and_held_ones_never():
     def step():
         return venv.step(rng.uniform(-0.3, 0.3, (4, 4)).astype(np.float32))
 
+    def arrays(result):  # weak references to the arrays behind a step's results
+        obs, reward, _, _, info = result
+        return [weakref.ref(a) for a in (obs, info["state"].base, reward.base)]
+
+    def same(refs, result):
+        return all(r() is a() for r, a in zip(refs, arrays(result)))
+
+    first = arrays(step())
+    assert same(first, step())  # the first step's results were dropped: written again
+    # a loop that keeps each step's results until the next returns: two sets take turns
+    results = step()
+    held_during_next = arrays(results)
+    results = step()  # a new set: the last was still held during the call
+    second = arrays(results)
+    assert not any(r() is a() for r, a in zip(held_during_next, second))
+    results = step()  # the set before, let go of by now, while the second is held
+    assert same(held_during_next, results)
+    results = step()
+    assert same(second, results)
+    del results
     obs, reward, _, _, info = step()
-    gone = weakref.ref(obs), weakref.ref(info["state"].base), weakref.ref(reward.base)
-    del obs, reward, info
-    obs, reward, _, _, info = step()
-    assert gone[0]() is obs and gone[1]() is info["state"].base and gone[2]() is reward.base
     # each kind of reference on its own keeps its array
     held = {
         "obs row": obs[1],
@@ -146,12 +162,47 @@ def test_arrays_the_caller_dropped_are_written_again_and_held_ones_never():
         "alive term": info["reward_terms"]["alive"],
         "state rows": info["state"][2:],
     }
-    del obs, reward, info
+    del obs, reward, info, _
     kept = {name: value.copy() for name, value in held.items()}
-    for _ in range(3):
+    for _ in range(2):
         step()
+    for _ in range(3):  # a loop that keeps each step's results: the spare sets take turns
+        results = step()
+    del results
     for name, value in held.items():
         np.testing.assert_array_equal(value, kept[name], err_msg=name)
+
+
+def test_without_exact_reference_counts_every_array_is_new(monkeypatch):
+    # where reference counts are not exact (not CPython, or no GIL) nothing is written again
+    monkeypatch.setattr("quadenv.envs.batch._EXACT_REFCOUNTS", False)
+    venv = gym.make_vec("quadenv/Hover-v0", num_envs=2, action_mode="rotor_speeds")
+    venv.reset(seed=0, options={"state": np.array([[0.0, 0, 1] + [0] * 9, [0.0, 0, 1.5] + [0] * 9])})
+    rotors_off = -np.ones((2, 4), dtype=np.float32)
+    handed_out, reasons = [], 0
+    for _ in range(110):  # both envs hit the floor, at different steps
+        obs, reward, _, _, info = venv.step(rotors_off)
+        arrays = [obs, reward.base, info["state"].base]
+        if "termination_reason" in info:
+            arrays.append(info["termination_reason"])
+            reasons += 1
+        assert not any(ref() is array for ref in handed_out for array in arrays)
+        handed_out += [weakref.ref(array) for array in arrays]
+        del obs, reward, info, arrays, _
+    assert reasons == 2
+
+
+def test_partial_reset_keeps_the_other_envs_observations_whichever_arrays_it_writes():
+    # a partial reset's observations of the envs not reset are their last ones, also when the
+    # reset writes a set of arrays set aside earlier (the last step's still held)
+    venv = gym.make_vec("quadenv/Hover-v0", num_envs=3)
+    venv.reset(seed=0)
+    action = np.zeros((3, 4), dtype=np.float32)
+    results = venv.step(action)
+    results = venv.step(action)  # the first set is set aside, and free once this returns
+    obs, _ = venv.reset(options={"reset_mask": np.array([True, False, False])})
+    np.testing.assert_array_equal(obs[1:], results[0][1:])
+    assert not np.array_equal(obs[0], results[0][0])
 
 
 @pytest.mark.parametrize("keep", [False, True])

@@ -42,6 +42,9 @@ _EXACT_REFCOUNTS = (
 )
 
 
+_OUTPUTS = ("obs", "info_rows", "out")  # the batch's output arrays (QuadBatch.new_outputs)
+
+
 def refcount(array: np.ndarray) -> int | None:
     """The reference count of an array the envs hand out, where it is exact (else None).
 
@@ -50,6 +53,14 @@ def refcount(array: np.ndarray) -> int | None:
     ``base``, buffer export and DLPack capsule counts), so writing it again cannot change what a
     caller sees. Both counts must be taken the same way (the same names bound)."""
     return sys.getrefcount(array) if _EXACT_REFCOUNTS else None
+
+
+def _refcount_in_dict() -> int | None:
+    spares = {"array": np.empty(0)}
+    return refcount(spares["array"])
+
+
+_SPARE_FREE = _refcount_in_dict()  # the count of an array that only a dict entry refers to
 
 
 def observation_layout(task, include_last_action: bool) -> dict[str, slice]:
@@ -221,6 +232,7 @@ class QuadBatch:
         self.obs = np.zeros((n, self.obs_size), dtype=np.float32)
         self.info_rows = np.zeros((n, kn.INFO_SIZE))  # the last step's info arrays (kernel layout)
         self.out = np.zeros((kn.OUT_SIZE, n))  # the last step's rewards and flags (kernel.O_*)
+        self._spares: dict[str, np.ndarray] = {}  # output arrays set aside (new_outputs)
         self.gust = np.zeros((n, 3))
         self.rngs: list[np.random.Generator | None] = [None] * n
         self._has_wind = self.disturbances.has_wind
@@ -256,6 +268,7 @@ class QuadBatch:
         # pickle would turn the views into copies; they are rebuilt on load
         state = {k: v for k, v in self.__dict__.items() if k not in self._VIEWS}
         del state["_args"], state["_parallel_args"]
+        state["_spares"] = {}
         return state
 
     def __setstate__(self, state: dict) -> None:
@@ -414,22 +427,31 @@ class QuadBatch:
         arrays that no caller holds, so that the arrays handed out so far stay the caller's.
 
         An output array that nothing outside the batch refers to any more is written again (a
-        caller that dropped it cannot tell, and its memory is still in the cache); one that a
-        caller still holds, itself or through a view, an export or a dict, is replaced by a new
-        one. CPython's reference count tells them apart: every reference, view (through its
-        ``base``), buffer export and DLPack capsule counts. ``keep``: new observations and info
-        rows start as copies of the old (the rows of envs left alone keep their values); else
-        they are undefined until written. The flags and rewards are always written anew."""
+        caller that dropped it cannot tell, and its memory is still in the cache). One that a
+        caller still holds, itself or through a view, an export or a dict, is set aside and
+        replaced by the one set aside before, if the caller has let go of that one by now (a loop
+        that keeps a step's results until the next step's return), else by a new one. CPython's
+        reference count tells them apart: every reference, view (through its ``base``), buffer
+        export and DLPack capsule counts. ``keep``: the observations and info rows start as
+        copies of the last (the rows of envs left alone keep their values); else they are
+        undefined until written. The flags and rewards are always written anew."""
         held = self._held_outputs()
         if not any(held):
             return
-        new = np.ndarray.copy if keep else np.empty_like
-        if held[0]:
-            self.obs = new(self.obs)
-        if held[1]:
-            self.info_rows = new(self.info_rows)
-        if held[2]:
-            self.out = np.empty_like(self.out)
+        spares = self._spares
+        for name, is_held in zip(_OUTPUTS, held):
+            if not is_held:
+                continue
+            last = getattr(self, name)
+            if _SPARE_FREE is not None and name in spares and refcount(spares[name]) == _SPARE_FREE:
+                array = spares[name]
+                if keep and name != "out":
+                    np.copyto(array, last)
+            else:
+                array = last.copy() if keep and name != "out" else np.empty_like(last)
+            spares[name] = last  # until its caller lets go of it
+            setattr(self, name, array)
+            del last, array
         self._bind_args()
 
     def _held_outputs(self) -> tuple[bool, bool, bool]:
@@ -438,7 +460,11 @@ class QuadBatch:
         free = self._own_refs
         if free[0] is None:
             return True, True, True
-        return refcount(self.obs) != free[0], refcount(self.info_rows) != free[1], refcount(self.out) != free[2]
+        return (
+            refcount(self.obs) != free[0],
+            refcount(self.info_rows) != free[1],
+            refcount(self.out) != free[2],
+        )
 
     @property
     def rewards(self) -> np.ndarray:
@@ -446,14 +472,15 @@ class QuadBatch:
         return self.out[kn.O_REWARD]
 
     def flags(self) -> tuple[np.ndarray, np.ndarray]:
-        """The last kernel call's terminated and truncated flags, as new bool arrays (N,)."""
-        return self.out[kn.O_TERMINATED] != 0.0, self.out[kn.O_TRUNCATED] != 0.0
+        """The last kernel call's terminated and truncated flags: bool arrays (N,), views of its
+        outputs."""
+        flags, n = self.out[kn.O_FLAGS].view(np.bool_), self.num_envs
+        return flags[:n], flags[n : 2 * n]
 
     def termination_codes(self, index: np.ndarray) -> np.ndarray:
         """The termination codes (``TERMINATION_REASONS`` indices) of the envs ``index`` whose
-        episode the last kernel call terminated (read from its outputs, where the step's flags
-        are)."""
-        return self.out[kn.O_TERMINATED].take(index).astype(np.intp)
+        episode the last kernel call terminated (read from its outputs)."""
+        return self.out[kn.O_CODE].take(index).astype(np.intp)
 
     def step(self, actions=None, fresh: bool = False) -> int:
         """Set the actions (N, 4), advance the wind, and :meth:`run` the kernel."""

@@ -114,10 +114,11 @@ FBUF_SIZE = B_MODEL + MODEL_SIZE
 DRAWS = 32
 
 # Rows of a step's outputs `out` (OUT_SIZE, N): per env its reward; its termination code if the
-# step terminated its episode, else 0.0 (RUNNING); 1.0 or 0.0 for truncated; and the indices of
-# the envs marked TODO_DRAW, first to last, as many as the kernel returns (the rest of the row is
-# undefined).
-O_REWARD, O_TERMINATED, O_TRUNCATED, O_DRAW = range(4)
+# step terminated its episode, else 0.0 (RUNNING); the flags, as bytes (the row's first N bytes
+# are the terminated flags, 1 or 0, the next N the truncated ones: bool arrays the vector env
+# hands out as views); and the indices of the envs marked TODO_DRAW, first to last, as many as
+# the kernel returns (the rest of the row is undefined).
+O_REWARD, O_CODE, O_FLAGS, O_DRAW = range(4)
 OUT_SIZE = 4
 
 # Per-env row of a step's info arrays `info` (N, INFO_SIZE), written by the step: what the info
@@ -349,14 +350,15 @@ def _attitudes(work, m):
 
 
 @njit(nogil=True)
-def _finish_block(work, m, total, fbuf, ibuf, fconf, iconf, goals, obs, info, out, marked):
+def _finish_block(work, m, total, fbuf, ibuf, fconf, iconf, goals, obs, info, out, flags, marked):
     """Phase 3. A stepped column whose new state is not finite gets its env's last state and
     rotor speeds back (so the observation is never NaN) and 0 in the finite row, else 1; R_IB of
     every column's state goes into the attitude rows (a vectorised loop). Then per stepped env:
     store the new state, termination, truncation, goal switching and reward terms, and mark an
     ended episode for its autoreset (I_AUTORESET); and per env of the block's columns, stepped or
-    not: observation, info row and outputs (``out``). The envs marked TODO_DRAW go into the
-    O_DRAW row from ``out[O_DRAW, marked]`` on; returns ``marked`` plus their number."""
+    not: observation, info row and outputs (``out``; ``flags`` is its O_FLAGS row as bytes). The
+    envs marked TODO_DRAW go into the O_DRAW row from ``out[O_DRAW, marked]`` on; returns
+    ``marked`` plus their number."""
     for c in range(m):  # branch-free, one vectorised pass: x * 0 is 0 for finite x, else NaN
         s = work_state(work, c)
         z = (s[0] * 0.0 + s[1] * 0.0 + s[2] * 0.0 + s[3] * 0.0 + s[4] * 0.0 + s[5] * 0.0
@@ -379,6 +381,7 @@ def _finish_block(work, m, total, fbuf, ibuf, fconf, iconf, goals, obs, info, ou
     cos_tilt, reach = fconf[F_COS_TILT], fconf[F_REACH]
     task, last_action = iconf[I_TASK], iconf[I_LAST_ACTION] != 0
     max_steps, autoreset = iconf[I_MAX_STEPS], iconf[I_AUTORESET]
+    n = fbuf.shape[0]
     for c in range(total):
         i = _env(work, c)
         s = work_state(work, c)  # the new state, the last one if the new one is not finite, or
@@ -426,8 +429,9 @@ def _finish_block(work, m, total, fbuf, ibuf, fconf, iconf, goals, obs, info, ou
             info[i, INFO_TERMS + j] = terms[j]
             reward += terms[j]
         out[O_REWARD, i] = reward
-        out[O_TERMINATED, i] = ibuf[i, J_CODE] if terminated else RUNNING
-        out[O_TRUNCATED, i] = 1.0 if truncated else 0.0
+        out[O_CODE, i] = ibuf[i, J_CODE] if terminated else RUNNING
+        flags[i] = terminated
+        flags[n + i] = truncated
         for j in range(12):
             info[i, INFO_STATE + j] = s[j]
         for j in range(4):
@@ -539,6 +543,7 @@ def step_blocks(first, last, fbuf, ibuf, action, fconf, iconf, goals, draws, obs
         for c in range(min(BLOCK, n)):
             fill_vehicle(work, c, vehicle, 0, F_TRUE, h)
     marked = first * BLOCK  # where the next marked env's index goes in the O_DRAW row
+    flags = out[O_FLAGS].view(np.uint8)
     for block in range(first, last):
         start = block * BLOCK
         m, total = _load_block(start, min(start + BLOCK, n), fbuf, ibuf, action, fconf, iconf,
@@ -549,7 +554,7 @@ def step_blocks(first, last, fbuf, ibuf, action, fconf, iconf, goals, draws, obs
                 _rate_commands(work, m, fconf)
             advance_work(work, m, h, inner, method, drag, gyro)
         marked = _finish_block(work, m, total, fbuf, ibuf, fconf, iconf, goals, obs, info, out,
-                               marked)  # fmt: skip
+                               flags, marked)  # fmt: skip
     return marked - first * BLOCK
 
 

@@ -225,14 +225,17 @@ class QuadVectorEnv(BatchConfig, VectorEnv):
             infos["_wind_force"] = mask
         return infos
 
-
     def _termination_reasons(self, ended: np.ndarray, codes: np.ndarray) -> np.ndarray:
         """The termination reasons of the envs ``ended`` (indices; their termination codes) in an
         object array over all envs (None elsewhere): the last one handed out if no caller holds
         it any more (building and freeing an object array of N entries costs more than the step's
         other infos)."""
         reasons = self._reasons
-        if reasons is not None and refcount(reasons) == self._reasons_refs:
+        if (
+            reasons is not None
+            and self._reasons_refs is not None
+            and refcount(reasons) == self._reasons_refs
+        ):
             reasons[self._reasons_at] = None
         else:
             reasons = self._reasons = np.empty(self.num_envs, dtype=object)  # None
