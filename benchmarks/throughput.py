@@ -169,12 +169,16 @@ def single_case(name: str, env: gym.Env, seed: int = 0) -> Case:
     return Case(name, run, note=note, close=env.close)
 
 
-def vector_case(n: int, near_hover: bool = False) -> tuple[Case, float | None]:
+def vector_case(
+    n: int, near_hover: bool = False, keep_results: bool = False
+) -> tuple[Case, float | None]:
     """The native vector env of ``n`` envs (autoreset inside); also its per-env array bytes.
 
     Random actions end an episode every ~56 steps, so autoresets weigh in; ``near_hover`` flies
     the hover action plus small noise instead, episodes run to their time limit, as a trained
-    policy's do.
+    policy's do. ``keep_results``: the loop holds each step's results until the next step has
+    returned, as a training loop that binds them to names does (the env then cannot write the
+    last step's arrays again, and two sets take turns).
     """
     env = gym.make_vec(HOVER, num_envs=n)
     env.reset(seed=0)
@@ -195,9 +199,17 @@ def vector_case(n: int, near_hover: bool = False) -> tuple[Case, float | None]:
         for action in islice(cycle(pool), calls):
             step(action)
 
+    def run_keeping(calls: int) -> None:
+        results = None
+        for action in islice(cycle(pool), calls):
+            results = step(action)  # held until the next step has returned
+        del results
+
     per_env = per_env_array_bytes(env.unwrapped, n) if n > 1 else None
     note = threads_note(env.unwrapped, n)
     name = f"vector env, N = {n}" + (", near-hover actions" if near_hover else "")
+    name += ", results kept a step" if keep_results else ""
+    run = run_keeping if keep_results else run
     return Case(name, run, per_call=n, note=note, close=env.close), per_env
 
 
@@ -484,6 +496,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         vector[n], memory[n] = vector_case(n)
         cases.append(vector[n])
     if 4096 in args.sizes:
+        cases.append(vector_case(4096, keep_results=True)[0])
         cases.append(vector_case(4096, near_hover=True)[0])
     kernels = [kernel_case(False), kernel_case(True)]
     cases += kernels
