@@ -111,7 +111,7 @@ B_MODEL = B_FORCE + 3
 FBUF_SIZE = B_MODEL + MODEL_SIZE
 # Per-env row of `draws` (N, 12 * DRAWS): DRAWS sets of 12 uniforms, the starts of the next
 # episodes (kept apart from fbuf, which a step reads and writes: its rows stay short).
-DRAWS = 64
+DRAWS = 32
 
 # Rows of a step's outputs `out` (OUT_SIZE, N): per env its reward; its termination code if the
 # step terminated its episode, else 0.0 (RUNNING); the flags, as bytes (the row's first N bytes
