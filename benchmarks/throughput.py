@@ -134,6 +134,14 @@ class Case:
         return self._note() if callable(self._note) else self._note
 
 
+def paired_ratio(case: Case, reference: Case) -> float:
+    """The ratio of two cases' env-steps per second, as the median over the repeats of the ratio
+    within each repeat (the two were timed one after the other): a burst of load on the machine
+    that falls on one of them in one repeat does not move it."""
+    ratios = [a / b for a, b in zip(case.rates, reference.rates)]
+    return statistics.median(ratios) * case.per_call / reference.per_call
+
+
 def measure_interleaved(cases: Sequence[Case], budget: float, repeats: int, warmup: float) -> None:
     """Fill each case's rates: all cases are warmed up and sized, then timed in turn, repeat after
     repeat, so that a change of load on the machine falls on every case alike and the ratios hold."""
@@ -475,7 +483,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     print_machine(pyflyt_version)
     print(
         f"timing: median of {args.repeats} repeats of ~{args.budget:g} s after a {args.warmup:g} s"
-        " warm-up, all cases in turn; random actions drawn beforehand; resets on episode end included"
+        " warm-up, all cases in turn; random actions drawn beforehand; resets on episode end included;"
+        " target ratios: median of the ratios within each repeat"
     )
     print()
 
@@ -500,7 +509,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         cases.append(vector_case(4096, near_hover=True)[0])
     kernels = [kernel_case(False), kernel_case(True)]
     cases += kernels
-    measure_interleaved(cases, args.budget, args.repeats, args.warmup)
+    # timed in turn with each reference next to what is compared with it (the target ratios)
+    order = [c for c in cases if c not in kernels and c is not vector.get(4096)]
+    if 4096 in vector:
+        order += [vector[4096]]
+    measure_interleaved(order + kernels, args.budget, args.repeats, args.warmup)
     for case in cases:
         if case.close is not None:
             case.close()
@@ -545,8 +558,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     print()
 
     print("targets:")
-    worst = min(single, key=lambda r: r.median)
-    ratio = worst.median / cartpole.median
+    ratio = min(paired_ratio(case, cartpole) for case in single)
     print(
         f"  single env (gymnasium.make, slowest mode) / CartPole-v1: {ratio:.2f}"
         f" (target >= {TARGET_SINGLE_VS_CARTPOLE:g})  {verdict(ratio >= TARGET_SINGLE_VS_CARTPOLE)}"
@@ -558,7 +570,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             f"  vector env N = 4096 / 5e6 env-steps/s: {v / TARGET_VECTOR_4096:.2f}"
             f" (target >= 1)  {verdict(v >= TARGET_VECTOR_4096)}"
         )
-        ratio = v / best_kernel.median
+        ratio = paired_ratio(vector[4096], best_kernel)
         print(
             f"  vector env N = 4096 / {best_kernel.name}: {ratio:.2f}"
             f" (target >= {TARGET_VECTOR_VS_KERNEL:g})  {verdict(ratio >= TARGET_VECTOR_VS_KERNEL)}"

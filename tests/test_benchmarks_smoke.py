@@ -47,6 +47,18 @@ def test_measure_times_equal_runs_after_the_warm_up(throughput):
     assert sizes[: len(sizes) - 4] == [2**k for k in range(len(sizes) - 4)]  # the warm-up doubles
 
 
+def test_paired_ratio_is_the_median_of_the_ratios_within_repeats(throughput):
+    env = throughput.Case("env", lambda n: None, per_call=4)
+    kernel = throughput.Case("kernel", lambda n: None, per_call=4)
+    env.rates = [10.0, 10.0, 4.0]  # a burst of load in the third repeat
+    kernel.rates = [20.0, 10.0, 8.0]  # and in the second
+    # ratios 0.5, 1.0, 0.5: median 0.5 (the ratio of the medians would be 10 / 10 = 1.0)
+    assert throughput.paired_ratio(env, kernel) == 0.5
+    single = throughput.Case("single", lambda n: None, per_call=1)
+    single.rates = [3.0, 3.0, 3.0]
+    assert throughput.paired_ratio(single, kernel) == pytest.approx(3 / 40)
+
+
 def test_per_env_array_bytes_counts_only_per_env_rows(throughput):
     holder = argparse.Namespace(
         per_env=np.zeros((5, 3)), flags=np.zeros(5, dtype=np.bool_), shared=np.zeros(7), other=[1]
