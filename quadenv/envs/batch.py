@@ -397,8 +397,8 @@ class QuadBatch:
 
         A non-finite action leaves its env unchanged with code ``INVALID_ACTION`` (the callers
         check actions first). ``fresh``: write the observations, info rows, rewards and flags into
-        new arrays, which the caller may hand out without a copy; the rows of envs left alone are
-        then undefined.
+        arrays that no caller holds (:meth:`new_outputs`), which the caller may hand out without a
+        copy; the rows of envs left alone are then undefined.
         """
         noisy = np.flatnonzero(self.todo != kn.TODO_SKIP) if self._noise else None
         if fresh:
