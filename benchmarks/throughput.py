@@ -21,7 +21,9 @@ over the repeats.
 Memory per env: the bytes of the vector env's per-env arrays, and the growth of the resident set
 (``/proc/self/statm``) from 1 to 16384 envs in a fresh process. ``import quadenv`` and the first
 step are timed in fresh processes: "cold" with an empty numba cache (``NUMBA_CACHE_DIR`` a new
-directory), "warm" with the cache the cold run left.
+directory), where the single env steps with the kernel compiled at install (:mod:`quadenv._aot`);
+again with that build off, so that numba's JIT compiles the kernel first; and for a vector env of
+4096 envs, whose kernel is always the JIT's; "warm" with the cache the cold run left.
 
     python benchmarks/throughput.py            # the full run (about a minute)
     python benchmarks/throughput.py --quick    # a smoke run with tiny budgets
@@ -46,6 +48,7 @@ import gymnasium as gym
 import numpy as np
 
 import quadenv
+from quadenv import _aot
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))  # the sibling helper module
 from machine import cpu_name
@@ -57,6 +60,7 @@ DEFAULT_MODE = "thrust_torque"
 VECTOR_SIZES = (1, 64, 1024, 4096, 16384)
 QUICK_VECTOR_SIZES = (1, 64, 4096)
 KERNEL_N = 4096
+VECTOR_COLD_N = 4096  # the vector env of the "cold, vector env" first step (a parallel kernel)
 KERNEL_DT = 0.01  # [s], one RK4 step per call, the envs' control period
 MEMORY_N = 16384
 ACTION_POOL = 2000  # pre-drawn single-env actions, cycled
@@ -291,14 +295,17 @@ def per_env_array_bytes(vector_env, n: int) -> float | None:
 # Fresh processes ---------------------------------------------------------------------------------
 _FIRST_STEP_CHILD = r"""
 import json, sys, time
-pre_import = sys.argv[1] == "1"
+pre_import, num_envs = sys.argv[1] == "1", int(sys.argv[2])
 if pre_import:
     import numpy, gymnasium
 t0 = time.perf_counter()
 import quadenv
 t1 = time.perf_counter()
 import gymnasium as gym
-env = gym.make("quadenv/Hover-v0")
+if num_envs:
+    env = gym.make_vec("quadenv/Hover-v0", num_envs=num_envs)
+else:
+    env = gym.make("quadenv/Hover-v0")
 t2 = time.perf_counter()
 env.reset(seed=0)
 t3 = time.perf_counter()
@@ -338,11 +345,16 @@ print(json.dumps({"before": before, "after": after, "per_env": (after - before) 
 """
 
 
-def run_child(code: str, args: Sequence[str], cache_dir: str | None = None) -> dict:
-    """Run ``code`` in a fresh interpreter; it prints one JSON line, returned as a dict."""
+def run_child(
+    code: str, args: Sequence[str], cache_dir: str | None = None, jit_only: bool = False
+) -> dict:
+    """Run ``code`` in a fresh interpreter; it prints one JSON line, returned as a dict.
+    ``jit_only``: with ``QUADENV_DISABLE_AOT=1`` (quadenv._aot)."""
     env = dict(os.environ)
     if cache_dir is not None:
         env["NUMBA_CACHE_DIR"] = cache_dir
+    if jit_only:
+        env["QUADENV_DISABLE_AOT"] = "1"
     out = subprocess.run(
         [sys.executable, "-c", code, *args], env=env, capture_output=True, text=True, check=False
     )
@@ -354,24 +366,34 @@ def run_child(code: str, args: Sequence[str], cache_dir: str | None = None) -> d
 def fresh_process(cold_runs: int, warm_runs: int) -> dict[str, dict | None]:
     """Median timings of ``import quadenv`` + ``gym.make`` + reset + first step in fresh processes.
 
-    cold: each run with its own empty numba cache directory; warm: runs with the cache the first
-    cold run filled ("own": the same, with numpy and gymnasium imported before the clock starts).
-    With no cold run, the warm runs use the default numba cache as it stands.
+    cold: each run with its own empty numba cache directory; "cold_jit" the same with the
+    ahead-of-time build off (QUADENV_DISABLE_AOT), so that the JIT compiles the kernel; "cold_vector"
+    the same for ``gym.make_vec`` with VECTOR_COLD_N envs, whose kernel is always the JIT's. warm:
+    runs with the cache the first cold run filled ("own": the same, with numpy and gymnasium
+    imported before the clock starts). With no cold run, the warm runs use the default numba cache
+    as it stands.
     """
-    results: dict[str, list[dict]] = {"cold": [], "warm": [], "own": []}
+    results: dict[str, list[dict]] = {"cold": [], "cold_jit": [], "cold_vector": [], "warm": [],
+                                      "own": []}  # fmt: skip
 
     def warm(cache: str | None) -> None:
         for _ in range(warm_runs):
-            results["warm"].append(run_child(_FIRST_STEP_CHILD, ["0"], cache))
-            results["own"].append(run_child(_FIRST_STEP_CHILD, ["1"], cache))
+            results["warm"].append(run_child(_FIRST_STEP_CHILD, ["0", "0"], cache))
+            results["own"].append(run_child(_FIRST_STEP_CHILD, ["1", "0"], cache))
+
+    def cold(kind: str, args: list[str], jit_only: bool) -> None:
+        with tempfile.TemporaryDirectory(prefix="quadenv-numba-") as cache:
+            results[kind].append(run_child(_FIRST_STEP_CHILD, args, cache, jit_only))
 
     if cold_runs == 0:
         warm(None)
     for k in range(cold_runs):
         with tempfile.TemporaryDirectory(prefix="quadenv-numba-") as cache:
-            results["cold"].append(run_child(_FIRST_STEP_CHILD, ["0"], cache))
+            results["cold"].append(run_child(_FIRST_STEP_CHILD, ["0", "0"], cache))
             if k == 0:
                 warm(cache)
+        cold("cold_jit", ["0", "0"], jit_only=True)
+        cold("cold_vector", ["0", str(VECTOR_COLD_N)], jit_only=False)
     return {
         kind: {key: statistics.median(r[key] for r in runs) for key in runs[0]} if runs else None
         for kind, runs in results.items()
@@ -407,6 +429,7 @@ def print_machine(pyflyt_version: str | None) -> None:
     if pyflyt_version:
         versions += f", PyFlyt {pyflyt_version}"
     print(versions)
+    print(f"env step compiled at install (quadenv._aot): {_aot.status()}")
     if os.environ.get("QUADENV_DISABLE_JIT", "0") not in ("", "0"):
         print("note: QUADENV_DISABLE_JIT is set, so the physics runs as plain Python")
     if os.cpu_count() != 2:
@@ -538,21 +561,23 @@ def main(argv: Sequence[str] | None = None) -> int:
     fresh = fresh_process(args.cold_runs, args.warm_runs)
     print(
         f"fresh process (median of {args.cold_runs} cold and {args.warm_runs} warm runs; first step ="
-        " import + gym.make + reset + step):"
+        " import + gym.make (gym.make_vec) + reset + step):"
     )
-    print(f"  {'':<36}{'import':>9}{'make':>9}{'reset':>9}{'step':>9}{'first step':>12}")
+    print(f"  {'':<40}{'import':>9}{'make':>9}{'reset':>9}{'step':>9}{'first step':>12}")
     labels = {
         "cold": "cold (empty numba cache)",
+        "cold_jit": "cold, JIT only (QUADENV_DISABLE_AOT)",
+        "cold_vector": f"cold, vector env N = {VECTOR_COLD_N}",
         "warm": "warm (numba cache filled)",
         "own": "warm, numpy + gymnasium preloaded",
     }
     for kind, label in labels.items():
         t = fresh[kind]
         if t is None:
-            print(f"  {label:<36}not measured (--cold-runs 0)")
+            print(f"  {label:<40}not measured (--cold-runs 0)")
             continue
         print(
-            f"  {label:<36}{t['import']:>8.3f}s{t['make']:>8.3f}s{t['reset']:>8.3f}s"
+            f"  {label:<40}{t['import']:>8.3f}s{t['make']:>8.3f}s{t['reset']:>8.3f}s"
             f"{t['step']:>8.3f}s{t['first_step']:>11.3f}s"
         )
     print()

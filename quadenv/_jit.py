@@ -1,4 +1,5 @@
-"""The one place that knows about numba.
+"""The one place that knows about numba's JIT (:mod:`quadenv._aot` builds the env step ahead of
+time with numba's ``pycc``, from the same functions).
 
 Every compiled function of quadenv is plain Python decorated with :func:`njit`. Setting the
 environment variable ``QUADENV_DISABLE_JIT=1`` (or running without numba installed) leaves them as

@@ -10,19 +10,13 @@ variable when it is first imported, which quadenv does lazily, after this file r
 
 from __future__ import annotations
 
-import hashlib
 import os
 import tempfile
 from pathlib import Path
 
-import quadenv
+from quadenv._aot import source_digest  # imports no numba
 
 if "NUMBA_CACHE_DIR" not in os.environ:
-    _source = Path(quadenv.__file__).resolve().parent
-    _digest = hashlib.sha256()
-    for _path in sorted(_source.rglob("*.py")):
-        _digest.update(_path.relative_to(_source).as_posix().encode())
-        _digest.update(_path.read_bytes())
     os.environ["NUMBA_CACHE_DIR"] = str(
-        Path(tempfile.gettempdir()) / "quadenv-numba-cache" / _digest.hexdigest()[:16]
+        Path(tempfile.gettempdir()) / "quadenv-numba-cache" / f"{source_digest() % 2**64:016x}"
     )

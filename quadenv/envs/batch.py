@@ -18,6 +18,7 @@ import sys
 
 import numpy as np
 
+from quadenv import _aot
 from quadenv import actions as act
 from quadenv._threads import may_run_parallel, thread_count
 from quadenv.config import check_count, check_number, from_mapping
@@ -247,7 +248,7 @@ class QuadBatch:
         self.threads = thread_count(n, num_threads)  # threads that step the batch
         # the kernel's scratch: a work block per thread (allocated once, not at each call)
         self.scratch = np.zeros((self.threads, kn.K_SIZE * kn.BLOCK))
-        self._blocks = kn.num_blocks(n)
+        self._blocks = getattr(kn.num_blocks, "py_func", kn.num_blocks)(n)  # nothing to compile
         self._bind_args()  # the kernel's arguments, rebound whenever an array is replaced
 
     _VIEWS = ("state", "rotor", "model", "force", "goal_index", "code", "todo", "draw_cursor",
@@ -267,7 +268,7 @@ class QuadBatch:
     def __getstate__(self) -> dict:
         # pickle would turn the views into copies; they are rebuilt on load
         state = {k: v for k, v in self.__dict__.items() if k not in self._VIEWS}
-        del state["_args"], state["_parallel_args"]
+        del state["_args"], state["_parallel_args"], state["_serial"]
         state["_spares"] = {}
         return state
 
@@ -406,7 +407,7 @@ class QuadBatch:
         if self.threads > 1 and may_run_parallel():
             marked = kn.step_blocks_parallel(*self._parallel_args)
         else:
-            marked = kn.step_blocks(*self._args)
+            marked = self._serial(*self._args)
         if noisy is not None:
             for i in noisy:
                 self._add_noise(i)
@@ -416,6 +417,9 @@ class QuadBatch:
         arrays = (self.fbuf, self.ibuf, self.action, self.fconf, self.iconf, self.goals,
                   self.draws, self.obs, self.info_rows, self.out)  # fmt: skip
         self._args = (0, self._blocks, *arrays, self.scratch[0])  # step_blocks
+        # a batch of one steps with the kernel compiled at install, where it is built (quadenv._aot)
+        aot = _aot.kernel() if self.num_envs == 1 else None
+        self._serial = kn.step_blocks if aot is None else aot
         self._parallel_args = (self.threads, *arrays, self.scratch)  # step_blocks_parallel
         self._obs0, self._info0 = self.obs[0], self.info_rows[0]  # the single env's rows
         del arrays

@@ -1,0 +1,115 @@
+"""The env step compiled ahead of time: built when quadenv is installed, so that a fresh process
+steps a single env at once instead of compiling the kernel first.
+
+The fused kernel :func:`quadenv.envs.kernel.step_blocks` is compiled by numba's JIT on first use
+(cached on disk afterwards): in a fresh process with an empty cache the first step waits ~7 s for
+it. ``pip install`` (``setup.py``) also compiles it with ``numba.pycc`` into the extension module
+``quadenv._step_aot``, from the same source, for the generic CPU of the platform; that module
+needs neither numba nor a compiler at run time.
+
+Which compiled code steps which batch:
+
+* a batch of one env (the single env, a vector env of one) steps with the extension module where
+  it is built and up to date, else with the JIT;
+* every larger batch steps with the JIT, which compiles for this machine's CPU: its vector
+  instructions step 16 or more envs 1.3-1.5x faster than the generic build
+  (docs/performance.md).
+
+The two run the same code compiled by the same compiler without fast-math; ``tests/test_aot.py``
+shows that they give the same numbers.
+
+The extension module records a digest of quadenv's Python sources (:func:`source_digest`); where
+the sources differ (an edited checkout), it is stale and the JIT steps every batch. The
+environment variable ``QUADENV_DISABLE_AOT=1`` makes the JIT step every batch too;
+``QUADENV_DISABLE_JIT=1`` (interpreted Python, :mod:`quadenv._jit`) turns this module off as well.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import importlib
+import os
+from collections.abc import Callable
+from pathlib import Path
+
+MODULE = "quadenv._step_aot"
+# step_blocks(first, last, fbuf, ibuf, action, fconf, iconf, goals, draws, obs, info, out, work):
+# the argument types QuadBatch binds (tests/test_aot.py checks them against a batch)
+SIGNATURE = (
+    "int64(int64, int64, float64[:, ::1], int64[:, ::1], float64[:, ::1], float64[::1],"
+    " int64[::1], float64[:, :, ::1], float64[:, ::1], float32[:, ::1], float64[:, ::1],"
+    " float64[:, ::1], float64[::1])"
+)
+
+_PACKAGE = Path(__file__).resolve().parent
+_loaded: tuple[Callable | None, str] | None = None  # (kernel or None, status), on first use
+
+
+def source_digest() -> int:
+    """A digest (int64) of every Python source of the quadenv package: its paths and contents."""
+    sha = hashlib.sha256()
+    for path in sorted(_PACKAGE.rglob("*.py")):
+        sha.update(path.relative_to(_PACKAGE).as_posix().encode())
+        sha.update(b"\0")
+        sha.update(path.read_bytes())
+        sha.update(b"\0")
+    return int.from_bytes(sha.digest()[:8], "little", signed=True)
+
+
+def _load() -> tuple[Callable | None, str]:
+    from quadenv import _jit  # imports numba: not before a batch needs its kernel
+
+    if not _jit.ENABLED:
+        return None, "off: interpreted (QUADENV_DISABLE_JIT or no numba)"
+    if os.environ.get("QUADENV_DISABLE_AOT", "0") not in ("", "0"):
+        return None, "off: QUADENV_DISABLE_AOT"
+    try:
+        module = importlib.import_module(MODULE)
+    except ImportError:
+        return None, "not built (the JIT steps every batch)"
+    if module.source_digest() != source_digest():
+        return None, "stale: the sources changed since it was built (the JIT steps every batch)"
+    return module.step_blocks, "in use for batches of one env"
+
+
+def kernel() -> Callable | None:
+    """The ahead-of-time compiled ``step_blocks``, or None where it is off, not built or stale."""
+    global _loaded
+    if _loaded is None:
+        _loaded = _load()
+    return _loaded[0]
+
+
+def status() -> str:
+    """What :func:`kernel` found, in words (printed by the benchmarks)."""
+    kernel()
+    return _loaded[1]
+
+
+def build(path: str) -> None:
+    """Compile ``step_blocks`` into the extension module file ``path`` (``setup.py`` calls this
+    while quadenv is installed; it needs numba and a C compiler)."""
+    import warnings
+
+    with warnings.catch_warnings():  # numba.pycc warns of its pending deprecation on import
+        warnings.simplefilter("ignore")
+        from numba.pycc import CC
+
+    from quadenv.envs.kernel import step_blocks as jit_step_blocks
+
+    digest = source_digest()
+
+    def step_blocks(first, last, fbuf, ibuf, action, fconf, iconf, goals, draws, obs, info, out,
+                    work):  # fmt: skip
+        # the JIT dispatcher's own options (error model, no fast-math) compile the kernel
+        return jit_step_blocks(first, last, fbuf, ibuf, action, fconf, iconf, goals, draws, obs,
+                               info, out, work)  # fmt: skip
+
+    def digest_of_sources():
+        return digest
+
+    cc = CC(MODULE.rsplit(".", 1)[1], source_module=__name__)
+    cc.output_dir, cc.output_file = os.path.split(os.path.abspath(path))
+    cc.export("step_blocks", SIGNATURE)(step_blocks)
+    cc.export("source_digest", "int64()")(digest_of_sources)
+    cc.compile()
