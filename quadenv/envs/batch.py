@@ -507,10 +507,17 @@ class QuadBatch:
             self.iconf[kn.I_AUTORESET] = kn.AUTORESET_PYTHON
 
     def draw_marked(self, marked: int) -> None:
-        """Draw the next episode start of each of the ``marked`` envs (the count :meth:`run`
-        returned) that the kernel marked ``TODO_DRAW`` (its episode ended), each from its own
-        generator: :meth:`start_episodes`."""
-        self.start_episodes(self.out[kn.O_DRAW, :marked].astype(np.intp))
+        """The draws of the ``marked`` envs (the count :meth:`run` returned) whose episode ended
+        at the last kernel call, each from its own generator: the next ``kernel.DRAWS`` starts of
+        an env that had none left (the kernel has marked it to start the first at the next call),
+        or else (``TODO_DRAW``) its next start, :meth:`start_episodes`."""
+        index = self.out[kn.O_DRAW, :marked].astype(np.intp)
+        if self.iconf[kn.I_AUTORESET] != kn.AUTORESET_DRAWS:
+            self.start_episodes(index)
+            return
+        rngs, draws = self.rngs, self.draws
+        for i in index.tolist():  # the same numbers as start_episodes draws
+            rngs[i].random(out=draws[i])
 
     def vehicle_params(self, i: int) -> QuadParams:
         """The simulated vehicle of env i this episode (differs from ``params`` under domain

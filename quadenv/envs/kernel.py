@@ -94,7 +94,9 @@ I_VEHICLES = 10  # 1: each env's vehicle is its own (B_MODEL); 0: every env's is
 I_SIZE = 11
 # I_AUTORESET: nothing (the single env; a vector env in SAME_STEP mode); mark it TODO_DRAW for
 # Python to draw its next start (NEXT_STEP); or, where its generator draws start states only,
-# mark it TODO_RESET while pre-drawn starts are left, else TODO_DRAW (NEXT_STEP).
+# mark it TODO_RESET, and where no pre-drawn start is left set its J_DRAW to 0 for Python to draw
+# its next DRAWS starts into its row of `draws` before the next call (NEXT_STEP). The envs left
+# to Python are listed in the outputs' O_DRAW row.
 AUTORESET_NONE, AUTORESET_PYTHON, AUTORESET_DRAWS = range(3)
 TASK_HOVER, TASK_CHECKPOINT = 0, 1
 
@@ -116,8 +118,8 @@ DRAWS = 32
 # Rows of a step's outputs `out` (OUT_SIZE, N): per env its reward; its termination code if the
 # step terminated its episode, else 0.0 (RUNNING); the flags, as bytes (the row's first N bytes
 # are the terminated flags, 1 or 0, the next N the truncated ones: bool arrays the vector env
-# hands out as views); and the indices of the envs marked TODO_DRAW, first to last, as many as
-# the kernel returns (the rest of the row is undefined).
+# hands out as views); and the indices of the envs whose next start Python draws (I_AUTORESET),
+# first to last, as many as the kernel returns (the rest of the row is undefined).
 O_REWARD, O_CODE, O_FLAGS, O_DRAW = range(4)
 OUT_SIZE = 4
 
@@ -357,8 +359,8 @@ def _finish_block(work, m, total, fbuf, ibuf, fconf, iconf, goals, obs, info, ou
     store the new state, termination, truncation, goal switching and reward terms, and mark an
     ended episode for its autoreset (I_AUTORESET); and per env of the block's columns, stepped or
     not: observation, info row and outputs (``out``; ``flags`` is its O_FLAGS row as bytes). The
-    envs marked TODO_DRAW go into the O_DRAW row from ``out[O_DRAW, marked]`` on; returns
-    ``marked`` plus their number."""
+    envs whose next start Python draws go into the O_DRAW row from ``out[O_DRAW, marked]`` on;
+    returns ``marked`` plus their number."""
     for c in range(m):  # branch-free, one vectorised pass: x * 0 is 0 for finite x, else NaN
         s = work_state(work, c)
         z = (s[0] * 0.0 + s[1] * 0.0 + s[2] * 0.0 + s[3] * 0.0 + s[4] * 0.0 + s[5] * 0.0
@@ -418,10 +420,14 @@ def _finish_block(work, m, total, fbuf, ibuf, fconf, iconf, goals, obs, info, ou
             terminated = code != RUNNING
             truncated = not terminated and max_steps > 0 and elapsed >= max_steps
             if autoreset != AUTORESET_NONE and (terminated or truncated):
-                if autoreset == AUTORESET_DRAWS and ibuf[i, J_DRAW] < DRAWS:
+                draws_left = autoreset == AUTORESET_DRAWS and ibuf[i, J_DRAW] < DRAWS
+                if autoreset == AUTORESET_DRAWS:
                     ibuf[i, J_TODO] = TODO_RESET
+                    if not draws_left:  # Python fills its draws again before the next call
+                        ibuf[i, J_DRAW] = 0
                 else:
                     ibuf[i, J_TODO] = TODO_DRAW
+                if not draws_left:
                     out[O_DRAW, marked] = i
                     marked += 1
         reward = 0.0
@@ -531,7 +537,7 @@ def step_blocks(first, last, fbuf, ibuf, action, fconf, iconf, goals, draws, obs
     """One control period of the envs of blocks first..last-1 (BLOCK envs each; the last block
     of the batch may be shorter), each env as its ``J_TODO`` entry says: the one-thread kernel.
     ``work`` is the call's scratch, one work block (K_SIZE * BLOCK). Returns the number of envs
-    marked TODO_DRAW, whose indices it writes into ``out[O_DRAW, first * BLOCK:]``."""
+    whose next start Python draws, whose indices it writes into ``out[O_DRAW, first * BLOCK:]``."""
     n, mode = fbuf.shape[0], iconf[I_MODE]
     substeps, method = iconf[I_SUBSTEPS], iconf[I_METHOD]
     drag, gyro, h = iconf[I_DRAG] != 0, iconf[I_GYRO] != 0, fconf[F_H]
@@ -563,7 +569,8 @@ def step_blocks_parallel(parts, fbuf, ibuf, action, fconf, iconf, goals, draws, 
                          work):  # fmt: skip
     """:func:`step_blocks` over all blocks, cut into ``parts`` contiguous runs run by numba's
     threads, each with its own scratch work block (``work``: parts, K_SIZE * BLOCK); then the
-    indices of the envs marked TODO_DRAW are moved to the front of the O_DRAW row, in order."""
+    indices of the envs whose next start Python draws are moved to the front of the O_DRAW row,
+    in order."""
     blocks = num_blocks(fbuf.shape[0])
     counts = np.empty(parts, dtype=np.int64)
     for part in prange(parts):
