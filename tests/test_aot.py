@@ -48,9 +48,7 @@ def built():
 @pytest.fixture
 def reload(monkeypatch):
     """Look for the extension module again, with what the test patched."""
-    monkeypatch.setattr(_aot, "_loaded", None)
-    yield
-    _aot._loaded = None
+    monkeypatch.setattr(_aot, "_loaded", None)  # the cached answer comes back afterwards
 
 
 def rollout(env_id, kwargs, expected_kernel):

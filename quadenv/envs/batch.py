@@ -350,12 +350,18 @@ class QuadBatch:
             for i in index:
                 self.start_episode(int(i), self.rngs[i])
             return
-        cursor, rngs, draws = self.draw_cursor, self.rngs, self.draws
+        cursor = self.draw_cursor
         empty = index[cursor[index] >= kn.DRAWS]
-        for i in empty.tolist():
-            rngs[i].random(out=draws[i])
+        self._refill_draws(empty.tolist())
         cursor[empty] = 0
         self.todo[index] = kn.TODO_RESET
+
+    def _refill_draws(self, envs: list[int]) -> None:
+        """The uniforms of the next ``kernel.DRAWS`` starts of each env in ``envs``, from its own
+        generator, into its row of ``draws``."""
+        rngs, draws = self.rngs, self.draws
+        for i in envs:
+            rngs[i].random(out=draws[i])
 
     def _draw_start(self, i: int, rng: np.random.Generator) -> None:
         """The draws of an episode start on the fixed course: the start state's uniforms (into
@@ -515,9 +521,7 @@ class QuadBatch:
         if self.iconf[kn.I_AUTORESET] != kn.AUTORESET_DRAWS:
             self.start_episodes(index)
             return
-        rngs, draws = self.rngs, self.draws
-        for i in index.tolist():  # the same numbers as start_episodes draws
-            rngs[i].random(out=draws[i])
+        self._refill_draws(index.tolist())
 
     def vehicle_params(self, i: int) -> QuadParams:
         """The simulated vehicle of env i this episode (differs from ``params`` under domain
