@@ -1,10 +1,11 @@
 """Episode starts: what each env's generator draws, and in which order.
 
-Where the generator draws nothing but start states, an env draws the uniforms of its next
-``kernel.DRAWS`` starts at once and the kernel consumes them; the starts must be exactly those of
-one ``Generator.random(12)`` per start, across refills and reseeding. Where it also draws vehicle
-parameters, gusts or observation noise, it draws per start, in the order course, start state,
-vehicle parameters, gusts.
+Each start of the fixed course takes the 12 uniforms of one ``Generator.random(12)``. A vector env
+whose generators draw nothing but start states draws them in the kernel, from each generator's
+state (quadenv.pcg64): the starts must be exactly those of one draw per start, and the generator,
+back in Python, exactly where the draws left it. Where a generator also draws vehicle parameters,
+gusts or observation noise, Python draws per start, in the order course, start state, vehicle
+parameters, gusts.
 """
 
 from __future__ import annotations
@@ -13,9 +14,9 @@ import gymnasium as gym
 import numpy as np
 import pytest
 from gymnasium.utils import seeding
+from gymnasium.vector import AutoresetMode
 
 import quadenv  # noqa: F401
-from quadenv.envs import kernel as kn
 
 
 def one_draw_per_start(seed: int, count: int, task, after_start=None) -> list[np.ndarray]:
@@ -38,15 +39,17 @@ def starts_of(env, seed: int, count: int) -> list[np.ndarray]:
     return starts
 
 
-def test_batched_draws_give_the_starts_of_one_draw_per_start():
+def test_single_env_starts_are_one_draw_per_start():
     env = gym.make("quadenv/Hover-v0")
-    assert env.unwrapped._batch._batched_draws
-    count = 2 * kn.DRAWS + 3  # across two refills
+    batch = env.unwrapped._batch
+    assert batch._starts_only and not batch._kernel_draws  # the single env draws in Python
+    count = 40
     expected = one_draw_per_start(7, count, env.unwrapped.task)
     np.testing.assert_array_equal(starts_of(env, 7, count), expected)
-    # a new seed discards the draws left from the old generator
-    env.reset(seed=7)
-    env.reset()
+    # the generator has drawn those starts and nothing more
+    rng, _ = seeding.np_random(7)
+    rng.random(12 * count)
+    assert env.unwrapped.np_random.bit_generator.state == rng.bit_generator.state
     expected = one_draw_per_start(8, 1, env.unwrapped.task)
     np.testing.assert_array_equal(starts_of(env, 8, 1), expected)
 
@@ -54,13 +57,13 @@ def test_batched_draws_give_the_starts_of_one_draw_per_start():
 def test_per_start_draws_keep_their_order_under_domain_randomisation():
     env = gym.make("quadenv/Hover-v0", disturbances={"mass_range": 0.2})
     batch = env.unwrapped._batch
-    assert not batch._batched_draws
+    assert not batch._starts_only
     masses = []
 
     def draw_parameters(rng):  # the vehicle parameters follow each start state
         masses.append(batch.true_params.m * (1.0 + 0.2 * rng.uniform(-1.0, 1.0, 4)[0]))
 
-    count = kn.DRAWS + 2
+    count = 34
     expected = one_draw_per_start(3, count, env.unwrapped.task, draw_parameters)
     env.reset(seed=3)
     seen = [(env.unwrapped.state, env.unwrapped.vehicle_params.m)]
@@ -74,15 +77,19 @@ def test_per_start_draws_keep_their_order_under_domain_randomisation():
 
 @pytest.mark.parametrize("disturbances", [None, {"gust_std": 0.2, "observation_noise_std": 0.01}])
 def test_vector_autoresets_start_the_episodes_a_single_env_would(disturbances):
-    # every env ends its episode at every other step: many starts, across refills of the draws
+    # every env ends its episode at every other step: many starts, drawn by the kernel where the
+    # generators draw nothing else, else by Python
     n = 3
     venv = gym.make_vec("quadenv/Hover-v0", num_envs=n, max_episode_steps=1, disturbances=disturbances)
+    assert venv.unwrapped._batch._kernel_draws == (disturbances is None)
+    drawn_courses = gym.make_vec("quadenv/Checkpoint-v0", num_envs=2, layout="random")
+    assert not drawn_courses.unwrapped._batch._kernel_draws  # Python draws each course
     singles = [gym.make("quadenv/Hover-v0", disturbances=disturbances) for _ in range(n)]
     vobs, _ = venv.reset(seed=20)
     for i, env in enumerate(singles):
         np.testing.assert_array_equal(vobs[i], env.reset(seed=20 + i)[0])
     act = np.zeros((n, 4), dtype=np.float32)
-    for step in range(4 * kn.DRAWS):
+    for step in range(80):
         vobs, vrew, vterm, vtrunc, vinfo = venv.step(act)
         for i, env in enumerate(singles):
             if step % 2:  # the autoreset step
@@ -115,3 +122,70 @@ def test_a_reset_with_options_between_plain_resets():
     # and the plain reset is back on the configured target
     np.testing.assert_allclose(info["state"][2], 0.25)
     assert env.unwrapped._batch.goals[0, 0].tolist() == list(task.goals()[0])
+
+
+def kernel_drawn_vector_env(n: int, seed: int, steps: int, **kwargs):
+    """A vector env whose episodes end at every other step, after ``steps`` steps: 1 + steps // 2
+    starts per env, drawn by the kernel."""
+    venv = gym.make_vec("quadenv/Hover-v0", num_envs=n, max_episode_steps=1, **kwargs)
+    assert venv.unwrapped._batch._kernel_draws
+    venv.reset(seed=seed)
+    act = np.zeros((n, 4), dtype=np.float32)
+    for _ in range(steps):
+        venv.step(act)
+    return venv
+
+
+def test_kernel_draws_leave_each_generator_where_python_draws_would():
+    n, steps = 4, 41
+    venv = kernel_drawn_vector_env(n, 30, steps)
+    batch = venv.unwrapped._batch
+    assert batch.in_kernel.all()
+    for i in range(n):
+        rng, _ = seeding.np_random(30 + i)
+        rng.random(12 * (1 + steps // 2))
+        assert batch.generator(i).bit_generator.state == rng.bit_generator.state
+        assert not batch.in_kernel[i]  # Python's from here on
+
+
+@pytest.mark.parametrize("autoreset_mode", [AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP])
+def test_a_vector_reset_with_options_between_kernel_drawn_starts(autoreset_mode):
+    # the options reset takes the generators back to Python; the plain starts after it go on
+    # from where they are, drawn by the kernel again
+    venv = gym.make_vec("quadenv/Hover-v0", num_envs=2, max_episode_steps=1,
+                        autoreset_mode=autoreset_mode)  # fmt: skip
+    batch, task = venv.unwrapped._batch, venv.unwrapped.task
+    rngs = [seeding.np_random(9 + i)[0] for i in range(2)]
+    venv.reset(seed=9)
+    act = np.zeros((2, 4), dtype=np.float32)
+    for _ in range(5):
+        venv.step(act)
+    starts = 1 + (5 if autoreset_mode == AutoresetMode.SAME_STEP else 5 // 2)
+    for rng in rngs:
+        rng.random(12 * starts)
+    start = np.zeros(12)
+    start[2] = 0.2
+    venv.reset(options={"state": start})
+    np.testing.assert_array_equal(venv.unwrapped.state, [start, start])
+    assert batch.in_kernel.all()  # back to the kernel for the next starts
+    venv.step(act)  # truncated
+    obs, *_ = venv.step(act)  # NEXT_STEP: the autoreset; SAME_STEP: one more start
+    if autoreset_mode == AutoresetMode.SAME_STEP:
+        for rng in rngs:
+            rng.random(12)
+    expected = [task.sample_start(rng, task.goals()) for rng in rngs]
+    np.testing.assert_array_equal(venv.unwrapped.state, expected)
+
+
+def test_a_pickled_vector_env_goes_on_drawing_the_same_starts():
+    import pickle
+
+    venv = kernel_drawn_vector_env(3, 12, 7)
+    clone = pickle.loads(pickle.dumps(venv.unwrapped))
+    act = np.zeros((3, 4), dtype=np.float32)
+    for _ in range(9):
+        a, b = venv.step(act), clone.step(act)
+        np.testing.assert_array_equal(a[0], b[0])
+    for i in range(3):
+        theirs = clone._batch.generator(i).bit_generator.state
+        assert venv.unwrapped._batch.generator(i).bit_generator.state == theirs

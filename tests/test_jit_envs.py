@@ -2,7 +2,9 @@
 
 The interpreted rollout runs in a subprocess with ``QUADENV_DISABLE_JIT=1``; both runs fly the same
 seeded vector envs with the same actions, in every action mode and both tasks, with wind, a motor
-lag and domain randomisation on, so that every branch of the kernel is exercised.
+lag and domain randomisation on, so that every branch of the kernel is exercised; and without
+disturbances, where the kernel draws the autoresets' starts from each env's generator, with float32
+actions (read as they are).
 """
 
 from __future__ import annotations
@@ -34,18 +36,19 @@ SCRIPT = textwrap.dedent(
     DISTURBANCES = {"wind_velocity": (0.5, 0.0, 0.0), "gust_std": 0.3, "motor_tau": 0.03,
                     "mass_range": 0.1, "inertia_range": 0.1}
 
-    def rollout(env_id, mode):
+    def rollout(env_id, mode, disturbances=DISTURBANCES, dtype=np.float64, max_steps=15):
         envs = gym.make_vec(env_id, num_envs=3, action_mode=mode, substeps=2,
-                            disturbances=DISTURBANCES, max_episode_steps=15)
+                            disturbances=disturbances, max_episode_steps=max_steps)
         obs, _ = envs.reset(seed=5)
         rng = np.random.default_rng(1)
         out = [obs.astype(np.float64)]
         for _ in range(25):
-            obs, reward, term, trunc, info = envs.step(rng.uniform(-0.7, 0.7, (3, 4)))
+            obs, reward, term, trunc, info = envs.step(rng.uniform(-0.7, 0.7, (3, 4)).astype(dtype))
             out += [obs.astype(np.float64), reward, term.astype(float), info["state"].ravel()]
         return np.concatenate([np.ravel(x) for x in out])
 
     results = {f"{i}": rollout(*case) for i, case in enumerate(CASES)}
+    results["kernel draws"] = rollout("quadenv/Hover-v0", "thrust_torque", None, np.float32, 3)
     if __name__ == "__main__":
         assert not _jit.ENABLED, "QUADENV_DISABLE_JIT=1 did not disable numba"
         np.savez(sys.argv[1], **results)

@@ -272,15 +272,50 @@ def test_vector_info_layout_and_termination_reason():
     assert info["is_success"].dtype == np.bool_ and not info["is_success"].any()
 
 
-def test_bad_vector_actions_raise():
-    venv = gym.make_vec("quadenv/Hover-v0", num_envs=2)
-    venv.reset(seed=0)
+@pytest.mark.parametrize("num_envs", [1, 2, 300])  # the compiled-at-install, serial, threaded kernels
+@pytest.mark.parametrize("dtype", [np.float32, np.float64])
+@pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
+def test_bad_vector_actions_raise_and_change_nothing(num_envs, dtype, bad):
+    venv, twin = (gym.make_vec("quadenv/Hover-v0", num_envs=num_envs) for _ in range(2))
+    for env in (venv, twin):
+        env.reset(seed=0)
     with pytest.raises(ValueError, match="shape"):
-        venv.step(np.zeros(4, dtype=np.float32))
-    bad = np.zeros((2, 4))
-    bad[1, 2] = np.nan
+        venv.step(np.zeros(4, dtype=dtype))
+    actions = np.full((num_envs, 4), 0.1, dtype=dtype)
+    actions[num_envs - 1, 2] = bad
     with pytest.raises(ValueError, match="finite"):
-        venv.step(bad)
+        venv.step(actions)
+    actions[num_envs - 1, 2] = 0.1
+    np.testing.assert_array_equal(venv.step(actions)[0], twin.step(actions)[0])
+
+
+@pytest.mark.parametrize("num_envs", [1, 2, 300])
+def test_actions_of_any_layout_and_float_type_step_alike(num_envs):
+    # float32 C arrays and float64 ones are read in place, the others converted: the same numbers
+    rng = np.random.default_rng(2)
+    values = rng.uniform(-1.2, 1.2, (8, num_envs, 4)).astype(np.float32)  # some clipped
+    variants = {
+        "float32": lambda a: a,
+        "float64": lambda a: a.astype(np.float64),
+        "fortran": lambda a: np.asfortranarray(a),
+        "strided": lambda a: np.repeat(a, 2, axis=1)[:, ::2],
+        "read-only": lambda a: np.frombuffer(a.tobytes(), np.float32).reshape(a.shape),
+        "float16": lambda a: a.astype(np.float16).astype(np.float32),
+        "list": lambda a: a.tolist(),
+    }
+    results = {}
+    for name, convert in variants.items():
+        venv = gym.make_vec("quadenv/Hover-v0", num_envs=num_envs, max_episode_steps=3)
+        obs, _ = venv.reset(seed=1)
+        rows = [obs.copy()]
+        for a in values:
+            obs, reward, *_ = venv.step(convert(a))
+            rows += [obs.copy(), reward.astype(np.float32)[:, None]]
+        results[name] = np.concatenate(rows, axis=1)
+    f16 = results.pop("float16")
+    for name, value in results.items():
+        np.testing.assert_array_equal(value, results["float32"], err_msg=name)
+    assert not np.array_equal(f16, results["float32"])  # the comparison sees the actions
 
 
 def test_large_batch_runs_in_parallel_and_matches_small_batches():
@@ -331,12 +366,10 @@ def test_a_forked_child_of_a_parallel_process_still_steps():
     np.testing.assert_array_equal(queue.get(timeout=10), expected)
 
 
-def test_parallel_autoresets_across_refills_equal_the_serial_kernel():
-    """Every env ends its episode at every other step, through two refills of its pre-drawn
-    starts: the threaded kernel marks the same envs for new draws, in both halves of the batch,
-    as the serial one, and starts the same episodes."""
-    from quadenv.envs import kernel as kn
-
+def test_parallel_autoresets_equal_the_serial_kernel():
+    """Every env ends its episode at every other step: the threaded kernel lists the same envs
+    as ended, in both halves of the batch and in order, draws the same starts from each env's
+    generator, and leaves the same generator states as the serial one."""
     n = 300
     envs = [gym.make_vec("quadenv/Hover-v0", num_envs=n, max_episode_steps=1, num_threads=t)
             for t in (2, 1)]  # fmt: skip
@@ -344,7 +377,7 @@ def test_parallel_autoresets_across_refills_equal_the_serial_kernel():
     for env in envs:
         env.reset(seed=5)
     act = np.zeros((n, 4), dtype=np.float32)
-    for step in range(4 * kn.DRAWS + 4):
+    for step in range(12):
         (obs_a, rew_a, term_a, trunc_a, _), (obs_b, rew_b, term_b, trunc_b, _) = (
             env.step(act) for env in envs
         )
@@ -352,8 +385,12 @@ def test_parallel_autoresets_across_refills_equal_the_serial_kernel():
         np.testing.assert_array_equal(rew_a, rew_b)
         assert trunc_a.all() == (step % 2 == 0) and (trunc_a == trunc_b).all()
         assert not term_a.any() and not term_b.any()
-    cursors = [env.unwrapped._batch.draw_cursor for env in envs]
-    np.testing.assert_array_equal(cursors[0], cursors[1])
+        if step % 2 == 0:
+            ended = [env.unwrapped._batch.ended(n) for env in envs]
+            np.testing.assert_array_equal(ended[0][0], np.arange(n))
+            np.testing.assert_array_equal(ended[1][0], np.arange(n))
+    rows = [env.unwrapped._batch.rng_rows for env in envs]
+    np.testing.assert_array_equal(rows[0], rows[1])
 
 
 def test_a_partial_reset_keeps_the_pending_autoresets_of_the_other_envs():
@@ -386,3 +423,28 @@ def test_one_vehicle_for_all_envs_steps_as_per_env_vehicles():
         a, b = shared.step(act), per_env.step(act)
         np.testing.assert_array_equal(a[0], b[0])
         np.testing.assert_array_equal(a[4]["rotor_speeds"], b[4]["rotor_speeds"])
+
+
+def test_float_c_arrays_are_read_in_place_and_others_copied():
+    venv = gym.make_vec("quadenv/Hover-v0", num_envs=2)
+    venv.reset(seed=0)
+    batch = venv.unwrapped._batch
+    for dtype in (np.float32, np.float64):
+        venv.step(np.full((2, 4), 0.25, dtype=dtype))
+        assert not batch.action.any()  # the kernel read the caller's array
+    venv.step(np.asfortranarray(np.full((2, 4), 0.25, dtype=np.float32)))
+    assert (batch.action == 0.25).all()  # converted into the batch's own
+
+
+def test_a_constant_wind_is_reported_from_the_first_reset():
+    wind = {"wind_velocity": (1.0, 0.0, -0.5)}
+    venv = gym.make_vec("quadenv/Hover-v0", num_envs=2, disturbances=wind)
+    single = gym.make("quadenv/Hover-v0", disturbances=wind)
+    params = venv.unwrapped.params
+    expected = [params.Ax * 1.0, 0.0, params.Az * -0.5]  # the drag of Eq. 21 on the still vehicle
+    _, vinfo = venv.reset(seed=0)
+    _, info = single.reset(seed=0)
+    np.testing.assert_allclose(vinfo["wind_force"], [expected, expected], rtol=1e-15)
+    np.testing.assert_allclose(info["wind_force"], expected, rtol=1e-15)
+    *_, vinfo = venv.step(np.zeros((2, 4), dtype=np.float32))
+    np.testing.assert_allclose(vinfo["wind_force"], [expected, expected], rtol=1e-15)

@@ -7,9 +7,11 @@ is a batch of one.
 
 Episode starts draw from each env's own generator in a fixed order: course (a random layout),
 start state, vehicle parameters, gusts. Where the generator draws nothing but start states (a
-fixed course, no domain randomisation, gusts or observation noise), an env draws the uniforms of
-its next ``kernel.DRAWS`` starts at once: the same numbers, in the same order, as one draw per
-start, and the kernel starts an autoreset episode without a Python call per env.
+fixed course, no domain randomisation, gusts or observation noise), a vector env's kernel draws
+them itself (:meth:`QuadBatch.draw_in_kernel`): the generator's state moves into the env's row of
+``rng_rows`` and the kernel steps it (:mod:`quadenv.pcg64`), giving the same numbers in the same
+order, so that an autoreset costs no Python call per env. The state moves back to the generator
+before Python draws from it again (reset options).
 """
 
 from __future__ import annotations
@@ -18,7 +20,7 @@ import sys
 
 import numpy as np
 
-from quadenv import _aot
+from quadenv import _aot, _jit, pcg64
 from quadenv import actions as act
 from quadenv._threads import may_run_parallel, thread_count
 from quadenv.config import check_count, check_number, from_mapping
@@ -35,13 +37,15 @@ _DRAG = [_IDX["Ax"], _IDX["Ay"], _IDX["Az"]]
 _INFO_STATE = slice(kn.INFO_STATE, kn.INFO_STATE + 12)
 _INFO_ROTOR = slice(kn.INFO_ROTOR, kn.INFO_ROTOR + 4)
 _INFO_TERMS = slice(kn.INFO_TERMS, kn.INFO_TERMS + len(REWARD_TERMS))
-_LAST_DRAW = slice(12 * (kn.DRAWS - 1), 12 * kn.DRAWS)  # the last set of an env's draws
 # CPython with its global interpreter lock: a reference count is exact, and no other thread
 # takes a reference while the batch reads it (elsewhere every output array is new each call)
 _EXACT_REFCOUNTS = (
     sys.implementation.name == "cpython" and getattr(sys, "_is_gil_enabled", lambda: True)()
 )
 
+
+# the action arrays the kernel reads as they are (QuadBatch.step_in_place); others are copied
+ACTION_DTYPES = (np.dtype(np.float32), np.dtype(np.float64))
 
 _OUTPUTS = ("obs", "info_rows", "out")  # the batch's output arrays (QuadBatch.new_outputs)
 
@@ -225,9 +229,10 @@ class QuadBatch:
         self._bind_views()
         self.model[:] = true.as_array()
         self.todo[:] = kn.TODO_STEP
-        self.draw_cursor[:] = kn.DRAWS  # no draws yet
-        self.draws = np.zeros((n, 12 * kn.DRAWS))  # each env's pre-drawn episode starts
+        self.draws = np.zeros((n, 12))  # the uniforms of each env's next start (drawn)
+        self.rng_rows = np.zeros((n, pcg64.ROW), dtype=np.uint64)  # generator states (in_kernel)
         self.action = np.zeros((n, 4))  # the next step's actions
+        self._action32 = np.zeros((n, 4), dtype=np.float32)  # no actions (run_starts)
         self._action0 = self.action[0]
         self.goals = np.zeros((n, capacity, 3))
         self.obs = np.zeros((n, self.obs_size), dtype=np.float32)
@@ -240,10 +245,11 @@ class QuadBatch:
         self._noise = self.disturbances.observation_noise_std > 0.0
         self._gusts = self.disturbances.gust_std > 0.0
         self._randomises = self.disturbances.randomises
-        # the generators draw nothing but start states: each draws DRAWS of them at once
-        self._batched_draws = self._fixed_goals is not None and not (
+        # the generators draw nothing but start states (the kernel may draw them)
+        self._starts_only = self._fixed_goals is not None and not (
             self._randomises or self._gusts or self._noise
         )
+        self._kernel_draws = False  # draw_in_kernel
         self.draws_per_step = self._has_wind or self._noise  # the step uses the generators
         self.threads = thread_count(n, num_threads)  # threads that step the batch
         # the kernel's scratch: a work block per thread (allocated once, not at each call)
@@ -251,8 +257,8 @@ class QuadBatch:
         self._blocks = getattr(kn.num_blocks, "py_func", kn.num_blocks)(n)  # nothing to compile
         self._bind_args()  # the kernel's arguments, rebound whenever an array is replaced
 
-    _VIEWS = ("state", "rotor", "model", "force", "goal_index", "code", "todo", "draw_cursor",
-              "_action0", "_meta0", "_obs0", "_info0")  # fmt: skip
+    _VIEWS = ("state", "rotor", "model", "force", "goal_index", "code", "todo", "drawn",
+              "in_kernel", "_action0", "_meta0", "_obs0", "_info0")  # fmt: skip
 
     def _bind_views(self) -> None:
         self.state = self.fbuf[:, kn.B_STATE : kn.B_STATE + 12]
@@ -263,11 +269,14 @@ class QuadBatch:
         self.goal_index = self.ibuf[:, kn.J_GOAL]
         self.code = self.ibuf[:, kn.J_CODE]
         self.todo = self.ibuf[:, kn.J_TODO]  # what the next kernel call does (kernel.TODO_*)
-        self.draw_cursor = self.ibuf[:, kn.J_DRAW]
+        self.drawn = self.ibuf[:, kn.J_DRAWN]  # 1: the env's draws hold its next start
+        self.in_kernel = self.ibuf[:, kn.J_RNG]  # 1: its generator's state is its rng row
 
     def __getstate__(self) -> dict:
         # pickle would turn the views into copies; they are rebuilt on load
         state = {k: v for k, v in self.__dict__.items() if k not in self._VIEWS}
+        # the generators go as they are: where one's state is in the kernel's rows, the rows and
+        # in_kernel go with it
         del state["_args"], state["_parallel_args"], state["_serial"]
         state["_spares"] = {}
         return state
@@ -302,17 +311,20 @@ class QuadBatch:
         """Have the next kernel call (:meth:`run`, :meth:`step`) start a new episode of env i,
         drawn from ``rng`` (kept as env i's generator) in a fixed order: course, start state,
         vehicle parameters, gusts."""
-        if self.rngs[i] is not rng:
+        if self.rngs[i] is not rng:  # another generator: the last one's draws and state go
             self.rngs[i] = rng
-            self.draw_cursor[i] = kn.DRAWS  # another generator's draws are not this one's
+            self.drawn[i] = self.in_kernel[i] = 0
         if not options and self._fixed_goals is not None:  # the common case, on the hot path
-            if not self._batched_draws:
+            if self._kernel_draws:
+                if not self.in_kernel[i]:
+                    pcg64.load(rng, self.rng_rows, i)
+                    self.in_kernel[i] = 1
+                self._draw_episode(i, rng)  # draws nothing here: a constant wind's force
+            elif not self.drawn[i]:
                 self._draw_start(i, rng)
-            elif self.draw_cursor[i] >= kn.DRAWS:
-                rng.random(out=self.draws[i])
-                self.draw_cursor[i] = 0
             self.todo[i] = kn.TODO_RESET
             return
+        self.generator(i)  # Python draws: the state goes back to the generator
         options = dict(options or {})
         state = options.pop("state", None)
         if self.is_checkpoint:
@@ -342,32 +354,39 @@ class QuadBatch:
         self.ibuf[i, kn.J_GOALS] = goals.shape[0]
         self._draw_episode(i, rng)
         self.todo[i] = kn.TODO_BEGIN
+        if self._kernel_draws:  # the next starts are the kernel's again
+            pcg64.load(rng, self.rng_rows, i)
+            self.in_kernel[i] = 1
+
+    def generator(self, i: int) -> np.random.Generator | None:
+        """Env i's generator, up to date (where the kernel has been drawing from its state, the
+        state goes back to it, and Python draws from here on)."""
+        rng = self.rngs[i]
+        if self.in_kernel[i]:
+            pcg64.store(self.rng_rows, i, rng)
+            self.in_kernel[i] = 0
+        return rng
+
+    def draw_in_kernel(self) -> None:
+        """Have the kernel draw each new episode's start state from the env's own generator, where
+        the generators draw nothing but start states (else Python keeps drawing): a vector env's
+        batch. The generators' states move into the kernel's rows at the next starts."""
+        self._kernel_draws = self._starts_only
 
     def start_episodes(self, index: np.ndarray) -> None:
         """:meth:`start_episode` without options for the envs in ``index``, each with its own
         generator: the same draws in the same order."""
-        if not self._batched_draws:
-            for i in index:
-                self.start_episode(int(i), self.rngs[i])
+        if self._kernel_draws and self.in_kernel[index].all():  # the kernel draws them
+            self.todo[index] = kn.TODO_RESET
             return
-        cursor = self.draw_cursor
-        empty = index[cursor[index] >= kn.DRAWS]
-        self._refill_draws(empty.tolist())
-        cursor[empty] = 0
-        self.todo[index] = kn.TODO_RESET
-
-    def _refill_draws(self, envs: list[int]) -> None:
-        """The uniforms of the next ``kernel.DRAWS`` starts of each env in ``envs``, from its own
-        generator, into its row of ``draws``."""
-        rngs, draws = self.rngs, self.draws
-        for i in envs:
-            rngs[i].random(out=draws[i])
+        for i in index.tolist():
+            self.start_episode(i, self.rngs[i])
 
     def _draw_start(self, i: int, rng: np.random.Generator) -> None:
         """The draws of an episode start on the fixed course: the start state's uniforms (into
-        env i's last draw row, which the kernel then uses), vehicle parameters, gusts."""
-        rng.random(out=self.draws[i, _LAST_DRAW])
-        self.draw_cursor[i] = kn.DRAWS - 1
+        env i's draws, which the kernel then uses), vehicle parameters, gusts."""
+        rng.random(out=self.draws[i])
+        self.drawn[i] = 1
         self._draw_episode(i, rng)
 
     def _draw_episode(self, i: int, rng: np.random.Generator) -> None:
@@ -395,37 +414,57 @@ class QuadBatch:
         # the drag of Eq. 21 on the air-relative velocity
         np.multiply(self.model[:, _DRAG], air, out=self.force)
 
-    def run(self, fresh: bool = False) -> int:
+    def run(self, fresh: bool = False, action: np.ndarray | None = None) -> int:
         """One kernel call: each env is stepped with its action in ``action``, starts the episode
         :meth:`start_episode` prepared, or is left alone (``todo``: ``kernel.TODO_*``); stepped
         envs and new episodes get their observation, reward terms, reward, terminated and
-        truncated flags, code and info row. Under ``autoreset`` an env whose episode ended is
-        marked to start the next one; returns how many of them need :meth:`draw_marked`.
+        truncated flags, code and info row. Returns the number of envs whose episode the step
+        ended (:meth:`ended` lists them); under ``autoreset`` each is marked to start the next
+        one (:meth:`start_ended`).
 
         A non-finite action leaves its env unchanged with code ``INVALID_ACTION`` (the callers
         check actions first). ``fresh``: write the observations, info rows, rewards and flags into
         arrays that no caller holds (:meth:`new_outputs`), which the caller may hand out without a
-        copy; the rows of envs left alone are then undefined.
+        copy; the rows of envs left alone are then undefined. ``action``: the kernel reads the
+        actions from there instead (:meth:`step_in_place`).
         """
         noisy = np.flatnonzero(self.todo != kn.TODO_SKIP) if self._noise else None
         if fresh:
             self.new_outputs()
-        if self.threads > 1 and may_run_parallel():
-            marked = kn.step_blocks_parallel(*self._parallel_args)
+        if not _jit.ENABLED:  # interpreted: numpy warns of the generators' uint64 wrap-around
+            with np.errstate(**pcg64.WRAP):
+                marked = self._call_kernel(action)
         else:
-            marked = self._serial(*self._args)
+            marked = self._call_kernel(action)
         if noisy is not None:
             for i in noisy:
                 self._add_noise(i)
         return marked
 
+    def _call_kernel(self, action: np.ndarray | None) -> int:
+        if action is None:
+            if self.threads > 1 and may_run_parallel():
+                marked = kn.step_blocks_parallel(*self._parallel_args)
+            else:
+                marked = self._serial(*self._args)
+        else:  # the same arguments with another action array
+            if self.threads > 1 and may_run_parallel():
+                head, tail = self._parallel_args[:3], self._parallel_args[4:]
+                marked = kn.step_blocks_parallel(*head, action, *tail)
+            else:
+                head, tail = self._args[:4], self._args[5:]
+                marked = self._serial(*head, action, *tail)
+        return marked
+
     def _bind_args(self) -> None:
         arrays = (self.fbuf, self.ibuf, self.action, self.fconf, self.iconf, self.goals,
-                  self.draws, self.obs, self.info_rows, self.out)  # fmt: skip
+                  self.draws, self.rng_rows, self.obs, self.info_rows, self.out)  # fmt: skip
         self._args = (0, self._blocks, *arrays, self.scratch[0])  # step_blocks
         # a batch of one steps with the kernel compiled at install, where it is built (quadenv._aot)
         aot = _aot.kernel() if self.num_envs == 1 else None
         self._serial = kn.step_blocks if aot is None else aot
+        self._serial_is_aot = aot is not None
+        self._no_action = self.action if aot is not None else self._action32  # run_starts
         self._parallel_args = (self.threads, *arrays, self.scratch)  # step_blocks_parallel
         self._obs0, self._info0 = self.obs[0], self.info_rows[0]  # the single env's rows
         del arrays
@@ -487,10 +526,12 @@ class QuadBatch:
         flags, n = self.out[kn.O_FLAGS].view(np.bool_), self.num_envs
         return flags[:n], flags[n : 2 * n]
 
-    def termination_codes(self, index: np.ndarray) -> np.ndarray:
-        """The termination codes (``TERMINATION_REASONS`` indices) of the envs ``index`` whose
-        episode the last kernel call terminated (read from its outputs)."""
-        return self.out[kn.O_CODE].take(index).astype(np.intp)
+    def ended(self, count: int) -> tuple[np.ndarray, np.ndarray]:
+        """The envs whose episode the last kernel call ended (terminated or truncated), first to
+        last, and their termination codes (``TERMINATION_REASONS`` indices, 0 where truncated):
+        int64 arrays (count,), views of its outputs (``count``: what :meth:`run` returned)."""
+        lists = self.out[kn.O_ENDED :].view(np.int64)
+        return lists[0, :count], lists[1, :count]
 
     def step(self, actions=None, fresh: bool = False) -> int:
         """Set the actions (N, 4), advance the wind, and :meth:`run` the kernel."""
@@ -500,28 +541,42 @@ class QuadBatch:
             self._update_wind()
         return self.run(fresh)
 
+    def run_starts(self) -> int:
+        """:meth:`run` where no env is stepped (only episode starts): the kernel then reads no
+        action, and is handed a float32 array, the action space's type, so that a vector env's
+        resets and steps share one compiled kernel (the other type compiles on first use)."""
+        return self.run(False, self._no_action)
+
+    def step_in_place(self, actions: np.ndarray) -> int:
+        """:meth:`step` into fresh outputs with the kernel reading ``actions`` where they are,
+        without a copy: a C-contiguous, writeable ``ACTION_DTYPES`` array (N, 4) of finite
+        actions (``kernel.actions_finite``)."""
+        if self._has_wind:
+            self._update_wind()
+        if self._serial_is_aot and actions.dtype != np.float64:  # compiled for float64 only
+            self.action[...] = actions
+            actions = self.action
+        return self.run(True, actions)
+
     def set_autoreset(self, enabled: bool, max_episode_steps: int | None) -> None:
         """Truncation after ``max_episode_steps`` (None: never), counted in the kernel, and
         whether the kernel marks an ended episode for its autoreset at the next call (a vector env
-        in NEXT_STEP mode)."""
+        in NEXT_STEP mode): to start from its generator's draws in the kernel
+        (:meth:`draw_in_kernel`, called first), or else from Python's (:meth:`start_ended`)."""
         self.iconf[kn.I_MAX_STEPS] = max_episode_steps or 0
         if not enabled:
             self.iconf[kn.I_AUTORESET] = kn.AUTORESET_NONE
-        elif self._batched_draws:
-            self.iconf[kn.I_AUTORESET] = kn.AUTORESET_DRAWS
+        elif self._kernel_draws:
+            self.iconf[kn.I_AUTORESET] = kn.AUTORESET_KERNEL
         else:
             self.iconf[kn.I_AUTORESET] = kn.AUTORESET_PYTHON
 
-    def draw_marked(self, marked: int) -> None:
-        """The draws of the ``marked`` envs (the count :meth:`run` returned) whose episode ended
-        at the last kernel call, each from its own generator: the next ``kernel.DRAWS`` starts of
-        an env that had none left (the kernel has marked it to start the first at the next call),
-        or else (``TODO_DRAW``) its next start, :meth:`start_episodes`."""
-        index = self.out[kn.O_DRAW, :marked].astype(np.intp)
-        if self.iconf[kn.I_AUTORESET] != kn.AUTORESET_DRAWS:
-            self.start_episodes(index)
-            return
-        self._refill_draws(index.tolist())
+    def start_ended(self, count: int) -> None:
+        """Where Python draws the autoresets' starts (``AUTORESET_PYTHON``), draw those of the
+        envs whose episode the last kernel call ended (``count``: what :meth:`run` returned),
+        each from its own generator; elsewhere the kernel draws them at the next call."""
+        if count and self.iconf[kn.I_AUTORESET] == kn.AUTORESET_PYTHON:
+            self.start_episodes(self.ended(count)[0])
 
     def vehicle_params(self, i: int) -> QuadParams:
         """The simulated vehicle of env i this episode (differs from ``params`` under domain

@@ -12,12 +12,14 @@ switching, reward terms; then for stepped envs and new episodes alike the observ
 row and the outputs).
 
 Episode starts happen in the kernel too: an env marked ``TODO_RESET`` starts an episode of the
-batch's fixed course from its next pre-drawn uniforms (its row of ``draws``, drawn by its own
-generator in Python), one marked ``TODO_BEGIN`` from a start state, flight volume and course that
-Python wrote (reset options, a course drawn per episode). The kernel also counts each episode's
-steps, truncates, and in a vector env's NEXT_STEP mode marks an ended episode for its start at the
-next call (I_AUTORESET). So an autoreset costs no Python per env while an env has pre-drawn starts
-left, and resets and steps share one compiled kernel.
+batch's fixed course from 12 uniforms, those its own generator drew in Python (its row of
+``draws``) or else those the kernel draws from the generator's state in its row of ``rngs``
+(:mod:`quadenv.pcg64`, the same numbers); one marked ``TODO_BEGIN`` from a start state, flight
+volume and course that Python wrote (reset options, a course drawn per episode). The kernel also
+counts each episode's steps, truncates, lists the envs whose episode ended, and in a vector env's
+NEXT_STEP mode marks an ended episode for its start at the next call (I_AUTORESET). So an
+autoreset costs no Python per env where the generators draw nothing but start states, and resets
+and steps share one compiled kernel.
 
 Both the single env and the vector env call :func:`step_blocks` (the single env is a batch of
 one); a vector env of ``quadenv._threads.PARALLEL_MIN_ENVS`` envs or more calls
@@ -32,6 +34,7 @@ import math
 
 import numpy as np
 
+from quadenv import pcg64
 from quadenv._jit import njit, prange
 from quadenv.actions import ROTOR_SPEEDS, THRUST_RATES
 from quadenv.dynamics import (
@@ -93,11 +96,9 @@ I_AUTORESET = 9  # what the kernel does with an env whose episode ended (AUTORES
 I_VEHICLES = 10  # 1: each env's vehicle is its own (B_MODEL); 0: every env's is F_TRUE
 I_SIZE = 11
 # I_AUTORESET: nothing (the single env; a vector env in SAME_STEP mode); mark it TODO_DRAW for
-# Python to draw its next start (NEXT_STEP); or, where its generator draws start states only,
-# mark it TODO_RESET, and where no pre-drawn start is left set its J_DRAW to 0 for Python to draw
-# its next DRAWS starts into its row of `draws` before the next call (NEXT_STEP). The envs left
-# to Python are listed in the outputs' O_DRAW row.
-AUTORESET_NONE, AUTORESET_PYTHON, AUTORESET_DRAWS = range(3)
+# Python to draw its next start (NEXT_STEP); or, where its generator draws start states only and
+# its state is in its row of `rngs`, mark it TODO_RESET: the next call draws the start (NEXT_STEP).
+AUTORESET_NONE, AUTORESET_PYTHON, AUTORESET_KERNEL = range(3)
 TASK_HOVER, TASK_CHECKPOINT = 0, 1
 
 # Per-env float row `fbuf` (N, FBUF_SIZE): everything an env carries from step to step.
@@ -111,17 +112,18 @@ B_FORCE = 23  # 3, external force on the vehicle [N, inertial] (wind)
 # where the vehicles differ (I_VEHICLES), else the batch's (F_TRUE)
 B_MODEL = B_FORCE + 3
 FBUF_SIZE = B_MODEL + MODEL_SIZE
-# Per-env row of `draws` (N, 12 * DRAWS): DRAWS sets of 12 uniforms, the starts of the next
-# episodes (kept apart from fbuf, which a step reads and writes: its rows stay short).
-DRAWS = 32
+# Per-env row of `draws` (N, 12): the 12 uniforms of the env's next start, drawn by Python (J_DRAWN).
+# Per-env row of `rngs` (N, quadenv.pcg64.ROW), uint64: the state of the env's generator where the
+# kernel draws its starts (J_RNG). Both kept apart from fbuf, which a step reads and writes.
 
 # Rows of a step's outputs `out` (OUT_SIZE, N): per env its reward; its termination code if the
 # step terminated its episode, else 0.0 (RUNNING); the flags, as bytes (the row's first N bytes
 # are the terminated flags, 1 or 0, the next N the truncated ones: bool arrays the vector env
-# hands out as views); and the indices of the envs whose next start Python draws (I_AUTORESET),
-# first to last, as many as the kernel returns (the rest of the row is undefined).
-O_REWARD, O_CODE, O_FLAGS, O_DRAW = range(4)
-OUT_SIZE = 4
+# hands out as views); and, as int64 (the rows' bytes), the indices of the envs whose episode the
+# step ended (terminated or truncated), first to last, and their termination codes (RUNNING where
+# truncated), as many as the kernel returns (the rest of the rows is undefined).
+O_REWARD, O_CODE, O_FLAGS, O_ENDED, O_ENDED_CODE = range(5)
+OUT_SIZE = 5
 
 # Per-env row of a step's info arrays `info` (N, INFO_SIZE), written by the step: what the info
 # dicts report.
@@ -135,14 +137,16 @@ J_GOAL = 0  # index of the current goal
 J_GOALS = 1  # number of goals
 J_CODE = 2  # termination code of the last step (TERMINATION_REASONS; INVALID_ACTION)
 J_TODO = 3  # what the next kernel call does with the env (TODO_*)
-J_DRAW = 4  # the next unused set of the env's draws (DRAWS: none left)
+J_DRAWN = 4  # 1: the env's row of `draws` holds its next start, unused (else 0)
 J_ELAPSED = 5  # steps of the episode so far
-IBUF_SIZE = 6
+J_RNG = 6  # 1: the state of the env's generator is its row of `rngs` (else Python's generator)
+IBUF_SIZE = 7
 INVALID_ACTION = -1  # a non-finite action: the env was left unchanged
-# J_TODO: leave the env alone (nothing written); step it; start an episode from its next draws
-# and the fixed course; start the episode Python wrote (state, flight volume, course). A started
-# episode is observed, and the next call steps it. TODO_DRAW: the episode ended and Python has to
-# draw the next start before the next call (written by the kernel under I_AUTORESET only).
+# J_TODO: leave the env alone (nothing written); step it; start an episode of the fixed course
+# from its draws (J_DRAWN) or else from its generator's state (J_RNG); start the episode Python
+# wrote (state, flight volume, course). A started episode is observed, and the next call steps it.
+# TODO_DRAW: the episode ended and Python has to draw the next start before the next call
+# (written by the kernel under I_AUTORESET only).
 TODO_SKIP, TODO_STEP, TODO_RESET, TODO_BEGIN, TODO_DRAW = range(5)
 
 
@@ -280,17 +284,17 @@ def _goal(goals, i, g):
 
 
 @njit(inline="always")
-def _start_episode(i, todo, fbuf, ibuf, fconf, iconf, goals, draws):
-    """Env i's new episode: from its next draws and the fixed course (TODO_RESET) or from the
-    state, flight volume and course already in its rows (TODO_BEGIN). The rotors spin at hover
-    speed; the finish phase observes the episode with the hover action as its last action and no
-    reward terms yet."""
+def _start_episode(i, todo, fbuf, ibuf, fconf, iconf, goals, draws, rngs):
+    """Env i's new episode: the fixed course from its draws, or else from 12 uniforms drawn from
+    its generator's state (TODO_RESET), or the state, flight volume and course already in its rows
+    (TODO_BEGIN). The rotors spin at hover speed; the finish phase observes the episode with the
+    hover action as its last action and no reward terms yet."""
     if todo == TODO_RESET:
-        u = 12 * ibuf[i, J_DRAW]
-        ibuf[i, J_DRAW] += 1
+        drawn = ibuf[i, J_DRAWN] != 0
+        ibuf[i, J_DRAWN] = 0
         for j in range(12):
-            half, u_j = fconf[F_HALF + j], draws[i, u + j]
-            fbuf[i, B_STATE + j] = fconf[F_CENTER + j] + half * (2.0 * u_j - 1.0)
+            u_j = draws[i, j] if drawn else pcg64.next_double(rngs, i)
+            fbuf[i, B_STATE + j] = fconf[F_CENTER + j] + fconf[F_HALF + j] * (2.0 * u_j - 1.0)
         for j in range(3):
             fbuf[i, B_LO + j] = fconf[F_LO + j]
             fbuf[i, B_HI + j] = fconf[F_HI + j]
@@ -352,15 +356,16 @@ def _attitudes(work, m):
 
 
 @njit(nogil=True)
-def _finish_block(work, m, total, fbuf, ibuf, fconf, iconf, goals, obs, info, out, flags, marked):
+def _finish_block(work, m, total, fbuf, ibuf, fconf, iconf, goals, obs, info, out, flags, ended,
+                  listed):  # fmt: skip
     """Phase 3. A stepped column whose new state is not finite gets its env's last state and
     rotor speeds back (so the observation is never NaN) and 0 in the finite row, else 1; R_IB of
     every column's state goes into the attitude rows (a vectorised loop). Then per stepped env:
     store the new state, termination, truncation, goal switching and reward terms, and mark an
     ended episode for its autoreset (I_AUTORESET); and per env of the block's columns, stepped or
     not: observation, info row and outputs (``out``; ``flags`` is its O_FLAGS row as bytes). The
-    envs whose next start Python draws go into the O_DRAW row from ``out[O_DRAW, marked]`` on;
-    returns ``marked`` plus their number."""
+    envs whose episode ended and their codes go into ``ended`` (the O_ENDED and O_ENDED_CODE rows
+    as int64) from column ``listed`` on; returns ``listed`` plus their number."""
     for c in range(m):  # branch-free, one vectorised pass: x * 0 is 0 for finite x, else NaN
         s = work_state(work, c)
         z = (s[0] * 0.0 + s[1] * 0.0 + s[2] * 0.0 + s[3] * 0.0 + s[4] * 0.0 + s[5] * 0.0
@@ -419,17 +424,14 @@ def _finish_block(work, m, total, fbuf, ibuf, fconf, iconf, goals, obs, info, ou
             ibuf[i, J_ELAPSED] = elapsed
             terminated = code != RUNNING
             truncated = not terminated and max_steps > 0 and elapsed >= max_steps
-            if autoreset != AUTORESET_NONE and (terminated or truncated):
-                draws_left = autoreset == AUTORESET_DRAWS and ibuf[i, J_DRAW] < DRAWS
-                if autoreset == AUTORESET_DRAWS:
+            if terminated or truncated:
+                ended[0, listed] = i
+                ended[1, listed] = code
+                listed += 1
+                if autoreset == AUTORESET_KERNEL:
                     ibuf[i, J_TODO] = TODO_RESET
-                    if not draws_left:  # Python fills its draws again before the next call
-                        ibuf[i, J_DRAW] = 0
-                else:
+                elif autoreset == AUTORESET_PYTHON:
                     ibuf[i, J_TODO] = TODO_DRAW
-                if not draws_left:
-                    out[O_DRAW, marked] = i
-                    marked += 1
         reward = 0.0
         for j in range(NUM_TERMS):
             info[i, INFO_TERMS + j] = terms[j]
@@ -444,7 +446,7 @@ def _finish_block(work, m, total, fbuf, ibuf, fconf, iconf, goals, obs, info, ou
             info[i, INFO_ROTOR + j] = w[j]
         _write_observation(obs, i, s, R, _goal(goals, i, g), _goal(goals, i, min(g + 1, count - 1)),
                            g / count, a, task, last_action)  # fmt: skip
-    return marked
+    return listed
 
 
 @njit(inline="always")
@@ -459,6 +461,17 @@ def _work_attitude(work, c):
             work[b + 5 * n], work[b + 6 * n], work[b + 7 * n], work[b + 8 * n])  # fmt: skip
 
 
+@njit(nogil=True)
+def actions_finite(action):
+    """Whether every entry of a C-contiguous float array is finite: one branch-free pass, which
+    vectorises (a vector env's check of its caller's actions, without numpy's temporaries)."""
+    flat = action.reshape(action.size)
+    ok = True
+    for k in range(flat.size):
+        ok &= math.isfinite(flat[k])
+    return ok
+
+
 @njit(inline="always")
 def num_blocks(n):
     """Blocks of BLOCK envs that cover n envs."""
@@ -466,7 +479,7 @@ def num_blocks(n):
 
 
 @njit(nogil=True)
-def _load_block(start, stop, fbuf, ibuf, action, fconf, iconf, goals, draws, work):
+def _load_block(start, stop, fbuf, ibuf, action, fconf, iconf, goals, draws, rngs, work):
     """Phase 1 of a block of envs start..stop-1. Each env to step: check and clip its
     action and fill a column of the work block (all but the rotor command). Each env to start
     an episode: write the episode. An env whose action is not finite gets the code
@@ -483,11 +496,12 @@ def _load_block(start, stop, fbuf, ibuf, action, fconf, iconf, goals, draws, wor
         if todo == TODO_SKIP:
             continue
         if todo != TODO_STEP:
-            _start_episode(i, todo, fbuf, ibuf, fconf, iconf, goals, draws)
+            _start_episode(i, todo, fbuf, ibuf, fconf, iconf, goals, draws, rngs)
             work[K_NEW * BLOCK + k] = i
             k += 1
             continue
-        a = (action[i, 0], action[i, 1], action[i, 2], action[i, 3])
+        # float32 or float64 actions, as float64 (a vector env passes its caller's array)
+        a = (float(action[i, 0]), float(action[i, 1]), float(action[i, 2]), float(action[i, 3]))
         if not (math.isfinite(a[0]) and math.isfinite(a[1]) and math.isfinite(a[2])
                 and math.isfinite(a[3])):  # fmt: skip
             ibuf[i, J_CODE] = INVALID_ACTION  # nothing else is written
@@ -532,12 +546,13 @@ def _commands(work, m, fconf, mode):
 
 
 @njit(nogil=True)
-def step_blocks(first, last, fbuf, ibuf, action, fconf, iconf, goals, draws, obs, info, out,
+def step_blocks(first, last, fbuf, ibuf, action, fconf, iconf, goals, draws, rngs, obs, info, out,
                 work):  # fmt: skip
     """One control period of the envs of blocks first..last-1 (BLOCK envs each; the last block
     of the batch may be shorter), each env as its ``J_TODO`` entry says: the one-thread kernel.
     ``work`` is the call's scratch, one work block (K_SIZE * BLOCK). Returns the number of envs
-    whose next start Python draws, whose indices it writes into ``out[O_DRAW, first * BLOCK:]``."""
+    whose episode ended, which it lists with their codes in the O_ENDED and O_ENDED_CODE rows
+    of ``out`` from column ``first * BLOCK`` on."""
     n, mode = fbuf.shape[0], iconf[I_MODE]
     substeps, method = iconf[I_SUBSTEPS], iconf[I_METHOD]
     drag, gyro, h = iconf[I_DRAG] != 0, iconf[I_GYRO] != 0, fconf[F_H]
@@ -548,39 +563,41 @@ def step_blocks(first, last, fbuf, ibuf, action, fconf, iconf, goals, draws, obs
         vehicle = fconf.reshape((1, fconf.shape[0]))
         for c in range(min(BLOCK, n)):
             fill_vehicle(work, c, vehicle, 0, F_TRUE, h)
-    marked = first * BLOCK  # where the next marked env's index goes in the O_DRAW row
+    listed = first * BLOCK  # where the next ended env goes in the O_ENDED rows
     flags = out[O_FLAGS].view(np.uint8)
+    ended = out[O_ENDED:].view(np.int64)
     for block in range(first, last):
         start = block * BLOCK
         m, total = _load_block(start, min(start + BLOCK, n), fbuf, ibuf, action, fconf, iconf,
-                               goals, draws, work)  # fmt: skip
+                               goals, draws, rngs, work)  # fmt: skip
         _commands(work, m, fconf, mode)
         for _ in range(outer):  # the physics of the whole block, several envs per instruction
             if rates:
                 _rate_commands(work, m, fconf)
             advance_work(work, m, h, inner, method, drag, gyro)
-        marked = _finish_block(work, m, total, fbuf, ibuf, fconf, iconf, goals, obs, info, out,
-                               flags, marked)  # fmt: skip
-    return marked - first * BLOCK
+        listed = _finish_block(work, m, total, fbuf, ibuf, fconf, iconf, goals, obs, info, out,
+                               flags, ended, listed)  # fmt: skip
+    return listed - first * BLOCK
 
 
 @njit(nogil=True, parallel=True)
-def step_blocks_parallel(parts, fbuf, ibuf, action, fconf, iconf, goals, draws, obs, info, out,
-                         work):  # fmt: skip
+def step_blocks_parallel(parts, fbuf, ibuf, action, fconf, iconf, goals, draws, rngs, obs, info,
+                         out, work):  # fmt: skip
     """:func:`step_blocks` over all blocks, cut into ``parts`` contiguous runs run by numba's
     threads, each with its own scratch work block (``work``: parts, K_SIZE * BLOCK); then the
-    indices of the envs whose next start Python draws are moved to the front of the O_DRAW row,
-    in order."""
+    envs whose episode ended are moved to the front of the O_ENDED rows, in order."""
     blocks = num_blocks(fbuf.shape[0])
     counts = np.empty(parts, dtype=np.int64)
     for part in prange(parts):
         counts[part] = step_blocks(part * blocks // parts, (part + 1) * blocks // parts, fbuf, ibuf,
-                                   action, fconf, iconf, goals, draws, obs, info, out,
+                                   action, fconf, iconf, goals, draws, rngs, obs, info, out,
                                    work[part])  # fmt: skip
-    marked = 0
+    ended = out[O_ENDED:].view(np.int64)
+    listed = 0
     for part in range(parts):
         first = part * blocks // parts * BLOCK
         for k in range(counts[part]):
-            out[O_DRAW, marked] = out[O_DRAW, first + k]
-            marked += 1
-    return marked
+            ended[0, listed] = ended[0, first + k]
+            ended[1, listed] = ended[1, first + k]
+            listed += 1
+    return listed

@@ -21,7 +21,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from quadenv.envs import kernel as kn
-from quadenv.envs.batch import CONFIG_KEYS, BatchConfig, QuadBatch, refcount
+from quadenv.envs.batch import ACTION_DTYPES, CONFIG_KEYS, BatchConfig, QuadBatch, refcount
 from quadenv.envs.single import CheckpointEnv, HoverEnv, check_action, make_task
 from quadenv.tasks.checkpoint import CheckpointTask
 from quadenv.tasks.hover import HoverTask
@@ -78,11 +78,15 @@ class QuadVectorEnv(BatchConfig, VectorEnv):
         self.single_observation_space = spaces.Box(-np.inf, np.inf, (b.obs_size,), np.float32)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
-        # the kernel counts the steps, truncates, and in NEXT_STEP mode marks ended episodes
+        # the kernel draws the starts where it can, counts the steps, truncates, and in NEXT_STEP
+        # mode marks ended episodes
+        b.draw_in_kernel()
         b.set_autoreset(self.autoreset_mode == AutoresetMode.NEXT_STEP, max_episode_steps)
         self._all = np.arange(self.num_envs)
+        self._action_shape = (self.num_envs, 4)
         self._all_true = np.ones(self.num_envs, dtype=np.bool_)
         self._all_true.flags.writeable = False
+        self._all_term_masks = dict.fromkeys(_TERM_MASKS, self._all_true)
         self._reasons: np.ndarray | None = None  # the last termination reasons handed out
 
     @property
@@ -139,27 +143,31 @@ class QuadVectorEnv(BatchConfig, VectorEnv):
             # the last returned arrays belong to the caller; the rows of the envs not reset
             # keep their last step's values (masked out)
             b.new_outputs(keep=True)
-            b.run()  # the kernel writes the new episodes, their observations and info rows
+            b.run_starts()  # the kernel writes the new episodes, their observations and info rows
         finally:
             b.todo[:] = pending
         return b.obs, self._infos(index, b.info_rows)
 
     def step(self, actions):
-        if not (
-            type(actions) is np.ndarray
-            and actions.dtype.kind == "f"
-            and actions.shape == (self.num_envs, 4)
-            and np.isfinite(actions).all()
-        ):
-            actions = check_action(actions, (self.num_envs, 4))  # raises what is wrong
         b = self._batch
         # One kernel call steps the envs and starts the episodes that ended at the last step
         # (NEXT_STEP: reward 0, not terminated), marked by the kernel itself; it counts the steps
-        # and truncates. The arrays it writes are returned without copies.
-        marked = b.step(actions, fresh=True)
+        # and truncates. It reads a float array of actions where it is, and the arrays it writes
+        # are returned without copies.
+        if (
+            type(actions) is np.ndarray
+            and actions.shape == self._action_shape
+            and actions.dtype in ACTION_DTYPES
+            and actions.flags.c_contiguous
+            and actions.flags.writeable
+            and kn.actions_finite(actions)
+        ):
+            count = b.step_in_place(actions)
+        else:  # raises what is wrong, or converts
+            count = b.step(check_action(actions, self._action_shape), fresh=True)
         reward, (terminated, truncated) = b.rewards, b.flags()
-        done = terminated | truncated if self.autoreset_mode == AutoresetMode.SAME_STEP else None
-        if done is not None and done.any():
+        if count and self.autoreset_mode == AutoresetMode.SAME_STEP:
+            done = terminated | truncated
             finished = np.flatnonzero(done)
             final_obs = np.full(self.num_envs, None, dtype=object)
             for i in finished:
@@ -170,7 +178,7 @@ class QuadVectorEnv(BatchConfig, VectorEnv):
             b.todo[:] = kn.TODO_SKIP
             try:
                 b.start_episodes(finished)
-                b.run()  # the new episodes, into copies of the step's obs and infos
+                b.run_starts()  # the new episodes, into copies of the step's obs and infos
             finally:
                 b.todo[:] = kn.TODO_STEP
             infos = self._infos(self._all, b.info_rows)
@@ -179,24 +187,31 @@ class QuadVectorEnv(BatchConfig, VectorEnv):
             infos["final_info"] = final_info
             infos["_final_info"] = done.copy()
         else:
-            infos = self._infos(self._all, b.info_rows, ended=terminated.copy())
-            if marked:  # their generators draw the next starts (after the infos: wind_force)
-                b.draw_marked(marked)
+            infos = self._infos(self._all, b.info_rows, terminated.copy(), b.ended(count))
+            b.start_ended(count)  # where Python draws the next starts (after the infos: wind_force)
         return b.obs, reward, terminated, truncated, infos
 
-    def _infos(self, index: np.ndarray, rows: np.ndarray, ended: np.ndarray | None = None) -> dict:
+    def _infos(
+        self,
+        index: np.ndarray,
+        rows: np.ndarray,
+        terminated: np.ndarray | None = None,
+        ended: tuple[np.ndarray, np.ndarray] | None = None,
+    ) -> dict:
         """Gymnasium's vector info: arrays over all envs with ``_key`` masks for ``index``; the
         physical entries are views of ``rows`` (info rows in the kernel's layout, owned by the
-        dict from here on). ``ended``: the envs of ``index`` whose episode terminated, if known."""
+        dict from here on). A step's infos come with its ``terminated`` flags (a copy, the
+        reasons' mask) and the envs whose episode it ended with their codes (``ended``)."""
         b, n = self._batch, self.num_envs
         if len(index) == n:
-            mask = self._all_true
+            mask, masks = self._all_true, self._all_term_masks
         else:
             mask = np.zeros(n, dtype=np.bool_)
             mask[index] = True
             mask.flags.writeable = False  # one mask serves every key
+            masks = dict.fromkeys(_TERM_MASKS, mask)
         terms = dict(zip(REWARD_TERMS, rows[:, kn.INFO_TERMS :].T))
-        terms.update(dict.fromkeys(_TERM_MASKS, mask))
+        terms.update(masks)
         infos = {
             "state": rows[:, kn.INFO_STATE : kn.INFO_STATE + 12],
             "_state": mask,
@@ -206,15 +221,12 @@ class QuadVectorEnv(BatchConfig, VectorEnv):
             "_reward_terms": mask,
         }
         if ended is None:  # a reset's infos, or a final info
-            ended = mask & (b.code != 0)
-            codes = b.code[ended].astype(np.intp)
-        else:  # a step's infos: the codes are in the step's outputs
-            codes = None
-        index = ended.nonzero()[0]
-        if index.size:
-            codes = b.termination_codes(index) if codes is None else codes
-            infos["termination_reason"] = self._termination_reasons(index, codes)
-            infos["_termination_reason"] = ended
+            terminated = mask & (b.code != 0)
+            listed = terminated.nonzero()[0]
+            ended = listed, b.code[listed]
+        if np.count_nonzero(ended[1]):  # some terminated (the truncated have code 0)
+            infos["termination_reason"] = self._termination_reasons(*ended)
+            infos["_termination_reason"] = terminated
         if b.is_checkpoint:
             infos["checkpoint_index"] = b.goal_index.copy()
             infos["_checkpoint_index"] = mask
@@ -226,10 +238,10 @@ class QuadVectorEnv(BatchConfig, VectorEnv):
         return infos
 
     def _termination_reasons(self, ended: np.ndarray, codes: np.ndarray) -> np.ndarray:
-        """The termination reasons of the envs ``ended`` (indices; their termination codes) in an
-        object array over all envs (None elsewhere): the last one handed out if no caller holds
-        it any more (building and freeing an object array of N entries costs more than the step's
-        other infos)."""
+        """The termination reasons of the envs ``ended`` (indices; their termination codes, None
+        where 0) in an object array over all envs (None elsewhere): the last one handed out if no
+        caller holds it any more (building and freeing an object array of N entries costs more
+        than the step's other infos)."""
         reasons = self._reasons
         if (
             reasons is not None
@@ -241,7 +253,7 @@ class QuadVectorEnv(BatchConfig, VectorEnv):
             reasons = self._reasons = np.empty(self.num_envs, dtype=object)  # None
             self._reasons_refs = refcount(reasons)  # with the same names bound as above
         reasons[ended] = _REASONS.take(codes)
-        self._reasons_at = ended
+        self._reasons_at = ended.copy()  # not a view of the batch's outputs
         return reasons
 
 
