@@ -40,13 +40,13 @@ from quadenv.actions import ROTOR_SPEEDS, THRUST_RATES
 from quadenv.dynamics import (
     BLOCK,
     W_CMD,
+    W_FORCE,
     W_ROTOR,
     W_SIZE,
     W_STATE,
+    W_TORQUE,
     advance_work,
-    fill_state,
     fill_vehicle,
-    load_state,
     row4,
     sincos_angles,
     store4,
@@ -164,8 +164,9 @@ def _nominal(fconf):
 @njit(inline="always")
 def _thrust(a0, nom):
     """Collective thrust of a normalised action a_0 (quadenv.actions)."""
-    t_min = 4.0 * nom[K] * nom[OMEGA_MIN] ** 2
-    t_max = 4.0 * nom[K] * nom[OMEGA_MAX] ** 2
+    # squares written as products: numba compiles ``x ** 2`` to a call it cannot vectorise
+    t_min = 4.0 * nom[K] * (nom[OMEGA_MIN] * nom[OMEGA_MIN])
+    t_max = 4.0 * nom[K] * (nom[OMEGA_MAX] * nom[OMEGA_MAX])
     return t_min + 0.5 * (a0 + 1.0) * (t_max - t_min)
 
 
@@ -415,7 +416,8 @@ def _finish_block(work, m, total, fbuf, ibuf, fconf, iconf, goals, obs, info, ou
                 g += 1
                 ibuf[i, J_GOAL] = g
                 goal = _goal(goals, i, g)
-                dist = math.sqrt((goal[0] - s[0]) ** 2 + (goal[1] - s[1]) ** 2 + (goal[2] - s[2]) ** 2)
+                ex, ey, ez = goal[0] - s[0], goal[1] - s[1], goal[2] - s[2]
+                dist = math.sqrt(ex * ex + ey * ey + ez * ez)
             fbuf[i, B_PREV_DIST] = dist
             ibuf[i, J_CODE] = code
             crashed = code == OUT_OF_BOUNDS or code == TILT or code == NON_FINITE
@@ -487,7 +489,6 @@ def _load_block(start, stop, fbuf, ibuf, action, fconf, iconf, goals, draws, rng
     0..m-1, the new episodes columns m..total-1 with their states; the K_ENV row maps columns
     to envs."""
     h = fconf[F_H]
-    zero3, zero4 = (0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 0.0)
     per_env = iconf[I_VEHICLES] != 0  # else step_blocks wrote the batch's vehicle once per call
     m = 0
     k = 0  # new episodes, kept in the K_NEW row until m is known
@@ -510,10 +511,14 @@ def _load_block(start, stop, fbuf, ibuf, action, fconf, iconf, goals, draws, rng
         a = (min(max(a[0], -1.0), 1.0), min(max(a[1], -1.0), 1.0), min(max(a[2], -1.0), 1.0),
              min(max(a[3], -1.0), 1.0))  # fmt: skip
         store4(work, K_ACTION, m, a)
-        w0 = (fbuf[i, B_ROTOR], fbuf[i, B_ROTOR + 1], fbuf[i, B_ROTOR + 2], fbuf[i, B_ROTOR + 3])
-        force = (fbuf[i, B_FORCE], fbuf[i, B_FORCE + 1], fbuf[i, B_FORCE + 2])
-        # the command is written by the mode's phase before the physics
-        fill_state(work, m, load_state(fbuf, i), w0, zero4, force, zero3)
+        # state, rotors and force; the command is written by the mode's phase before the physics,
+        # the torque rows (zero) by step_blocks
+        for j in range(12):
+            work[(W_STATE + j) * BLOCK + m] = fbuf[i, B_STATE + j]
+        for j in range(4):
+            work[(W_ROTOR + j) * BLOCK + m] = fbuf[i, B_ROTOR + j]
+        for j in range(3):
+            work[(W_FORCE + j) * BLOCK + m] = fbuf[i, B_FORCE + j]
         if per_env:
             fill_vehicle(work, m, fbuf, i, B_MODEL, h)
         work[K_ENV * BLOCK + m] = i
@@ -563,6 +568,9 @@ def step_blocks(first, last, fbuf, ibuf, action, fconf, iconf, goals, draws, rng
         vehicle = fconf.reshape((1, fconf.shape[0]))
         for c in range(min(BLOCK, n)):
             fill_vehicle(work, c, vehicle, 0, F_TRUE, h)
+    for j in range(3):  # no external torque (the torque rows are the physics' input)
+        for c in range(min(BLOCK, n)):
+            work[(W_TORQUE + j) * BLOCK + c] = 0.0
     listed = first * BLOCK  # where the next ended env goes in the O_ENDED rows
     flags = out[O_FLAGS].view(np.uint8)
     ended = out[O_ENDED:].view(np.int64)
