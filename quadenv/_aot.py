@@ -33,12 +33,12 @@ from collections.abc import Callable
 from pathlib import Path
 
 MODULE = "quadenv._step_aot"
-# step_blocks(first, last, fbuf, ibuf, action, fconf, iconf, goals, draws, rngs, obs, info, out,
-# work): the argument types QuadBatch binds (tests/test_aot.py checks them against a batch)
+# step_blocks(first, last, fbuf, ibuf, action, fconf, iconf, goals, draws, obs, info, out, work):
+# the argument types QuadBatch binds (tests/test_aot.py checks them against a batch)
 SIGNATURE = (
     "int64(int64, int64, float64[:, ::1], int64[:, ::1], float64[:, ::1], float64[::1],"
-    " int64[::1], float64[:, :, ::1], float64[:, ::1], uint64[:, ::1], float32[:, ::1],"
-    " float64[:, ::1], float64[:, ::1], float64[::1])"
+    " int64[::1], float64[:, :, ::1], uint64[:, ::1], float32[:, ::1], float64[:, ::1],"
+    " float64[:, ::1], float64[::1])"
 )
 
 _PACKAGE = Path(__file__).resolve().parent
@@ -99,11 +99,11 @@ def build(path: str) -> None:
 
     digest = source_digest()
 
-    def step_blocks(first, last, fbuf, ibuf, action, fconf, iconf, goals, draws, rngs, obs, info,
-                    out, work):  # fmt: skip
+    def step_blocks(first, last, fbuf, ibuf, action, fconf, iconf, goals, draws, obs, info, out,
+                    work):  # fmt: skip
         # the JIT dispatcher's own options (error model, no fast-math) compile the kernel
-        return jit_step_blocks(first, last, fbuf, ibuf, action, fconf, iconf, goals, draws, rngs,
-                               obs, info, out, work)  # fmt: skip
+        return jit_step_blocks(first, last, fbuf, ibuf, action, fconf, iconf, goals, draws, obs,
+                               info, out, work)  # fmt: skip
 
     def digest_of_sources():
         return digest

@@ -2,11 +2,11 @@
 
 A vector env's kernel draws each new episode's start from the env's own generator
 (:mod:`quadenv.envs.batch`), so that an autoreset costs no Python. The generator's 128-bit state and
-increment are held as four ``uint64`` in a row of an array (``STATE_HI``, ``STATE_LO``, ``INC_HI``,
-``INC_LO``), and :func:`next_double` gives exactly the numbers that
-``numpy.random.Generator.random`` gives from that state, in the same order: PCG XSL-RR 128/64
-(O'Neill 2014) as numpy implements it. The state first advances by the 128-bit linear
-congruential step ``state = state * MULTIPLIER + inc`` (mod 2^128); the output is then the
+increment are held as four ``uint64``, the first ``ROW`` columns of a row of an array
+(``STATE_HI``, ``STATE_LO``, ``INC_HI``, ``INC_LO``), and :func:`next_double` gives exactly the
+numbers that ``numpy.random.Generator.random`` gives from that state, in the same order: PCG
+XSL-RR 128/64 (O'Neill 2014) as numpy implements it. The state first advances by the 128-bit
+linear congruential step ``state = state * MULTIPLIER + inc`` (mod 2^128); the output is then the
 64-bit XOR of its halves rotated right by its top 6 bits, and a double takes its top 53 bits.
 :func:`load` and :func:`store` move a state between a generator and a row.
 
@@ -30,7 +30,8 @@ _MASK64 = (1 << 64) - 1
 _LOW32 = _U(0xFFFFFFFF)
 _S32, _S58, _S11, _S64, _S63 = _U(32), _U(58), _U(11), _U(64), _U(63)
 _ZERO, _ONE = _U(0), _U(1)
-_TO_UNIT = 1.0 / 9007199254740992.0  # 2^-53
+DOUBLES = 9007199254740992.0  # 2^53: a double of [0, 1) is k / DOUBLES for an integer k
+UNIT = 1.0 / DOUBLES
 
 WRAP = {"over": "ignore"}  # numpy.errstate of interpreted callers: uint64 arithmetic wraps
 
@@ -60,7 +61,7 @@ def next_double(rows, i):
     rows[i, STATE_HI], rows[i, STATE_LO] = high, low
     x, rot = high ^ low, high >> _S58
     out = (x >> rot) | (x << ((_S64 - rot) & _S63))
-    return float(out >> _S11) * _TO_UNIT
+    return float(out >> _S11) * UNIT
 
 
 def _pcg64_state(generator: np.random.Generator) -> dict:
@@ -73,15 +74,16 @@ def _pcg64_state(generator: np.random.Generator) -> dict:
 
 
 def load(generator: np.random.Generator, rows: np.ndarray, i: int) -> None:
-    """Generator ``generator``'s state into ``rows[i]`` (a PCG64 generator, else ``ValueError``)."""
+    """Generator ``generator``'s state into row i of ``rows`` (a PCG64 generator, else
+    ``ValueError``)."""
     state = _pcg64_state(generator)["state"]
     s, inc = state["state"], state["inc"]
-    rows[i] = (s >> 64, s & _MASK64, inc >> 64, inc & _MASK64)
+    rows[i, :ROW] = (s >> 64, s & _MASK64, inc >> 64, inc & _MASK64)
 
 
 def store(rows: np.ndarray, i: int, generator: np.random.Generator) -> None:
-    """The state in ``rows[i]`` into ``generator`` (which then goes on from where the row is)."""
+    """The state in row i of ``rows`` into ``generator`` (which then goes on from there)."""
     state = _pcg64_state(generator)
-    hi, lo, inc_hi, inc_lo = (int(v) for v in rows[i])
+    hi, lo, inc_hi, inc_lo = (int(v) for v in rows[i, :ROW])
     state["state"] = {"state": hi << 64 | lo, "inc": inc_hi << 64 | inc_lo}
     generator.bit_generator.state = state

@@ -389,7 +389,7 @@ def test_parallel_autoresets_equal_the_serial_kernel():
             ended = [env.unwrapped._batch.ended(n) for env in envs]
             np.testing.assert_array_equal(ended[0][0], np.arange(n))
             np.testing.assert_array_equal(ended[1][0], np.arange(n))
-    rows = [env.unwrapped._batch.rng_rows for env in envs]
+    rows = [env.unwrapped._batch.draws for env in envs]  # the generators' states
     np.testing.assert_array_equal(rows[0], rows[1])
 
 

@@ -9,7 +9,7 @@ Episode starts draw from each env's own generator in a fixed order: course (a ra
 start state, vehicle parameters, gusts. Where the generator draws nothing but start states (a
 fixed course, no domain randomisation, gusts or observation noise), a vector env's kernel draws
 them itself (:meth:`QuadBatch.draw_in_kernel`): the generator's state moves into the env's row of
-``rng_rows`` and the kernel steps it (:mod:`quadenv.pcg64`), giving the same numbers in the same
+``draws`` and the kernel steps it (:mod:`quadenv.pcg64`), giving the same numbers in the same
 order, so that an autoreset costs no Python call per env. The state moves back to the generator
 before Python draws from it again (reset options).
 """
@@ -58,6 +58,20 @@ def refcount(array: np.ndarray) -> int | None:
     ``base``, buffer export and DLPack capsule counts), so writing it again cannot change what a
     caller sees. Both counts must be taken the same way (the same names bound)."""
     return sys.getrefcount(array) if _EXACT_REFCOUNTS else None
+
+
+def _kernel(function):
+    """A kernel as the batch calls it: as it is where compiled; interpreted, under the
+    ``numpy.errstate`` in which the generators' uint64 arithmetic wraps without a warning
+    (quadenv.pcg64)."""
+    if _jit.ENABLED:
+        return function
+
+    def interpreted(*args):
+        with np.errstate(**pcg64.WRAP):
+            return function(*args)
+
+    return interpreted
 
 
 def _refcount_in_dict() -> int | None:
@@ -229,8 +243,8 @@ class QuadBatch:
         self._bind_views()
         self.model[:] = true.as_array()
         self.todo[:] = kn.TODO_STEP
-        self.draws = np.zeros((n, 12))  # the uniforms of each env's next start (drawn)
-        self.rng_rows = np.zeros((n, pcg64.ROW), dtype=np.uint64)  # generator states (in_kernel)
+        # each env's generator state (in_kernel) and its next start's uniforms (drawn)
+        self.draws = np.zeros((n, kn.DRAW_SIZE), dtype=np.uint64)
         self.action = np.zeros((n, 4))  # the next step's actions
         self._action32 = np.zeros((n, 4), dtype=np.float32)  # no actions (run_starts)
         self._action0 = self.action[0]
@@ -277,7 +291,8 @@ class QuadBatch:
         state = {k: v for k, v in self.__dict__.items() if k not in self._VIEWS}
         # the generators go as they are: where one's state is in the kernel's rows, the rows and
         # in_kernel go with it
-        del state["_args"], state["_parallel_args"], state["_serial"]
+        for name in ("_args", "_parallel_args", "_serial", "_parallel"):
+            del state[name]
         state["_spares"] = {}
         return state
 
@@ -317,7 +332,7 @@ class QuadBatch:
         if not options and self._fixed_goals is not None:  # the common case, on the hot path
             if self._kernel_draws:
                 if not self.in_kernel[i]:
-                    pcg64.load(rng, self.rng_rows, i)
+                    pcg64.load(rng, self.draws, i)
                     self.in_kernel[i] = 1
                 self._draw_episode(i, rng)  # draws nothing here: a constant wind's force
             elif not self.drawn[i]:
@@ -355,7 +370,7 @@ class QuadBatch:
         self._draw_episode(i, rng)
         self.todo[i] = kn.TODO_BEGIN
         if self._kernel_draws:  # the next starts are the kernel's again
-            pcg64.load(rng, self.rng_rows, i)
+            pcg64.load(rng, self.draws, i)
             self.in_kernel[i] = 1
 
     def generator(self, i: int) -> np.random.Generator | None:
@@ -363,7 +378,7 @@ class QuadBatch:
         state goes back to it, and Python draws from here on)."""
         rng = self.rngs[i]
         if self.in_kernel[i]:
-            pcg64.store(self.rng_rows, i, rng)
+            pcg64.store(self.draws, i, rng)
             self.in_kernel[i] = 0
         return rng
 
@@ -385,7 +400,8 @@ class QuadBatch:
     def _draw_start(self, i: int, rng: np.random.Generator) -> None:
         """The draws of an episode start on the fixed course: the start state's uniforms (into
         env i's draws, which the kernel then uses), vehicle parameters, gusts."""
-        rng.random(out=self.draws[i])
+        # as the integers k of the values k * 2^-53, which PCG64's doubles are (exact)
+        self.draws[i, kn.D_UNIFORMS :] = rng.random(12) * pcg64.DOUBLES
         self.drawn[i] = 1
         self._draw_episode(i, rng)
 
@@ -431,38 +447,31 @@ class QuadBatch:
         noisy = np.flatnonzero(self.todo != kn.TODO_SKIP) if self._noise else None
         if fresh:
             self.new_outputs()
-        if not _jit.ENABLED:  # interpreted: numpy warns of the generators' uint64 wrap-around
-            with np.errstate(**pcg64.WRAP):
-                marked = self._call_kernel(action)
-        else:
-            marked = self._call_kernel(action)
-        if noisy is not None:
-            for i in noisy:
-                self._add_noise(i)
-        return marked
-
-    def _call_kernel(self, action: np.ndarray | None) -> int:
         if action is None:
             if self.threads > 1 and may_run_parallel():
-                marked = kn.step_blocks_parallel(*self._parallel_args)
+                marked = self._parallel(*self._parallel_args)
             else:
                 marked = self._serial(*self._args)
         else:  # the same arguments with another action array
             if self.threads > 1 and may_run_parallel():
                 head, tail = self._parallel_args[:3], self._parallel_args[4:]
-                marked = kn.step_blocks_parallel(*head, action, *tail)
+                marked = self._parallel(*head, action, *tail)
             else:
                 head, tail = self._args[:4], self._args[5:]
                 marked = self._serial(*head, action, *tail)
+        if noisy is not None:
+            for i in noisy:
+                self._add_noise(i)
         return marked
 
     def _bind_args(self) -> None:
         arrays = (self.fbuf, self.ibuf, self.action, self.fconf, self.iconf, self.goals,
-                  self.draws, self.rng_rows, self.obs, self.info_rows, self.out)  # fmt: skip
+                  self.draws, self.obs, self.info_rows, self.out)  # fmt: skip
         self._args = (0, self._blocks, *arrays, self.scratch[0])  # step_blocks
         # a batch of one steps with the kernel compiled at install, where it is built (quadenv._aot)
         aot = _aot.kernel() if self.num_envs == 1 else None
-        self._serial = kn.step_blocks if aot is None else aot
+        self._serial = _kernel(kn.step_blocks if aot is None else aot)
+        self._parallel = _kernel(kn.step_blocks_parallel)
         self._serial_is_aot = aot is not None
         self._no_action = self.action if aot is not None else self._action32  # run_starts
         self._parallel_args = (self.threads, *arrays, self.scratch)  # step_blocks_parallel
@@ -529,9 +538,9 @@ class QuadBatch:
     def ended(self, count: int) -> tuple[np.ndarray, np.ndarray]:
         """The envs whose episode the last kernel call ended (terminated or truncated), first to
         last, and their termination codes (``TERMINATION_REASONS`` indices, 0 where truncated):
-        int64 arrays (count,), views of its outputs (``count``: what :meth:`run` returned)."""
-        lists = self.out[kn.O_ENDED :].view(np.int64)
-        return lists[0, :count], lists[1, :count]
+        integer arrays (count,) (``count``: what :meth:`run` returned)."""
+        lists = self.out[kn.O_ENDED : kn.O_ENDED_CODE + 1, :count].astype(np.intp)
+        return lists[0], lists[1]
 
     def step(self, actions=None, fresh: bool = False) -> int:
         """Set the actions (N, 4), advance the wind, and :meth:`run` the kernel."""

@@ -12,9 +12,9 @@ switching, reward terms; then for stepped envs and new episodes alike the observ
 row and the outputs).
 
 Episode starts happen in the kernel too: an env marked ``TODO_RESET`` starts an episode of the
-batch's fixed course from 12 uniforms, those its own generator drew in Python (its row of
-``draws``) or else those the kernel draws from the generator's state in its row of ``rngs``
-(:mod:`quadenv.pcg64`, the same numbers); one marked ``TODO_BEGIN`` from a start state, flight
+batch's fixed course from 12 uniforms, those its own generator drew in Python or else those the
+kernel draws from the generator's state (both in its row of ``draws``; :mod:`quadenv.pcg64`, the
+same numbers); one marked ``TODO_BEGIN`` from a start state, flight
 volume and course that Python wrote (reset options, a course drawn per episode). The kernel also
 counts each episode's steps, truncates, lists the envs whose episode ended, and in a vector env's
 NEXT_STEP mode marks an ended episode for its start at the next call (I_AUTORESET). So an
@@ -112,16 +112,19 @@ B_FORCE = 23  # 3, external force on the vehicle [N, inertial] (wind)
 # where the vehicles differ (I_VEHICLES), else the batch's (F_TRUE)
 B_MODEL = B_FORCE + 3
 FBUF_SIZE = B_MODEL + MODEL_SIZE
-# Per-env row of `draws` (N, 12): the 12 uniforms of the env's next start, drawn by Python (J_DRAWN).
-# Per-env row of `rngs` (N, quadenv.pcg64.ROW), uint64: the state of the env's generator where the
-# kernel draws its starts (J_RNG). Both kept apart from fbuf, which a step reads and writes.
+# Per-env row of `draws` (N, DRAW_SIZE), uint64, kept apart from fbuf (which a step reads and
+# writes): the state of the env's generator where the kernel draws its starts (J_RNG; the layout
+# of quadenv.pcg64), then the 12 uniforms of its next start where Python drew them (J_DRAWN), each
+# as the integer k of its value k * 2^-53 (what a PCG64 double is made of: exact both ways).
+D_UNIFORMS = pcg64.ROW
+DRAW_SIZE = D_UNIFORMS + 12
 
 # Rows of a step's outputs `out` (OUT_SIZE, N): per env its reward; its termination code if the
 # step terminated its episode, else 0.0 (RUNNING); the flags, as bytes (the row's first N bytes
 # are the terminated flags, 1 or 0, the next N the truncated ones: bool arrays the vector env
-# hands out as views); and, as int64 (the rows' bytes), the indices of the envs whose episode the
-# step ended (terminated or truncated), first to last, and their termination codes (RUNNING where
-# truncated), as many as the kernel returns (the rest of the rows is undefined).
+# hands out as views); the indices of the envs whose episode the step ended (terminated or
+# truncated), first to last, and their termination codes (RUNNING where truncated), as many as
+# the kernel returns (the rest of these two rows is undefined).
 O_REWARD, O_CODE, O_FLAGS, O_ENDED, O_ENDED_CODE = range(5)
 OUT_SIZE = 5
 
@@ -285,7 +288,7 @@ def _goal(goals, i, g):
 
 
 @njit(inline="always")
-def _start_episode(i, todo, fbuf, ibuf, fconf, iconf, goals, draws, rngs):
+def _start_episode(i, todo, fbuf, ibuf, fconf, iconf, goals, draws):
     """Env i's new episode: the fixed course from its draws, or else from 12 uniforms drawn from
     its generator's state (TODO_RESET), or the state, flight volume and course already in its rows
     (TODO_BEGIN). The rotors spin at hover speed; the finish phase observes the episode with the
@@ -294,7 +297,10 @@ def _start_episode(i, todo, fbuf, ibuf, fconf, iconf, goals, draws, rngs):
         drawn = ibuf[i, J_DRAWN] != 0
         ibuf[i, J_DRAWN] = 0
         for j in range(12):
-            u_j = draws[i, j] if drawn else pcg64.next_double(rngs, i)
+            if drawn:
+                u_j = float(draws[i, D_UNIFORMS + j]) * pcg64.UNIT
+            else:
+                u_j = pcg64.next_double(draws, i)
             fbuf[i, B_STATE + j] = fconf[F_CENTER + j] + fconf[F_HALF + j] * (2.0 * u_j - 1.0)
         for j in range(3):
             fbuf[i, B_LO + j] = fconf[F_LO + j]
@@ -357,7 +363,7 @@ def _attitudes(work, m):
 
 
 @njit(nogil=True)
-def _finish_block(work, m, total, fbuf, ibuf, fconf, iconf, goals, obs, info, out, flags, ended,
+def _finish_block(work, m, total, fbuf, ibuf, fconf, iconf, goals, obs, info, out, flags,
                   listed):  # fmt: skip
     """Phase 3. A stepped column whose new state is not finite gets its env's last state and
     rotor speeds back (so the observation is never NaN) and 0 in the finite row, else 1; R_IB of
@@ -365,8 +371,8 @@ def _finish_block(work, m, total, fbuf, ibuf, fconf, iconf, goals, obs, info, ou
     store the new state, termination, truncation, goal switching and reward terms, and mark an
     ended episode for its autoreset (I_AUTORESET); and per env of the block's columns, stepped or
     not: observation, info row and outputs (``out``; ``flags`` is its O_FLAGS row as bytes). The
-    envs whose episode ended and their codes go into ``ended`` (the O_ENDED and O_ENDED_CODE rows
-    as int64) from column ``listed`` on; returns ``listed`` plus their number."""
+    envs whose episode ended and their codes go into the O_ENDED rows from column ``listed`` on;
+    returns ``listed`` plus their number."""
     for c in range(m):  # branch-free, one vectorised pass: x * 0 is 0 for finite x, else NaN
         s = work_state(work, c)
         z = (s[0] * 0.0 + s[1] * 0.0 + s[2] * 0.0 + s[3] * 0.0 + s[4] * 0.0 + s[5] * 0.0
@@ -427,8 +433,8 @@ def _finish_block(work, m, total, fbuf, ibuf, fconf, iconf, goals, obs, info, ou
             terminated = code != RUNNING
             truncated = not terminated and max_steps > 0 and elapsed >= max_steps
             if terminated or truncated:
-                ended[0, listed] = i
-                ended[1, listed] = code
+                out[O_ENDED, listed] = i
+                out[O_ENDED_CODE, listed] = code
                 listed += 1
                 if autoreset == AUTORESET_KERNEL:
                     ibuf[i, J_TODO] = TODO_RESET
@@ -481,7 +487,7 @@ def num_blocks(n):
 
 
 @njit(nogil=True)
-def _load_block(start, stop, fbuf, ibuf, action, fconf, iconf, goals, draws, rngs, work):
+def _load_block(start, stop, fbuf, ibuf, action, fconf, iconf, goals, draws, work):
     """Phase 1 of a block of envs start..stop-1. Each env to step: check and clip its
     action and fill a column of the work block (all but the rotor command). Each env to start
     an episode: write the episode. An env whose action is not finite gets the code
@@ -497,7 +503,7 @@ def _load_block(start, stop, fbuf, ibuf, action, fconf, iconf, goals, draws, rng
         if todo == TODO_SKIP:
             continue
         if todo != TODO_STEP:
-            _start_episode(i, todo, fbuf, ibuf, fconf, iconf, goals, draws, rngs)
+            _start_episode(i, todo, fbuf, ibuf, fconf, iconf, goals, draws)
             work[K_NEW * BLOCK + k] = i
             k += 1
             continue
@@ -551,13 +557,13 @@ def _commands(work, m, fconf, mode):
 
 
 @njit(nogil=True)
-def step_blocks(first, last, fbuf, ibuf, action, fconf, iconf, goals, draws, rngs, obs, info, out,
+def step_blocks(first, last, fbuf, ibuf, action, fconf, iconf, goals, draws, obs, info, out,
                 work):  # fmt: skip
     """One control period of the envs of blocks first..last-1 (BLOCK envs each; the last block
     of the batch may be shorter), each env as its ``J_TODO`` entry says: the one-thread kernel.
     ``work`` is the call's scratch, one work block (K_SIZE * BLOCK). Returns the number of envs
-    whose episode ended, which it lists with their codes in the O_ENDED and O_ENDED_CODE rows
-    of ``out`` from column ``first * BLOCK`` on."""
+    whose episode ended, which it lists with their codes in the O_ENDED rows of ``out`` from
+    column ``first * BLOCK`` on."""
     n, mode = fbuf.shape[0], iconf[I_MODE]
     substeps, method = iconf[I_SUBSTEPS], iconf[I_METHOD]
     drag, gyro, h = iconf[I_DRAG] != 0, iconf[I_GYRO] != 0, fconf[F_H]
@@ -573,24 +579,23 @@ def step_blocks(first, last, fbuf, ibuf, action, fconf, iconf, goals, draws, rng
             work[(W_TORQUE + j) * BLOCK + c] = 0.0
     listed = first * BLOCK  # where the next ended env goes in the O_ENDED rows
     flags = out[O_FLAGS].view(np.uint8)
-    ended = out[O_ENDED:].view(np.int64)
     for block in range(first, last):
         start = block * BLOCK
         m, total = _load_block(start, min(start + BLOCK, n), fbuf, ibuf, action, fconf, iconf,
-                               goals, draws, rngs, work)  # fmt: skip
+                               goals, draws, work)  # fmt: skip
         _commands(work, m, fconf, mode)
         for _ in range(outer):  # the physics of the whole block, several envs per instruction
             if rates:
                 _rate_commands(work, m, fconf)
             advance_work(work, m, h, inner, method, drag, gyro)
         listed = _finish_block(work, m, total, fbuf, ibuf, fconf, iconf, goals, obs, info, out,
-                               flags, ended, listed)  # fmt: skip
+                               flags, listed)  # fmt: skip
     return listed - first * BLOCK
 
 
 @njit(nogil=True, parallel=True)
-def step_blocks_parallel(parts, fbuf, ibuf, action, fconf, iconf, goals, draws, rngs, obs, info,
-                         out, work):  # fmt: skip
+def step_blocks_parallel(parts, fbuf, ibuf, action, fconf, iconf, goals, draws, obs, info, out,
+                         work):  # fmt: skip
     """:func:`step_blocks` over all blocks, cut into ``parts`` contiguous runs run by numba's
     threads, each with its own scratch work block (``work``: parts, K_SIZE * BLOCK); then the
     envs whose episode ended are moved to the front of the O_ENDED rows, in order."""
@@ -598,14 +603,13 @@ def step_blocks_parallel(parts, fbuf, ibuf, action, fconf, iconf, goals, draws, 
     counts = np.empty(parts, dtype=np.int64)
     for part in prange(parts):
         counts[part] = step_blocks(part * blocks // parts, (part + 1) * blocks // parts, fbuf, ibuf,
-                                   action, fconf, iconf, goals, draws, rngs, obs, info, out,
+                                   action, fconf, iconf, goals, draws, obs, info, out,
                                    work[part])  # fmt: skip
-    ended = out[O_ENDED:].view(np.int64)
     listed = 0
     for part in range(parts):
         first = part * blocks // parts * BLOCK
         for k in range(counts[part]):
-            ended[0, listed] = ended[0, first + k]
-            ended[1, listed] = ended[1, first + k]
+            out[O_ENDED, listed] = out[O_ENDED, first + k]
+            out[O_ENDED_CODE, listed] = out[O_ENDED_CODE, first + k]
             listed += 1
     return listed
