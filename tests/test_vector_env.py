@@ -448,3 +448,23 @@ def test_a_constant_wind_is_reported_from_the_first_reset():
     np.testing.assert_allclose(info["wind_force"], expected, rtol=1e-15)
     *_, vinfo = venv.step(np.zeros((2, 4), dtype=np.float32))
     np.testing.assert_allclose(vinfo["wind_force"], [expected, expected], rtol=1e-15)
+
+
+def test_parallel_terminations_are_reported_as_the_serial_kernel_reports_them():
+    # crashes in both halves of the batch: the threaded kernel's list of ended envs and their
+    # codes, gathered from the threads, gives the reasons the serial one gives
+    n = 300
+    envs = [gym.make_vec("quadenv/Hover-v0", num_envs=n, num_threads=t) for t in (2, 1)]
+    for env in envs:
+        env.reset(seed=8)
+    rng = np.random.default_rng(4)
+    crashes = np.zeros(2, dtype=int)  # in each half of the batch
+    for _ in range(60):
+        act = rng.uniform(-1.0, 1.0, (n, 4)).astype(np.float32)
+        (_, _, term_a, _, info_a), (_, _, term_b, _, info_b) = (env.step(act) for env in envs)
+        np.testing.assert_array_equal(term_a, term_b)
+        if term_a.any():
+            np.testing.assert_array_equal(info_a["termination_reason"], info_b["termination_reason"])
+            assert (info_a["termination_reason"][term_a] != None).all()  # noqa: E711
+            crashes += [term_a[: n // 2].sum(), term_a[n // 2 :].sum()]
+    assert (crashes > 0).all()
