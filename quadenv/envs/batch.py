@@ -284,7 +284,7 @@ class QuadBatch:
         self.code = self.ibuf[:, kn.J_CODE]
         self.todo = self.ibuf[:, kn.J_TODO]  # what the next kernel call does (kernel.TODO_*)
         self.drawn = self.ibuf[:, kn.J_DRAWN]  # 1: the env's draws hold its next start
-        self.in_kernel = self.ibuf[:, kn.J_RNG]  # 1: its generator's state is its rng row
+        self.in_kernel = self.ibuf[:, kn.J_RNG]  # 1: its generator's state is in its draws row
 
     def __getstate__(self) -> dict:
         # pickle would turn the views into copies; they are rebuilt on load

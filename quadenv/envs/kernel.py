@@ -97,7 +97,7 @@ I_VEHICLES = 10  # 1: each env's vehicle is its own (B_MODEL); 0: every env's is
 I_SIZE = 11
 # I_AUTORESET: nothing (the single env; a vector env in SAME_STEP mode); mark it TODO_DRAW for
 # Python to draw its next start (NEXT_STEP); or, where its generator draws start states only and
-# its state is in its row of `rngs`, mark it TODO_RESET: the next call draws the start (NEXT_STEP).
+# its state is in its row of `draws`, mark it TODO_RESET: the next call draws the start (NEXT_STEP).
 AUTORESET_NONE, AUTORESET_PYTHON, AUTORESET_KERNEL = range(3)
 TASK_HOVER, TASK_CHECKPOINT = 0, 1
 
@@ -142,7 +142,7 @@ J_CODE = 2  # termination code of the last step (TERMINATION_REASONS; INVALID_AC
 J_TODO = 3  # what the next kernel call does with the env (TODO_*)
 J_DRAWN = 4  # 1: the env's row of `draws` holds its next start, unused (else 0)
 J_ELAPSED = 5  # steps of the episode so far
-J_RNG = 6  # 1: the state of the env's generator is its row of `rngs` (else Python's generator)
+J_RNG = 6  # 1: the state of the env's generator is in its row of `draws` (else Python's generator)
 IBUF_SIZE = 7
 INVALID_ACTION = -1  # a non-finite action: the env was left unchanged
 # J_TODO: leave the env alone (nothing written); step it; start an episode of the fixed course
