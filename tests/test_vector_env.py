@@ -289,6 +289,15 @@ def test_bad_vector_actions_raise_and_change_nothing(num_envs, dtype, bad):
     np.testing.assert_array_equal(venv.step(actions)[0], twin.step(actions)[0])
 
 
+def unaligned(a: np.ndarray) -> np.ndarray:
+    """A writeable C-contiguous copy of ``a`` at an address that is not a multiple of its item size."""
+    raw = np.zeros(a.nbytes + 1, dtype=np.uint8)
+    out = raw[1:].view(a.dtype).reshape(a.shape)
+    out[...] = a
+    assert not out.flags.aligned and out.flags.c_contiguous and out.flags.writeable
+    return out
+
+
 @pytest.mark.parametrize("num_envs", [1, 2, 300])
 def test_actions_of_any_layout_and_float_type_step_alike(num_envs):
     # float32 C arrays and float64 ones are read in place, the others converted: the same numbers
@@ -300,6 +309,7 @@ def test_actions_of_any_layout_and_float_type_step_alike(num_envs):
         "fortran": lambda a: np.asfortranarray(a),
         "strided": lambda a: np.repeat(a, 2, axis=1)[:, ::2],
         "read-only": lambda a: np.frombuffer(a.tobytes(), np.float32).reshape(a.shape),
+        "unaligned": lambda a: unaligned(a),
         "float16": lambda a: a.astype(np.float16).astype(np.float32),
         "list": lambda a: a.tolist(),
     }

@@ -558,8 +558,8 @@ class QuadBatch:
 
     def step_in_place(self, actions: np.ndarray) -> int:
         """:meth:`step` into fresh outputs with the kernel reading ``actions`` where they are,
-        without a copy: a C-contiguous, writeable ``ACTION_DTYPES`` array (N, 4) of finite
-        actions (``kernel.actions_finite``)."""
+        without a copy: a C-contiguous, writeable, aligned ``ACTION_DTYPES`` array (N, 4) of
+        finite actions (``kernel.actions_finite``)."""
         if self._has_wind:
             self._update_wind()
         if self._serial_is_aot and actions.dtype != np.float64:  # compiled for float64 only

@@ -158,8 +158,9 @@ class QuadVectorEnv(BatchConfig, VectorEnv):
             type(actions) is np.ndarray
             and actions.shape == self._action_shape
             and actions.dtype in ACTION_DTYPES
-            and actions.flags.c_contiguous
-            and actions.flags.writeable
+            and (flags := actions.flags).c_contiguous
+            and flags.writeable
+            and flags.aligned  # else numba would compile the kernel for one more array type
             and kn.actions_finite(actions)
         ):
             count = b.step_in_place(actions)
