@@ -18,7 +18,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from baselines.inversion import attitude_and_thrust, check_phi_formula
+from quadenv.baselines.inversion import attitude_and_thrust, check_phi_formula
 from quadenv.params import QuadParams
 
 
@@ -92,7 +92,7 @@ SHIPPED = IntegratedPDGains(
     attitude_d=(10.0, 10.0, 8.0),
 )
 """Integrated-PD gains for the corrected phi formula, found by the search of
-:mod:`baselines.tuning` and rounded (docs/paper-reproduction.md)."""
+:mod:`quadenv.baselines.tuning` and rounded (docs/paper-reproduction.md)."""
 
 
 def pd_stabiliser(
@@ -136,7 +136,7 @@ def attitude_pd(eta_c, eta_c_dot, eta, eta_dot, k_p, k_d, params: QuadParams) ->
 def position_demand(reference, position, velocity, acceleration, gains: IntegratedPDGains) -> np.ndarray:
     """Eq. 29: ``d_i = K_i,P e_i + K_i,D e_i' + K_i,DD e_i''``, shape (..., 3).
 
-    reference: a :class:`~baselines.trajectory.TrajectorySample` (fields (..., 3)); position,
+    reference: a :class:`~quadenv.baselines.trajectory.TrajectorySample` (fields (..., 3)); position,
     velocity, acceleration: the vehicle's, inertial, (..., 3).
     """
     return (

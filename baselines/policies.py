@@ -28,7 +28,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from baselines.controllers import (
+from quadenv.actions import RateLoop, check_mode, encode_wrench
+from quadenv.baselines.controllers import (
     SHIPPED,
     TABLE2,
     IntegratedPD,
@@ -36,9 +37,8 @@ from baselines.controllers import (
     StabiliserGains,
     pd_stabiliser,
 )
-from baselines.inversion import check_phi_formula
-from baselines.trajectory import TrajectorySample, leg_reference
-from quadenv.actions import RateLoop, check_mode, encode_wrench
+from quadenv.baselines.inversion import check_phi_formula
+from quadenv.baselines.trajectory import TrajectorySample, leg_reference
 from quadenv.lagrange import W_eta_inv
 from quadenv.params import QuadParams
 
@@ -173,7 +173,7 @@ class ScriptedPolicy:
 
 
 class PDStabiliserPolicy(ScriptedPolicy):
-    """The PD stabiliser of Section 4 (Eq. 23, :data:`~baselines.controllers.TABLE2`).
+    """The PD stabiliser of Section 4 (Eq. 23, :data:`~quadenv.baselines.controllers.TABLE2`).
 
     Holds the goal's altitude, level and at yaw 0; by design it does not control x and y, which
     drift while the angles settle (the paper's Figure 6). Memoryless.
@@ -214,7 +214,7 @@ class HoverCascadePolicy(_IntegratedPDPolicy):
     """Position hold: the integrated PD of Section 5.2 with a constant reference at the goal.
 
     The fair strong baseline on Hover (the stabiliser of Section 4 lets x and y drift). Gains
-    :data:`~baselines.controllers.SHIPPED`, with the corrected phi formula (E8) by default.
+    :data:`~quadenv.baselines.controllers.SHIPPED`, with the corrected phi formula (E8) by default.
     """
 
     def _wrench(self, est: Estimate) -> np.ndarray:

@@ -1,12 +1,12 @@
 """Reproduce the paper: Figures 2-7, 10-13 and 15-17 as PNG files, and the key numbers as JSON.
 
-``quadenv reproduce [--out DIR]`` or ``python -m baselines.reproduce [--out DIR]`` (default
+``quadenv reproduce [--out DIR]`` or ``python -m quadenv.baselines.reproduce [--out DIR]`` (default
 ``out/reproduction/``). The simulations are plain functions of this module (no matplotlib), which
 the tests use to check the paper's numbers; plotting needs the ``plot`` extra (matplotlib).
 
 How each case is flown (docs/paper-reproduction.md compares the numbers with the paper's):
 
-* Section 3 (Figures 2-4): :func:`baselines.open_loop.simulate_section3`, explicit Euler at
+* Section 3 (Figures 2-4): :func:`quadenv.baselines.open_loop.simulate_section3`, explicit Euler at
   0.1 ms, as the paper;
 * Section 4 (Figures 5-7): the PD stabiliser (Table 2) updated every 1 ms, RK4;
 * Section 5.1 (Figures 10-13): the feed-forward rotor speeds of the jounce profile (a = 1,
@@ -26,9 +26,16 @@ from pathlib import Path
 
 import numpy as np
 
-from baselines.controllers import SHIPPED, TABLE2, TABLE3, IntegratedPD, IntegratedPDGains, pd_stabiliser
-from baselines.inversion import feedforward
-from baselines.trajectory import JounceLeg, JounceProfile, TrajectorySample
+from quadenv.baselines.controllers import (
+    SHIPPED,
+    TABLE2,
+    TABLE3,
+    IntegratedPD,
+    IntegratedPDGains,
+    pd_stabiliser,
+)
+from quadenv.baselines.inversion import feedforward
+from quadenv.baselines.trajectory import JounceLeg, JounceProfile, TrajectorySample
 from quadenv.dynamics import step
 from quadenv.lagrange import W_eta_inv
 from quadenv.params import QuadParams
@@ -292,8 +299,8 @@ def _plot_positions(plt, out, written, flight: Flight, name: str, title: str):
 # Entry point ------------------------------------------------------------------------------------
 def run(out: Path, figures: bool = True) -> dict:
     """Simulate every case, write ``numbers.json`` (and the figures) to ``out``; the numbers."""
-    from baselines.open_loop import simulate_section3
-    from baselines.tuning import decay_rates
+    from quadenv.baselines.open_loop import simulate_section3
+    from quadenv.baselines.tuning import decay_rates
 
     out.mkdir(parents=True, exist_ok=True)
     t3, states3, omega3 = simulate_section3()
@@ -306,7 +313,7 @@ def run(out: Path, figures: bool = True) -> dict:
     }
     numbers = {
         "settings": {
-            "section3": "explicit Euler, 0.1 ms (baselines.open_loop.simulate_section3)",
+            "section3": "explicit Euler, 0.1 ms (quadenv.baselines.open_loop.simulate_section3)",
             "section4": f"PD stabiliser every {CONTROL_DT * 1e3:g} ms, RK4",
             "section5_1": f"feed-forward sampled mid-interval every {CONTROL_DT * 1e3:g} ms,"
             " open loop, RK4",

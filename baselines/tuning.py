@@ -1,6 +1,6 @@
 """Stability analysis of the integrated PD at hover, and the search that found :data:`SHIPPED`.
 
-The closed loop is the integrated PD (:class:`~baselines.controllers.IntegratedPD`) sampled every
+The closed loop is the integrated PD (:class:`~quadenv.baselines.controllers.IntegratedPD`) sampled every
 ``dt`` with its rotor speeds held (the env's zero-order hold), the model of
 :func:`quadenv.dynamics.step` in between and, where the plant has one, the first-order motor lag
 that the env simulates. Its state is the vehicle's 12-state, the controller's memory (previous
@@ -11,15 +11,15 @@ its eigenvalues z give decay rates ``-ln|z| / dt`` [1/s] (negative: unstable).
 At hover the linearised loop splits into four independent blocks: x with pitch, y with roll, z,
 and yaw (:func:`decay_rates` reports each).
 
-``python -m baselines.tuning`` reruns the search of :func:`search_gains`.
+``python -m quadenv.baselines.tuning`` reruns the search of :func:`search_gains`.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from baselines.controllers import IntegratedPD, IntegratedPDGains
-from baselines.trajectory import TrajectorySample
+from quadenv.baselines.controllers import IntegratedPD, IntegratedPDGains
+from quadenv.baselines.trajectory import TrajectorySample
 from quadenv.dynamics import step
 from quadenv.lagrange import W_eta_inv
 from quadenv.params import QuadParams
@@ -204,7 +204,7 @@ def main(argv=None) -> int:
     import argparse
 
     parser = argparse.ArgumentParser(
-        prog="python -m baselines.tuning",
+        prog="python -m quadenv.baselines.tuning",
         description="Rerun the search for integrated-PD gains (corrected phi formula).",
     )
     parser.add_argument("--seed", type=int, default=0)

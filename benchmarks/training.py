@@ -4,7 +4,7 @@ PPO (``MlpPolicy``, ``device="cpu"``, SB3's default hyperparameters except the r
 trains on ``quadenv/Hover-v0`` for ``--timesteps`` steps, once per configuration:
 
 * ``QuadSB3VecEnv``: quadenv's native vector env behind SB3's ``VecEnv`` interface
-  (:mod:`train.sb3_vec_env`), num_envs 1 and 16;
+  (:mod:`quadenv.train.sb3_vec_env`), num_envs 1 and 16;
 * ``DummyVecEnv``: SB3's default, a Python loop over ``gymnasium.make`` single envs, for comparison.
 
 Each is wrapped in ``VecMonitor``. The env's ``reset``, ``step_async`` and ``step_wait`` are wrapped
@@ -37,7 +37,7 @@ from stable_baselines3 import PPO
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecMonitor
 
 import quadenv
-from train.sb3_vec_env import QuadSB3VecEnv
+from quadenv.train.sb3_vec_env import QuadSB3VecEnv
 
 ENV_ID = "quadenv/Hover-v0"
 TARGET_ENV_SHARE = 0.10  # of PPO's wall time, native vector env

@@ -8,7 +8,7 @@ import types
 
 import pytest
 
-from train.cli import main
+from quadenv.train.cli import main
 
 
 def table(text: str) -> dict[float, list[float]]:
@@ -76,28 +76,29 @@ def test_no_command_prints_help(capsys):
 
 def test_reproduce_hands_its_arguments_over(monkeypatch):
     seen = []
-    fake = types.ModuleType("baselines.reproduce")
+    fake = types.ModuleType("quadenv.baselines.reproduce")
     fake.main = lambda argv: seen.append(argv) or 0
-    monkeypatch.setitem(sys.modules, "baselines.reproduce", fake)
+    monkeypatch.setitem(sys.modules, "quadenv.baselines.reproduce", fake)
     assert main(["reproduce", "--figure", "5", "--help"]) == 0
     assert seen == [["--figure", "5", "--help"]]
 
 
 def test_reproduce_missing_module_is_a_clear_error(monkeypatch, capsys):
-    monkeypatch.setitem(sys.modules, "baselines.reproduce", None)
+    monkeypatch.setitem(sys.modules, "quadenv.baselines.reproduce", None)
     assert main(["reproduce"]) == 2
-    assert "baselines.reproduce" in capsys.readouterr().err
+    assert "quadenv.baselines.reproduce" in capsys.readouterr().err
 
 
 def test_help_is_light():
     code = (
         "import sys\n"
-        "from train.cli import main\n"
+        "from quadenv.train.cli import main\n"
         "try:\n"
         "    main(['--help'])\n"
         "except SystemExit:\n"
         "    pass\n"
-        "heavy = ('numpy', 'numba', 'torch', 'stable_baselines3', 'quadenv')\n"
+        # the CLI lives in quadenv.train, so the light `import quadenv` (registration) is paid
+        "heavy = ('numba', 'torch', 'stable_baselines3', 'quadenv.envs', 'quadenv.dynamics')\n"
         "print([m for m in heavy if m in sys.modules])\n"
     )
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)

@@ -2,7 +2,7 @@
 
 The laws are checked through the model: driven by the controller, the vehicle's vertical
 acceleration and angular accelerations are the ones the PD laws prescribe. Stability at hover is
-checked on the linearised sampled loop (baselines.tuning) and by flying it.
+checked on the linearised sampled loop (quadenv.baselines.tuning) and by flying it.
 """
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from baselines.controllers import (
+from quadenv.baselines.controllers import (
     SHIPPED,
     TABLE2,
     TABLE3,
@@ -22,8 +22,8 @@ from baselines.controllers import (
     pd_stabiliser,
     position_demand,
 )
-from baselines.trajectory import TrajectorySample
-from baselines.tuning import decay_rates, hover_jacobian, plant_variants, step_test
+from quadenv.baselines.trajectory import TrajectorySample
+from quadenv.baselines.tuning import decay_rates, hover_jacobian, plant_variants, step_test
 from quadenv.dynamics import rotation_matrix, state_derivative
 from quadenv.lagrange import W_eta_inv
 from quadenv.params import QuadParams
@@ -133,7 +133,7 @@ def test_integrated_pd_commands_the_eq26_attitude():
     assert first[0, 0] == pytest.approx(P.m * np.linalg.norm(D), rel=1e-12)
     # The roll and pitch torques drive the attitude towards the one whose body z is D / |D|.
     ctl2 = IntegratedPD(P, SHIPPED, dt=0.01)
-    from baselines.inversion import attitude_and_thrust
+    from quadenv.baselines.inversion import attitude_and_thrust
 
     phi, theta, _ = attitude_and_thrust(d, 0.0, P)
     eta = np.array([phi, theta, 0.0])

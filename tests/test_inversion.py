@@ -11,13 +11,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from baselines.inversion import (
+from quadenv.baselines.inversion import (
     attitude_and_thrust,
     attitude_derivatives,
     feedforward,
     feedforward_rotor_speeds,
 )
-from baselines.trajectory import JounceLeg, TrajectorySample
+from quadenv.baselines.trajectory import JounceLeg, TrajectorySample
 from quadenv.dynamics import rotation_matrix, state_derivative
 from quadenv.lagrange import C_matrix, J_matrix, W_eta, eta_ddot_from_body
 from quadenv.params import QuadParams

@@ -24,9 +24,9 @@ import math
 import numpy as np
 import pytest
 
-from baselines.controllers import SHIPPED, TABLE3
-from baselines.policies import CheckpointTrackerPolicy
-from baselines.reproduce import (
+from quadenv.baselines.controllers import SHIPPED, TABLE3
+from quadenv.baselines.policies import CheckpointTrackerPolicy
+from quadenv.baselines.reproduce import (
     PROFILE,
     numbers_section5_1,
     simulate_section4,
@@ -199,7 +199,7 @@ def test_checkpoint_tracker_flies_the_course_in_wind_and_gusts():
 def test_reproduce_names_the_missing_plot_extra(monkeypatch):
     import sys
 
-    from baselines import reproduce
+    from quadenv.baselines import reproduce
 
     monkeypatch.setitem(sys.modules, "matplotlib", None)  # as if matplotlib were not installed
     with pytest.raises(SystemExit, match=r"quadenv\[plot\]"):
@@ -210,7 +210,7 @@ def test_reproduce_names_the_missing_plot_extra(monkeypatch):
 def test_reproduce_writes_every_figure_and_the_numbers(tmp_path):
     import json
 
-    from baselines.reproduce import main
+    from quadenv.baselines.reproduce import main
 
     pytest.importorskip("matplotlib")
     assert main(["--out", str(tmp_path)]) == 0

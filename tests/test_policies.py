@@ -9,14 +9,14 @@ import numpy as np
 import pytest
 
 import quadenv  # noqa: F401  (registers the environments)
-from baselines.policies import (
+from quadenv.actions import ACTION_MODES
+from quadenv.baselines.policies import (
     CheckpointTrackerPolicy,
     HoverCascadePolicy,
     PDStabiliserPolicy,
     env_spec,
     euler_from_rotation,
 )
-from quadenv.actions import ACTION_MODES
 from quadenv.dynamics import rotation_matrix
 
 HOVER, CHECKPOINT = "quadenv/Hover-v0", "quadenv/Checkpoint-v0"
@@ -178,7 +178,7 @@ def test_sb3_evaluate_policy():
     pytest.importorskip("stable_baselines3")
     from stable_baselines3.common.evaluation import evaluate_policy
 
-    from train.sb3_vec_env import QuadSB3VecEnv
+    from quadenv.train.sb3_vec_env import QuadSB3VecEnv
 
     venv = QuadSB3VecEnv(CHECKPOINT, num_envs=4, seed=0, disturbances=WIND)
     successes = []

@@ -11,7 +11,7 @@ pytest.importorskip("stable_baselines3")
 from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor
 
 import quadenv  # noqa: F401
-from train.sb3_vec_env import QuadSB3VecEnv
+from quadenv.train.sb3_vec_env import QuadSB3VecEnv
 
 
 def test_matches_dummy_vec_env_through_episode_ends():

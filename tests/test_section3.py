@@ -22,7 +22,7 @@ import math
 import numpy as np
 import pytest
 
-from baselines.open_loop import figure2_climb_schedule, section3_rotor_speeds, simulate_section3
+from quadenv.baselines.open_loop import figure2_climb_schedule, section3_rotor_speeds, simulate_section3
 from quadenv.params import QuadParams
 
 H = QuadParams().hover_omega

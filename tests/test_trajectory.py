@@ -12,7 +12,13 @@ import math
 import numpy as np
 import pytest
 
-from baselines.trajectory import JounceLeg, JounceProfile, leg_amplitude, leg_reference, unit_profile
+from quadenv.baselines.trajectory import (
+    JounceLeg,
+    JounceProfile,
+    leg_amplitude,
+    leg_reference,
+    unit_profile,
+)
 
 CASES = [(1.0, 0.5, 2.0), (2.5, 0.3, 0.0), (-0.7, 1.2, 0.4)]
 

@@ -6,7 +6,7 @@ instant (no numpy, numba, torch or SB3 at import). To add a subcommand, write th
 ``add_<name>`` in ``SUBCOMMANDS``.
 
     quadenv section3             the paper's Section 3 open-loop flight as a table
-    quadenv reproduce ...        the paper's figures and numbers (baselines.reproduce)
+    quadenv reproduce ...        the paper's figures and numbers (quadenv.baselines.reproduce)
 """
 
 from __future__ import annotations
@@ -59,7 +59,7 @@ def add_section3(subparsers) -> None:
 def run_section3(args: argparse.Namespace) -> int:
     import math
 
-    from baselines.open_loop import simulate_section3
+    from quadenv.baselines.open_loop import simulate_section3
 
     stride = args.every / args.dt if args.dt > 0 else 0.0
     if not (args.every > 0 and abs(stride - round(stride)) < 1e-6 and round(stride) >= 1):
@@ -89,8 +89,8 @@ def run_section3(args: argparse.Namespace) -> int:
 def add_reproduce(subparsers) -> None:
     subparsers.add_parser(
         "reproduce",
-        add_help=False,  # its arguments, --help included, belong to baselines.reproduce
-        help="reproduce the paper's figures and numbers (arguments go to baselines.reproduce)",
+        add_help=False,  # its arguments, --help included, belong to quadenv.baselines.reproduce
+        help="reproduce the paper's figures and numbers (arguments go to quadenv.baselines.reproduce)",
     ).set_defaults(func=run_reproduce, passes_extra_args=True)
 
 
@@ -98,11 +98,11 @@ def run_reproduce(args: argparse.Namespace) -> int:
     import importlib
 
     try:
-        module = importlib.import_module("baselines.reproduce")
+        module = importlib.import_module("quadenv.baselines.reproduce")
     except ModuleNotFoundError as error:
-        if error.name != "baselines.reproduce":
+        if error.name != "quadenv.baselines.reproduce":
             raise  # a dependency of the module is missing: show the real error
-        return fail("reproduce", "baselines.reproduce is not available in this installation")
+        return fail("reproduce", "quadenv.baselines.reproduce is not available in this installation")
     return module.main(list(args.extra)) or 0
 
 
