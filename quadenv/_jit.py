@@ -4,6 +4,15 @@ time with numba's ``pycc``, from the same functions).
 Every compiled function of quadenv is plain Python decorated with :func:`njit`. Setting the
 environment variable ``QUADENV_DISABLE_JIT=1`` (or running without numba installed) leaves them as
 plain Python, which is how the tests show that compiled and interpreted code agree.
+
+numba caches each compiled function on disk and takes a cache entry as fresh while the file that
+defines the function is unchanged. The env kernel (``quadenv/envs/kernel.py``) inlines functions
+from other files (``dynamics.py``, ``rotors.py``, ``pcg64.py``), so an edit of those would leave
+numba loading the kernel compiled from the old code. quadenv's functions are therefore cached with
+a freshness stamp that also holds the digest of all of quadenv's Python sources
+(:func:`quadenv._aot.source_digest`, the digest that guards the install-built kernel): after an
+edit anywhere in the package, every function compiles afresh once and is cached again, in the
+place numba would cache it (``__pycache__`` beside the source, or ``NUMBA_CACHE_DIR``).
 """
 
 from __future__ import annotations
@@ -16,15 +25,50 @@ try:  # pragma: no cover - exercised by the presence or absence of numba
     if DISABLED:
         raise ImportError
     import numba as _numba
+    from numba.core import caching as _caching
 
     ENABLED = True
 except ImportError:  # pragma: no cover
     _numba = None
     ENABLED = False
 
+_digest: int | None = None  # quadenv's source digest, read once per process
 
-def njit(*args, **kwargs):
-    """``numba.njit`` with quadenv's settings (cached, no fast-math), or the identity without numba.
+
+def _sources_digest() -> int:
+    global _digest
+    if _digest is None:
+        from quadenv._aot import source_digest  # imports no numba
+
+        _digest = source_digest()
+    return _digest
+
+
+def _stamped(locator: type) -> type:
+    """numba's cache locator ``locator``, its freshness stamp extended by quadenv's source digest
+    (a cache entry written from other sources of the package reads as stale)."""
+
+    def get_source_stamp(self):
+        return locator.get_source_stamp(self), _sources_digest()
+
+    return type(f"Quadenv{locator.__name__}", (locator,), {"get_source_stamp": get_source_stamp})
+
+
+if ENABLED:  # pragma: no cover - with numba
+
+    class _Implementation(_caching.FunctionCache._impl_class):
+        # numba's locators in numba's order (NUMBA_CACHE_DIR, __pycache__, the user's cache, ...)
+        _locator_classes = tuple(map(_stamped, _caching.FunctionCache._impl_class._locator_classes))
+
+    class SourcesCache(_caching.FunctionCache):
+        """numba's per-function disk cache, fresh only for the same sources of all of quadenv."""
+
+        _impl_class = _Implementation
+
+
+def njit(function=None, **options):
+    """``numba.njit`` with quadenv's settings (cached per source digest, no fast-math), or the
+    identity without numba.
 
     fast-math stays off: it would let the compiler reorder floating-point sums, and compiled and
     interpreted results must agree to rounding. The per-env building blocks are marked
@@ -32,13 +76,15 @@ def njit(*args, **kwargs):
     array views they take, which otherwise costs more than the physics (docs/performance.md).
     """
     if not ENABLED:
-        if args and callable(args[0]):
-            return args[0]
-        return lambda f: f
-    options = {"cache": True, "error_model": "numpy", **kwargs}
-    if args and callable(args[0]):
-        return _numba.njit(**options)(args[0])
-    return _numba.njit(*args, **options)
+        return function if function is not None else (lambda f: f)
+
+    def compile_lazily(f):
+        dispatcher = _numba.njit(error_model="numpy", **options)(f)
+        # what numba's cache=True does (Dispatcher.enable_caching), with the cache keyed on the sources
+        dispatcher._cache = SourcesCache(f)
+        return dispatcher
+
+    return compile_lazily(function) if function is not None else compile_lazily
 
 
 def prange(*args):
