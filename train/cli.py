@@ -7,6 +7,8 @@ instant (no numpy, numba, torch or SB3 at import). To add a subcommand, write th
 
     quadenv section3             the paper's Section 3 open-loop flight as a table
     quadenv reproduce ...        the paper's figures and numbers (quadenv.baselines.reproduce)
+    quadenv benchmark ...        agents and baselines on fixed seeds (quadenv.train.benchmark)
+    quadenv record ...           a video of one episode of a policy (quadenv.train.record)
 """
 
 from __future__ import annotations
@@ -106,7 +108,131 @@ def run_reproduce(args: argparse.Namespace) -> int:
     return module.main(list(args.extra)) or 0
 
 
-SUBCOMMANDS = (add_section3, add_reproduce)
+# benchmark ----------------------------------------------------------------------------------------
+def add_benchmark(subparsers) -> None:
+    p = subparsers.add_parser(
+        "benchmark",
+        help="benchmark agents and baselines on fixed evaluation seeds (tables, JSON, plots)",
+        description="Run policies (the baselines random, pd_stabiliser, cascade, tracker and every"
+        " shipped agent by default) x suites (hover, wind, heavier and lighter vehicle, checkpoint"
+        " L, random and windy) on the same fixed seeds, each suite as one batch through the vector"
+        " env, and write benchmark.md, benchmark.json and PNG plots (quadenv.train.benchmark).",
+    )
+    p.add_argument(
+        "--config",
+        metavar="FILE.yaml",
+        help="a YAML config or a shipped one (benchmark/default, benchmark/quick); default: the"
+        " defaults, as configs/benchmark/default.yaml writes them",
+    )
+    p.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a setting (dotted keys, YAML values), e.g. --set policies=[cascade,tracker]"
+        " or --set suites.hover_wind.kwargs.disturbances.gust_std=1.0; repeatable",
+    )
+    p.add_argument(
+        "--policy",
+        dest="policies",
+        action="append",
+        metavar="NAME|PATH",
+        help="benchmark this policy (a baseline, a shipped agent, 'agents' for all of them, or an"
+        " agent's path) instead of the config's list; repeatable",
+    )
+    p.add_argument("--out", metavar="DIR", help="output folder (default: out/benchmark)")
+    p.add_argument("--episodes", type=int, metavar="N", help="episodes per suite (default: 100)")
+    p.set_defaults(func=run_benchmark)
+
+
+def run_benchmark(args: argparse.Namespace) -> int:
+    import dataclasses
+
+    from quadenv.train import benchmark
+
+    try:
+        config = benchmark.load_benchmark_config(args.config, args.overrides)
+        changes = {}
+        if args.out is not None:
+            changes["out"] = args.out
+        if args.episodes is not None:
+            changes["episodes"] = args.episodes
+        if args.policies:
+            changes["policies"] = tuple(args.policies)
+        config = dataclasses.replace(config, **changes)
+        benchmark.run_benchmark(config)
+    except ValueError as error:
+        return fail("benchmark", str(error))
+    return 0
+
+
+# record -------------------------------------------------------------------------------------------
+def add_record(subparsers) -> None:
+    p = subparsers.add_parser(
+        "record",
+        help="write a video (MP4 or GIF) of one episode of an agent or baseline",
+        description="Fly one episode of a policy in a single env with render_mode='rgb_array' and"
+        " write it as MP4 or GIF (quadenv.train.record).",
+    )
+    p.add_argument(
+        "--policy",
+        required=True,
+        metavar="NAME|PATH",
+        help="random, pd_stabiliser, cascade, tracker, a shipped agent's name or an agent's path",
+    )
+    p.add_argument(
+        "--env",
+        metavar="ID",
+        help="env id (default: the agent's task; quadenv/Hover-v0 for the baselines)",
+    )
+    p.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="an env keyword (dotted keys, YAML values), e.g. --set layout=random or --set"
+        " disturbances.wind_velocity=[1,0,0]; repeatable",
+    )
+    p.add_argument("--seed", type=int, default=0, help="the episode's seed (default: 0)")
+    p.add_argument(
+        "--out",
+        default="out/record.mp4",
+        metavar="FILE.mp4|FILE.gif",
+        help="the video (default: out/record.mp4)",
+    )
+    p.add_argument("--steps", type=int, metavar="N", help="stop after N steps (default: the episode)")
+    p.add_argument(
+        "--every",
+        type=int,
+        metavar="K",
+        help="a frame every K steps (default: 1 for MP4, 2 for GIF); the video plays in real time",
+    )
+    p.set_defaults(func=run_record)
+
+
+def run_record(args: argparse.Namespace) -> int:
+    from quadenv.train.config import apply_overrides
+    from quadenv.train.record import record
+
+    try:
+        env_kwargs = apply_overrides({}, args.overrides)
+        record(
+            args.policy,
+            args.env,
+            env_kwargs,
+            seed=args.seed,
+            out=args.out,
+            steps=args.steps,
+            every=args.every,
+        )
+    except (ValueError, RuntimeError) as error:
+        return fail("record", str(error))
+    return 0
+
+
+SUBCOMMANDS = (add_section3, add_reproduce, add_benchmark, add_record)
 
 
 def build_parser() -> argparse.ArgumentParser:

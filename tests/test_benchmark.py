@@ -1,0 +1,234 @@
+"""``quadenv benchmark``: its outputs, its metrics on facts, its config and its command line."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+
+import numpy as np
+import pytest
+
+from quadenv.train import benchmark as bm
+from quadenv.train.cli import main
+from quadenv.train.policies import resolve_all
+
+PNG = b"\x89PNG\r\n\x1a\n"
+PLOTS = ("trajectory_hover", "trajectory_checkpoint_L", "bars_success_rate", "bars_crash_rate",
+         "bars_return", "bars_rms_error", "bars_final_error", "bars_time", "bars_effort")  # fmt: skip
+
+
+class StandInAgent:
+    """A trained agent's interface (name, env_id, env_kwargs, batched predict) around the cascade,
+    built for the interface it says it was trained with (rates actions, last action observed),
+    trained in a wind that the benchmark must not apply (the suites set the disturbances)."""
+
+    def __init__(self) -> None:
+        import gymnasium as gym
+
+        from quadenv.baselines import HoverCascadePolicy
+
+        self.name = "stand_in"
+        self.env_id = "quadenv/Hover-v0"
+        self.env_kwargs = {"action_mode": "thrust_rates", "include_last_action": True,
+                           "disturbances": {"wind_velocity": [3.0, 0.0, 0.0]}}  # fmt: skip
+
+        env = gym.make(self.env_id, **self.env_kwargs)
+        self._policy = HoverCascadePolicy(env)  # acts on the 22 entries of this interface only
+        self.calls = 0
+
+    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        assert deterministic
+        self.calls += 1
+        return self._policy.predict(observation, state, episode_start)
+
+
+@pytest.fixture(scope="module")
+def quick_run(tmp_path_factory):
+    """A 3-episode benchmark of three baselines and a stand-in agent on hover and checkpoint L."""
+    out = tmp_path_factory.mktemp("benchmark")
+    config = bm.load_benchmark_config(
+        "benchmark/quick", [f"out={out}", "suite_names=[hover, checkpoint_L]"]
+    )
+    agent = StandInAgent()
+    results = bm.run_benchmark(
+        config, ["random", "pd_stabiliser", "cascade", agent], log=lambda *a: None
+    )
+    return out, results, agent
+
+
+def test_writes_every_output(quick_run):
+    out, results, _ = quick_run
+    md = (out / "benchmark.md").read_text()
+    assert "### hover" in md and "### checkpoint_L" in md
+    for name in PLOTS:
+        assert (out / f"{name}.png").read_bytes()[:8] == PNG, name
+    data = json.loads((out / "benchmark.json").read_text())
+    assert data["seeds"] == [100000, 100001, 100002]
+    assert data["config"]["episodes"] == 3
+    assert data["versions"]["numpy"] == np.__version__
+    assert data["machine"]["cpu_count"] >= 1
+    cascade = data["suites"]["hover"]["policies"]["cascade"]
+    for key in ("success_rate", "crash_rate", "crash_reasons", "return_mean", "return_std",
+                "rms_error_mean", "final_error_mean", "settling_time_mean", "effort_mean",
+                "env_steps", "wall_s", "per_episode"):  # fmt: skip
+        assert key in cascade, key
+    assert "completion_time_mean" in data["suites"]["checkpoint_L"]["policies"]["cascade"]
+    assert data["suites"]["hover"]["env_steps"] > 0 and data["suites"]["hover"]["wall_s"] > 0
+
+
+def test_metrics_are_right_on_facts(quick_run):
+    _, results, _ = quick_run
+    hover = results["suites"]["hover"]["policies"]
+    cascade, stabiliser, random = hover["cascade"], hover["pd_stabiliser"], hover["random"]
+    assert cascade["crash_rate"] == 0.0 and cascade["success_rate"] == 1.0
+    assert cascade["rms_error_mean"] < stabiliser["rms_error_mean"]
+    assert cascade["final_error_mean"] < 0.01 and 0.0 < cascade["settling_time_mean"] < 10.0
+    assert random["crash_rate"] == 1.0 and random["success_rate"] == 0.0
+    assert sum(random["crash_reasons"].values()) == 3
+    assert max(random["per_episode"]["length"]) < 300  # random actions crash within 3 s
+    assert random["effort_mean"] > 10 * cascade["effort_mean"]
+    assert cascade["env_steps"] == 3 * 1000  # one batch of 3 envs over the 1000-step episode
+    course = results["suites"]["checkpoint_L"]["policies"]["cascade"]
+    assert course["success_rate"] == 1.0
+    assert course["final_error_mean"] <= 0.2 + 1e-9  # within the reach radius of the last one
+    assert 0.0 < course["completion_time_mean"] < 20.0
+
+
+def test_agent_runs_with_its_interface_and_is_skipped_elsewhere(quick_run):
+    out, results, agent = quick_run
+    assert agent.calls > 0
+    hover = results["suites"]["hover"]["policies"]["stand_in"]
+    assert hover["crash_rate"] == 0.0 and hover["rms_error_mean"] < 0.5
+    assert "skipped" in results["suites"]["checkpoint_L"]["policies"]["stand_in"]
+    table = (out / "benchmark.md").read_text().split("### checkpoint_L")[1]
+    assert "| stand_in | - | - |" in table
+    assert results["policies"]["stand_in"]["env_kwargs"] == {
+        "action_mode": "thrust_rates",
+        "include_last_action": True,
+    }
+    assert list(results["policies"]["stand_in"]["ignored_env_kwargs"]) == ["disturbances"]
+
+
+def test_episode_start_and_first_episodes_only():
+    """episode_start is True where an observation begins an episode (the first, and the one
+    after each NEXT_STEP autoreset); only first episodes are scored."""
+    import gymnasium as gym
+
+    class Recorder:
+        def __init__(self, env):
+            self.inner = resolve_all(["random"])[0].build(env, None, 0)
+            self.starts = []
+
+        def predict(self, observation, state=None, episode_start=None, deterministic=True):
+            self.starts.append(np.array(episode_start))
+            return self.inner.predict(observation)
+
+    env = gym.make_vec("quadenv/Hover-v0", num_envs=4)
+    done = []
+    step = env.step
+
+    def recording_step(action):
+        result = step(action)
+        done.append(result[2] | result[3])
+        return result
+
+    env.step = recording_step
+    policy = Recorder(env)
+    record = bm.run_batch(env, policy, seed=7)
+    starts = policy.starts
+    assert starts[0].all() and not starts[1].any()
+    for c in range(2, len(starts)):
+        assert (starts[c] == done[c - 2]).all()
+    assert any(s.any() for s in starts[1:])  # some env started its second episode
+    assert record.batch_steps == len(done) == record.lengths.max()
+    assert all(r in ("tilt", "out_of_bounds") for r in record.reasons)
+
+
+def test_metric_definitions_on_a_made_up_record():
+    dt, n_steps = 0.01, 300
+    errors = np.full((n_steps + 1, 2), 0.5)
+    errors[151:, 0] = 0.05  # env 0 inside 0.1 m from step 151 on: settles at 1.51 s
+    errors[250:, 1] = np.nan  # env 1 crashed at step 249
+    record = bm.EpisodeRecord(
+        returns=np.array([10.0, 2.0]), lengths=np.array([300, 249]), reasons=["truncated", "tilt"],
+        errors=errors, effort=np.array([1.0, 3.0]), positions=np.zeros((n_steps + 1, 1, 3)),
+        goals=np.zeros((2, 1, 3)), task="hover", batch_steps=300, wall_s=0.1,
+    )  # fmt: skip
+    m = bm.episode_metrics(record, checkpoint=False, dt=dt, time_limit=300, radius=0.1, window=1.0)
+    assert m["success_rate"] == 0.5 and m["crash_rate"] == 0.5 and m["crash_reasons"] == {"tilt": 1}
+    assert m["settling_time_mean"] == pytest.approx(1.51) and m["settling_time_count"] == 1
+    rms0 = np.sqrt((150 * 0.25 + 150 * 0.0025) / 300)
+    assert m["per_episode"]["rms_error"] == pytest.approx([rms0, 0.5])
+    assert m["per_episode"]["final_error"] == pytest.approx([0.05, 0.5])
+    assert m["return_mean"] == 6.0 and m["return_std"] == 4.0
+    assert m["env_steps"] == 600
+    errors[250, 0] = 0.2  # out of the radius within the last second: no success
+    m = bm.episode_metrics(record, checkpoint=False, dt=dt, time_limit=300, radius=0.1, window=1.0)
+    assert m["success_rate"] == 0.0 and m["settling_time_mean"] == pytest.approx(2.51)
+
+
+def test_default_yaml_is_the_default_config():
+    assert bm.load_benchmark_config("benchmark/default") == bm.BenchmarkConfig()
+    quick = bm.load_benchmark_config("benchmark/quick")
+    assert quick.episodes == 3 and quick.suites == bm.BenchmarkConfig().suites
+
+
+def test_overrides_change_only_what_they_name():
+    config = bm.load_benchmark_config(
+        None,
+        ["suites.hover_wind.kwargs.disturbances.gust_std=1.0", "suites.hover_light=null",
+         "suites.mine.kwargs.target=[0, 0, 2]", "policies=[cascade]"],
+    )  # fmt: skip
+    wind = config.suites["hover_wind"].kwargs["disturbances"]
+    assert wind["gust_std"] == 1.0 and wind["wind_velocity"] == [1.0, 0.5, 0.0]
+    assert "hover_light" not in config.suites and "hover" in config.suites
+    assert config.suites["mine"] == bm.SuiteConfig("quadenv/Hover-v0", {"target": [0, 0, 2]})
+    assert config.policies == ("cascade",)
+    assert dataclasses.replace(config, episodes=5).suites == config.suites
+
+
+@pytest.mark.parametrize(
+    ("override", "named", "valid"),
+    [
+        ("episode=3", "episode", "episodes"),
+        ("suites.hover.kwarg={}", "kwarg", "vehicle"),
+        ("suites.hover_heavy.vehicle.mass=1.2", "mass", "Ixx"),
+        ("suite_names=[hover, nowhere]", "nowhere", "checkpoint_L"),
+    ],
+)
+def test_config_errors_name_the_key_and_the_valid_ones(override, named, valid):
+    with pytest.raises(ValueError, match=named) as error:
+        bm.load_benchmark_config(None, [override])
+    assert valid in str(error.value)
+
+
+def test_cli_reports_config_errors(capsys):
+    assert main(["benchmark", "--set", "episode=3"]) == 2
+    err = capsys.readouterr().err
+    assert "quadenv benchmark: error:" in err and "'episode'" in err and "episodes" in err
+
+
+def test_cli_unknown_policy(capsys, tmp_path):
+    assert main(["benchmark", "--policy", "nobody", "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert "unknown policy 'nobody'" in err and "cascade" in err
+
+
+def test_help(capsys):
+    with pytest.raises(SystemExit) as exit_:
+        main(["benchmark", "--help"])
+    assert exit_.value.code == 0
+    out = capsys.readouterr().out
+    for option in ("--config", "--set", "--out", "--episodes", "--policy"):
+        assert option in out
+
+
+@pytest.mark.slow
+def test_cli_quick_config_runs_every_suite(tmp_path, capsys):
+    assert main(["benchmark", "--config", "benchmark/quick", "--out", str(tmp_path)]) == 0
+    data = json.loads((tmp_path / "benchmark.json").read_text())
+    assert list(data["suites"]) == list(bm.default_suites())
+    for name, suite in data["suites"].items():
+        assert suite["policies"]["cascade"]["crash_rate"] == 0.0, name
+        assert (tmp_path / f"trajectory_{name}.png").is_file()
+    assert "### checkpoint_wind" in capsys.readouterr().out

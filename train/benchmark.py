@@ -1,0 +1,722 @@
+"""``quadenv benchmark``: policies x suites on the same fixed evaluation seeds.
+
+Each suite's episodes run as one batch through the native vector env, one env per episode, env i
+seeded ``seed + i`` (default 100000 + i: apart from the training seeds 0..999 and the training-time
+evaluation seeds from 10000). The batch steps until every env's first episode has ended; later
+steps (the autoreset episodes) are ignored. Every policy, baseline or agent, is built for the
+suite's env (:mod:`quadenv.train.policies`), called once per step for the whole batch with
+``episode_start`` set where an env's observation begins an episode, and scored on the true state
+from the infos (not the observation, which a suite may make noisy).
+
+Metrics per policy and suite (each over the episodes of the suite, per episode in the JSON):
+
+success rate
+    Hover: no crash (the episode ran to its time limit) and within ``success_radius`` (0.1 m) of
+    the target at every step of the last ``success_window`` (1 s). Checkpoint: ``is_success``
+    (the last checkpoint reached).
+crash rate
+    Episodes terminated other than by success, with ``termination_reason`` counts.
+return
+    Sum of the env's rewards over the episode, mean +- std.
+RMS and final position error [m]
+    Distance of the vehicle from the goal: hover, the target; checkpoint, the current checkpoint
+    (the one being flown to, ``checkpoint_index`` after each step), so it jumps at every switch and
+    measures how far there is still to go. RMS over the steps of the episode (the states after
+    each step, crashed episodes up to their crash), final at its last step.
+settling time [s] (hover)
+    The time after which the error stays within ``success_radius`` until the episode ends; mean
+    over the episodes that end within it without a crash (their count is reported).
+completion time [s] (checkpoint)
+    Time to success, mean over the successful episodes.
+control effort [rad/s]
+    Mean over rotors and steps of ``|omega - omega_hover|`` (``info["rotor_speeds"]``;
+    ``omega_hover`` of the simulated vehicle, ``env.params.hover_omega``).
+
+A suite's ``vehicle`` gives factors of the nominal parameters for the simulated vehicle (``{m:
+1.2}``: 20 % heavier): the env simulates the changed vehicle while the scripted controllers keep
+the nominal parameters, as a flight controller that was never told would. (The action mappings
+do not depend on the mass, so ``thrust_torque``'s a_0 = 0 still means the nominal hover thrust.)
+
+Outputs in ``out``: ``benchmark.md`` (a table per suite, also printed), ``benchmark.json`` (every
+metric, the config, the seeds, package versions and machine), ``trajectory_<suite>.png`` (each
+policy's flight on the suite's first seed, with the target or the course) and ``bars_<metric>.png``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import re
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from quadenv.config import check_count, check_number, from_mapping
+
+HOVER_ID = "quadenv/Hover-v0"
+CHECKPOINT_ID = "quadenv/Checkpoint-v0"
+WIND = {"wind_velocity": [1.0, 0.5, 0.0], "gust_std": 0.5, "gust_timescale": 1.0}
+
+
+@dataclass(frozen=True)
+class SuiteConfig:
+    """One suite: an env (``env_id`` and ``kwargs``, the env card's arguments) and optionally a
+    simulated vehicle that differs from the nominal one (``vehicle``: factors of the nominal
+    :class:`~quadenv.QuadParams` fields, e.g. ``{m: 1.2}``; the controllers keep the nominal)."""
+
+    env_id: str = HOVER_ID
+    kwargs: dict = field(default_factory=dict)
+    vehicle: dict = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        from quadenv.params import QuadParams
+
+        if not isinstance(self.env_id, str) or not self.env_id:
+            raise ValueError(f"suite env_id must be an env id string, got {self.env_id!r}")
+        for name in ("kwargs", "vehicle"):
+            value = getattr(self, name)
+            if value is None:
+                value = {}
+            if not isinstance(value, Mapping):
+                raise ValueError(f"suite {name} must be a mapping, got {value!r}")
+            object.__setattr__(self, name, _copy(value))
+        fields = [f.name for f in dataclasses.fields(QuadParams)]
+        for key, factor in self.vehicle.items():
+            if key not in fields:
+                raise ValueError(f"unknown suite vehicle key {key!r}; known: {fields}")
+            check_number(f"suite vehicle.{key}", factor, low=0.0, low_open=True)
+
+
+def default_suites() -> dict[str, SuiteConfig]:
+    """The default suites (configs/benchmark/default.yaml writes them out)."""
+    return Suites(
+        hover=SuiteConfig(HOVER_ID),
+        hover_wind=SuiteConfig(HOVER_ID, {"disturbances": {**WIND, "observation_noise_std": 0.005}}),
+        hover_heavy=SuiteConfig(HOVER_ID, vehicle={"m": 1.2}),
+        hover_light=SuiteConfig(HOVER_ID, vehicle={"m": 0.8}),
+        checkpoint_L=SuiteConfig(CHECKPOINT_ID),
+        checkpoint_random=SuiteConfig(CHECKPOINT_ID, {"layout": "random"}),
+        checkpoint_wind=SuiteConfig(CHECKPOINT_ID, {"disturbances": dict(WIND)}),
+    )
+
+
+class Suites(dict):
+    """The resolved suites of a config (name -> :class:`SuiteConfig`), merged with the defaults."""
+
+
+@dataclass(frozen=True)
+class BenchmarkConfig:
+    """Settings of ``quadenv benchmark`` (configs/benchmark/default.yaml documents each).
+
+    ``suites`` given as a mapping changes the default suites by name: a suite's mapping overrides
+    only the keys it names (``kwargs`` and ``vehicle`` merged key by key), a new name adds a suite,
+    ``null`` removes one. ``suite_names`` runs a selection (default: all)."""
+
+    policies: tuple[str, ...] = ("random", "pd_stabiliser", "cascade", "tracker", "agents")
+    suites: dict = field(default_factory=default_suites)
+    suite_names: tuple[str, ...] | None = None
+    episodes: int = 100
+    seed: int = 100000
+    out: str = "out/benchmark"
+    plots: bool = True
+    success_radius: float = 0.1
+    success_window: float = 1.0
+
+    def __post_init__(self) -> None:
+        set_ = object.__setattr__
+        policies = (self.policies,) if isinstance(self.policies, str) else self.policies
+        if not isinstance(policies, (tuple, list)) or not policies:
+            raise ValueError(f"policies must be a non-empty list of names, got {self.policies!r}")
+        for name in policies:
+            if not isinstance(name, str) or not name:
+                raise ValueError(f"policies must be names or paths, got {name!r}")
+        set_(self, "policies", tuple(policies))
+        set_(self, "suites", _merge_suites(self.suites))
+        if self.suite_names is not None:
+            names = (self.suite_names,) if isinstance(self.suite_names, str) else self.suite_names
+            unknown = [n for n in names if n not in self.suites]
+            if unknown:
+                raise ValueError(
+                    f"unknown suite(s) {unknown} in suite_names; known: {list(self.suites)}"
+                )
+            set_(self, "suite_names", tuple(names))
+        set_(self, "episodes", check_count("episodes", self.episodes))
+        if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)) or self.seed < 0:
+            raise ValueError(f"seed must be a non-negative integer, got {self.seed!r}")
+        if not isinstance(self.out, (str, Path)):
+            raise ValueError(f"out must be a folder path, got {self.out!r}")
+        set_(self, "out", str(self.out))
+        if not isinstance(self.plots, bool):
+            raise ValueError(f"plots must be true or false, got {self.plots!r}")
+        check_number("success_radius", self.success_radius, low=0.0, low_open=True)
+        check_number("success_window", self.success_window, low=0.0, low_open=True)
+
+    def selected_suites(self) -> dict[str, SuiteConfig]:
+        names = self.suite_names if self.suite_names is not None else tuple(self.suites)
+        return {name: self.suites[name] for name in names}
+
+
+def _copy(value: Any) -> Any:
+    if isinstance(value, Mapping):
+        return {str(k): _copy(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_copy(v) for v in value]
+    return value
+
+
+def _deep_merge(base: dict, changes: Mapping) -> dict:
+    merged = _copy(base)
+    for key, value in changes.items():
+        if isinstance(value, Mapping) and isinstance(merged.get(key), dict):
+            merged[key] = _deep_merge(merged[key], value)
+        else:
+            merged[key] = _copy(value)
+    return merged
+
+
+def _merge_suites(given: Any) -> Suites:
+    if isinstance(given, Suites):
+        return given
+    if not isinstance(given, Mapping):
+        raise ValueError(f"suites must be a mapping of suite name -> suite, got {given!r}")
+    suites = default_suites()
+    for name, value in given.items():
+        if not isinstance(name, str) or not re.fullmatch(r"[A-Za-z0-9_.-]+", name):
+            raise ValueError(f"suite names are letters, digits and _.- only, got {name!r}")
+        if value is None:
+            suites.pop(name, None)
+        elif isinstance(value, SuiteConfig):
+            suites[name] = value
+        elif isinstance(value, Mapping):
+            base = suites.get(name, SuiteConfig())
+            base_values = {f.name: getattr(base, f.name) for f in dataclasses.fields(SuiteConfig)}
+            suites[name] = from_mapping(SuiteConfig, _deep_merge(base_values, value), f"suites.{name}")
+        else:
+            raise ValueError(f"suites.{name} must be a mapping (or null to drop it), got {value!r}")
+    if not suites:
+        raise ValueError("suites is empty: the benchmark needs at least one suite")
+    return suites
+
+
+def load_benchmark_config(
+    path: str | Path | None = None, overrides: Sequence[str] = ()
+) -> BenchmarkConfig:
+    """The config from a YAML file (a path or a shipped name such as ``benchmark/quick``; None:
+    the defaults) with ``key=value`` overrides; unknown keys raise ``ValueError`` naming them."""
+    from quadenv.train.config import load_config
+
+    return load_config(BenchmarkConfig, path, overrides, where="benchmark config")
+
+
+# Running -----------------------------------------------------------------------------------------
+def suite_env_kwargs(suite: SuiteConfig, policy_env_kwargs: Mapping) -> tuple[dict, Any]:
+    """The env keywords of ``suite`` for a policy (its interface on top of the suite's) and the
+    vehicle parameters its controller assumes (None: the env's own)."""
+    from quadenv.params import QuadParams
+
+    kwargs = {**_copy(suite.kwargs), **_copy(dict(policy_env_kwargs))}
+    if not suite.vehicle:
+        return kwargs, None
+    nominal = kwargs.get("params")
+    if nominal is None:
+        nominal = QuadParams()
+    elif not isinstance(nominal, QuadParams):
+        nominal = QuadParams.from_dict(nominal)
+    changes = {name: getattr(nominal, name) * float(f) for name, f in suite.vehicle.items()}
+    kwargs["params"] = nominal.replace(**changes)
+    return kwargs, nominal
+
+
+def _goals(env, seeds: list[int], obs: np.ndarray, info: dict) -> np.ndarray:
+    """The goal points of each env's first episode (N, K, 3): the hover target (K = 1) or the
+    course; a random course is drawn again from the env's seed as the env drew it (first of its
+    draws), and checked against the first observation where that is noise-free."""
+    from gymnasium.utils import seeding
+
+    from quadenv.tasks.checkpoint import CheckpointTask
+    from quadenv.tasks.hover import HoverTask
+
+    task, n = env.task, env.num_envs
+    if isinstance(task, HoverTask):
+        return np.broadcast_to(task.goals(), (n, 1, 3)).copy()
+    if not isinstance(task, CheckpointTask):
+        raise ValueError(f"the benchmark scores hover and checkpoint tasks, not {type(task).__name__}")
+    if task.checkpoints is not None or task.layout != "random":
+        return np.broadcast_to(task.goals(None), (n, task.max_checkpoints, 3)).copy()
+    goals = np.stack([task.goals(seeding.np_random(s)[0]) for s in seeds])
+    if env.disturbances.observation_noise_std == 0.0:
+        first = obs[:, env.observation_layout["checkpoint_error"]] + info["state"][:, 0:3]
+        if not np.allclose(first, goals[:, 0], atol=1e-4):
+            raise RuntimeError("the random courses drawn again differ from the env's")
+    return goals
+
+
+@dataclass
+class EpisodeRecord:
+    """What one batch run gives per env's first episode (arrays over the N envs)."""
+
+    returns: np.ndarray  # (N,)
+    lengths: np.ndarray  # (N,) steps
+    reasons: list  # termination reason, or "truncated" (the time limit)
+    errors: np.ndarray  # (T + 1, N) distance to the goal [m]; row 0 the start; NaN after the end
+    effort: np.ndarray  # (N,) mean |omega - omega_hover| [rad/s]
+    positions: np.ndarray  # (T + 1, n_keep, 3) of the first n_keep envs
+    goals: np.ndarray  # (N, K, 3)
+    task: str  # "hover" or "checkpoint"
+    batch_steps: int
+    wall_s: float
+
+
+def run_batch(env, policy, seed: int, keep: int = 1) -> EpisodeRecord:
+    """Run ``policy`` on every env of the vector ``env`` (seeded ``seed + i``) until each env's
+    first episode has ended; later steps are ignored."""
+    start_time = time.perf_counter()
+    n = env.num_envs
+    seeds = [seed + i for i in range(n)]
+    obs, info = env.reset(seed=seed)
+    goals = _goals(env, seeds, obs, info)
+    is_checkpoint = "checkpoint_index" in info
+    rows = np.arange(n)
+    hover_omega = env.params.hover_omega
+
+    def error(info) -> np.ndarray:
+        if is_checkpoint:
+            index = np.minimum(np.asarray(info["checkpoint_index"]), goals.shape[1] - 1)
+            goal = goals[rows, index]
+        else:
+            goal = goals[:, 0]
+        return np.linalg.norm(info["state"][:, 0:3] - goal, axis=1)
+
+    errors = [error(info)]
+    positions = [info["state"][:keep, 0:3].copy()]
+    returns = np.zeros(n)
+    effort = np.zeros(n)
+    lengths = np.zeros(n, dtype=np.int64)
+    reasons: list = ["truncated"] * n
+    running = np.ones(n, dtype=bool)  # the first episode goes on
+    episode_start = np.ones(n, dtype=bool)
+    autoreset = np.zeros(n, dtype=bool)  # the next step starts a new episode (NEXT_STEP mode)
+    state = None
+    limit = getattr(env, "max_episode_steps", None) or 10**6
+    steps = 0
+    while running.any() and steps < limit + 1:
+        action, state = policy.predict(obs, state=state, episode_start=episode_start, deterministic=True)
+        obs, reward, terminated, truncated, info = env.step(action)
+        steps += 1
+        # the observation this step returned starts an episode where the step was an autoreset
+        episode_start, autoreset = autoreset, terminated | truncated
+        returns += np.where(running, reward, 0.0)
+        omega = np.asarray(info["rotor_speeds"])
+        effort += np.where(running, np.abs(omega - hover_omega).mean(axis=1), 0.0)
+        lengths += running
+        errors.append(np.where(running, error(info), np.nan))
+        positions.append(np.where(running[:keep, None], info["state"][:keep, 0:3], np.nan))
+        ended = running & (terminated | truncated)
+        if ended.any():
+            if "termination_reason" in info:
+                for i in np.flatnonzero(ended & terminated):
+                    reasons[i] = info["termination_reason"][i]
+            running &= ~ended
+    return EpisodeRecord(
+        returns=returns,
+        lengths=lengths,
+        reasons=reasons,
+        errors=np.array(errors),
+        effort=effort / np.maximum(lengths, 1),
+        positions=np.array(positions),
+        goals=goals,
+        task="checkpoint" if is_checkpoint else "hover",
+        batch_steps=steps,
+        wall_s=time.perf_counter() - start_time,
+    )
+
+
+def _mean(values) -> float | None:
+    values = np.asarray(values, dtype=np.float64)
+    return float(values.mean()) if values.size else None
+
+
+def _std(values) -> float | None:
+    values = np.asarray(values, dtype=np.float64)
+    return float(values.std()) if values.size else None
+
+
+def episode_metrics(record: EpisodeRecord, *, checkpoint: bool, dt: float, time_limit: int | None,
+                    radius: float, window: float) -> dict:  # fmt: skip
+    """The metrics of a batch run (module docstring), with per-episode values."""
+    n = record.returns.shape[0]
+    lengths = record.lengths
+    steps = np.arange(record.errors.shape[0])[:, None]  # (T + 1, 1)
+    in_episode = (steps >= 1) & (steps <= lengths[None, :])
+    errors = np.where(np.isnan(record.errors), 0.0, record.errors)
+    rms = np.sqrt((errors**2 * in_episode).sum(axis=0) / np.maximum(lengths, 1))
+    final = record.errors[lengths, np.arange(n)]
+    reasons = record.reasons
+    crashed = np.array([r not in ("success", "truncated") for r in reasons])
+    crash_reasons: dict[str, int] = {}
+    for r, c in zip(reasons, crashed):
+        if c:
+            crash_reasons[r] = crash_reasons.get(r, 0) + 1
+    if checkpoint:
+        success = np.array([r == "success" for r in reasons])
+        times = np.where(success, lengths * dt, np.nan)
+        time_name = "completion_time"
+    else:
+        window_steps = max(1, round(window / dt))
+        last = (steps > lengths[None, :] - window_steps) & in_episode
+        within = np.where(last, errors <= radius, True).all(axis=0)
+        full = ~crashed & (lengths >= (time_limit or 0))
+        success = full & within
+        # settled: after the last step outside the radius (row 0 the start) it stays within
+        outside = (errors > radius) & (steps <= lengths[None, :])
+        last_out = np.where(outside.any(axis=0), (outside * steps).max(axis=0), -1)
+        settled = ~crashed & (last_out < lengths)
+        times = np.where(settled, (last_out + 1) * dt, np.nan)
+        time_name = "settling_time"
+    timed = times[~np.isnan(times)]
+    return {
+        "episodes": n,
+        "success_rate": float(success.mean()),
+        "crash_rate": float(crashed.mean()),
+        "crash_reasons": dict(sorted(crash_reasons.items())),
+        "return_mean": _mean(record.returns),
+        "return_std": _std(record.returns),
+        "rms_error_mean": _mean(rms),
+        "rms_error_std": _std(rms),
+        "final_error_mean": _mean(final),
+        "final_error_std": _std(final),
+        f"{time_name}_mean": _mean(timed),
+        f"{time_name}_std": _std(timed),
+        f"{time_name}_count": int(timed.size),
+        "effort_mean": _mean(record.effort),
+        "effort_std": _std(record.effort),
+        "episode_steps_mean": _mean(lengths),
+        "env_steps": int(record.batch_steps * n),
+        "batch_steps": int(record.batch_steps),
+        "wall_s": record.wall_s,
+        "per_episode": {
+            "seed_offset": list(range(n)),
+            "return": record.returns.tolist(),
+            "rms_error": rms.tolist(),
+            "final_error": final.tolist(),
+            "length": lengths.tolist(),
+            "success": success.tolist(),
+            "termination_reason": list(reasons),
+            time_name: [None if np.isnan(t) else float(t) for t in times],
+            "effort": record.effort.tolist(),
+        },
+    }
+
+
+def run_suite(
+    name: str, suite: SuiteConfig, sources, config: BenchmarkConfig, log=print
+) -> tuple[dict, dict, str]:
+    """One suite for every policy that applies to it: (results, flights of the first episode,
+    the task: "hover" or "checkpoint")."""
+    import gymnasium as gym
+
+    import quadenv  # noqa: F401  (registers the envs)
+
+    results: dict[str, dict] = {}
+    flights: dict[str, dict] = {}
+    task = "checkpoint" if suite.env_id == CHECKPOINT_ID else "hover"  # until an env says
+    for source in sources:
+        if not source.applies_to(suite.env_id):
+            results[source.name] = {"skipped": f"applies to {list(source.tasks)}, not {suite.env_id}"}
+            continue
+        kwargs, controller_params = suite_env_kwargs(suite, source.env_kwargs)
+        env = gym.make_vec(suite.env_id, num_envs=config.episodes, **kwargs)
+        try:
+            policy = source.build(env, controller_params, config.seed)
+            record = run_batch(env, policy, config.seed)
+            metrics = episode_metrics(
+                record,
+                checkpoint=record.task == "checkpoint",
+                dt=env.dt,
+                time_limit=getattr(env, "max_episode_steps", None),
+                radius=config.success_radius,
+                window=config.success_window,
+            )
+        finally:
+            env.close()
+        results[source.name] = metrics
+        task = record.task
+        length = int(record.lengths[0])
+        flights[source.name] = {"positions": record.positions[: length + 1, 0], "goals": record.goals[0]}
+        log(
+            f"  {source.name}: {metrics['env_steps']} env steps in {metrics['wall_s']:.2f} s,"
+            f" success {100 * metrics['success_rate']:.0f} %, crash {100 * metrics['crash_rate']:.0f} %"
+        )
+    return results, flights, task
+
+
+# Reports -----------------------------------------------------------------------------------------
+def _fmt(value, digits: int = 3) -> str:
+    return "-" if value is None else f"{value:.{digits}f}"
+
+
+def _pm(metrics: dict, name: str, digits: int) -> str:
+    mean, std = metrics.get(f"{name}_mean"), metrics.get(f"{name}_std")
+    return "-" if mean is None else f"{mean:.{digits}f} ± {std:.{digits}f}"
+
+
+def suite_table(name: str, suite_result: dict) -> str:
+    """The Markdown table of one suite."""
+    checkpoint = suite_result["task"] == "checkpoint"
+    seeds = suite_result["seeds"]
+    time_head = "completion [s]" if checkpoint else "settling [s]"
+    time_key = "completion_time" if checkpoint else "settling_time"
+    head = (
+        "| policy | success | crash (reasons) | return | RMS error [m] | final error [m] |"
+        f" {time_head} | effort [rad/s] | env steps | wall [s] |"
+    )
+    lines = [
+        f"### {name}: {suite_result['env_id']} {json.dumps(suite_result['kwargs'])}"
+        + (f", vehicle {json.dumps(suite_result['vehicle'])}" if suite_result["vehicle"] else ""),
+        "",
+        f"{suite_result['episodes']} episodes, seeds {seeds[0]}-{seeds[-1]}",
+        "",
+        head,
+        "|" + "---|" * (head.count("|") - 1),
+    ]
+    for policy, m in suite_result["policies"].items():
+        if "skipped" in m:
+            lines.append(f"| {policy} |" + " - |" * 9)
+            continue
+        reasons = ", ".join(f"{r} {c}" for r, c in m["crash_reasons"].items())
+        crash = f"{100 * m['crash_rate']:.0f} %" + (f" ({reasons})" if reasons else "")
+        timed = m[f"{time_key}_mean"]
+        time_cell = "-" if timed is None else f"{timed:.2f} (n={m[f'{time_key}_count']})"
+        lines.append(
+            f"| {policy} | {100 * m['success_rate']:.0f} % | {crash} | {_pm(m, 'return', 1)} |"
+            f" {_pm(m, 'rms_error', 3)} | {_pm(m, 'final_error', 3)} | {time_cell} |"
+            f" {_fmt(m['effort_mean'], 1)} | {m['env_steps']} | {m['wall_s']:.2f} |"
+        )
+    lines += ["", f"{suite_result['env_steps']} env steps in {suite_result['wall_s']:.1f} s", ""]
+    return "\n".join(lines)
+
+
+VERSIONED_PACKAGES = (
+    "quadenv",
+    "numpy",
+    "gymnasium",
+    "numba",
+    "matplotlib",
+    "stable-baselines3",
+    "torch",
+)
+
+
+def cpu_name() -> str:
+    """The CPU model (as benchmarks/machine.py reads it)."""
+    import platform
+
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
+
+
+def environment_info() -> tuple[dict, dict]:
+    """(package versions, machine) for the JSON."""
+    import os
+    import platform
+    from importlib import metadata
+
+    versions = {"python": platform.python_version()}
+    for package in VERSIONED_PACKAGES:
+        try:
+            versions[package] = metadata.version(package)
+        except metadata.PackageNotFoundError:
+            versions[package] = None
+    machine = {
+        "cpu": cpu_name(),
+        "cpu_count": os.cpu_count(),
+        "platform": platform.platform(),
+    }
+    return versions, machine
+
+
+def _plain(value: Any) -> Any:
+    """JSON-ready data: numpy scalars as numbers, NaN as null."""
+    if isinstance(value, Mapping):
+        return {str(k): _plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return _plain(value.tolist())
+    if isinstance(value, np.generic):
+        value = value.item()
+    if isinstance(value, float) and not np.isfinite(value):
+        return None
+    return value
+
+
+BAR_METRICS = (
+    ("success_rate", "success rate", None),
+    ("crash_rate", "crash rate", None),
+    ("return_mean", "mean return", "return_std"),
+    ("rms_error_mean", "RMS position error [m]", "rms_error_std"),
+    ("final_error_mean", "final position error [m]", "final_error_std"),
+    ("time_mean", "settling (hover) / completion (checkpoint) time [s]", "time_std"),
+    ("effort_mean", "control effort |omega - omega_hover| [rad/s]", "effort_std"),
+)
+
+
+def write_plots(results: dict, flights: dict, out: Path) -> list[Path]:
+    """A 3-D trajectory per suite and a bar chart per metric, as PNG files in ``out``."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    paths = []
+    suites = results["suites"]
+    policies = list(dict.fromkeys(p for s in suites.values() for p in s["policies"]))
+    colors = {p: plt.cm.tab10(i % 10) for i, p in enumerate(policies)}
+    for suite_name, suite_flights in flights.items():
+        fig = plt.figure(figsize=(7, 6))
+        ax = fig.add_subplot(projection="3d")
+        goals = None
+        for policy, flight in suite_flights.items():
+            xyz = flight["positions"]
+            goals = flight["goals"]
+            ax.plot(xyz[:, 0], xyz[:, 1], xyz[:, 2], color=colors[policy], label=policy, lw=1.2)
+            ax.scatter(*xyz[0], color=colors[policy], marker="o", s=15)
+            ax.scatter(*xyz[-1], color=colors[policy], marker="x", s=25)
+        if goals is not None:
+            if len(goals) > 1:
+                ax.plot(goals[:, 0], goals[:, 1], goals[:, 2], "k--", lw=0.8, label="course")
+                for j, g in enumerate(goals):
+                    ax.text(*g, f" {j + 1}", fontsize=8)
+            ax.scatter(goals[:, 0], goals[:, 1], goals[:, 2], color="k", marker="*", s=80,
+                       label="target" if len(goals) == 1 else "checkpoints")  # fmt: skip
+        ax.set_xlabel("x [m]")
+        ax.set_ylabel("y [m]")
+        ax.set_zlabel("z [m]")
+        seed = suites[suite_name]["seeds"][0]
+        ax.set_title(f"{suite_name}: first episode (seed {seed}); o start, x end", fontsize=10)
+        ax.legend(fontsize=8, loc="upper left")
+        path = out / f"trajectory_{suite_name}.png"
+        fig.savefig(path, dpi=100, bbox_inches="tight")
+        plt.close(fig)
+        paths.append(path)
+    names = list(suites)
+    width = 0.8 / max(len(policies), 1)
+    for key, label, err_key in BAR_METRICS:
+        fig, ax = plt.subplots(figsize=(max(6, 1.3 * len(names)), 4))
+        for j, policy in enumerate(policies):
+            values, errs, xs = [], [], []
+            for i, suite_name in enumerate(names):
+                m = suites[suite_name]["policies"].get(policy, {})
+                if "skipped" in m or not m:
+                    continue
+                checkpoint = suites[suite_name]["task"] == "checkpoint"
+                kind = "completion_time" if checkpoint else "settling_time"
+                value = m.get(key.replace("time", kind) if key.startswith("time") else key)
+                if value is None:
+                    continue
+                err = m.get(err_key.replace("time", kind)) if err_key else None
+                xs.append(i + (j - (len(policies) - 1) / 2) * width)
+                values.append(value)
+                errs.append(err or 0.0)
+            if xs:
+                ax.bar(xs, values, width, yerr=errs if err_key else None, color=colors[policy],
+                       label=policy, capsize=2)  # fmt: skip
+        ax.set_xticks(range(len(names)), names, rotation=20, ha="right", fontsize=8)
+        ax.set_ylabel(label, fontsize=9)
+        ax.set_title(label, fontsize=10)
+        ax.legend(fontsize=7, ncols=min(len(policies), 4))
+        fig.tight_layout()
+        path = out / f"bars_{key.removesuffix('_mean')}.png"
+        fig.savefig(path, dpi=100)
+        plt.close(fig)
+        paths.append(path)
+    return paths
+
+
+def run_benchmark(config: BenchmarkConfig, policies: Sequence | None = None, log=print) -> dict:
+    """Run the benchmark of ``config`` and write its outputs to ``config.out``; the results.
+
+    ``policies`` (names, loaded agents or :class:`~quadenv.train.policies.PolicySource`\\ s)
+    replaces ``config.policies``."""
+    from quadenv.train.config import to_dict
+    from quadenv.train.policies import ALL_AGENTS, resolve_all, shipped_agent_names
+
+    start = time.perf_counter()
+    names = config.policies if policies is None else policies
+    if ALL_AGENTS in names and not shipped_agent_names():
+        log(f"benchmark: no shipped agents in this installation ('{ALL_AGENTS}' stands for none)")
+    sources = resolve_all(names)
+    if not sources:
+        raise ValueError("no policies to benchmark")
+    for source in sources:
+        if source.ignored_env_kwargs:
+            log(
+                f"benchmark: {source.name} is evaluated with its interface {source.env_kwargs};"
+                f" its other training keywords {sorted(source.ignored_env_kwargs)} are the suites'"
+            )
+    suites = config.selected_suites()
+    seeds = [config.seed + i for i in range(config.episodes)]
+    versions, machine = environment_info()
+    results: dict = {
+        "config": to_dict(config),
+        "policies": {
+            s.name: {
+                "kind": s.kind,
+                "tasks": list(s.tasks),
+                "env_kwargs": s.env_kwargs,
+                "ignored_env_kwargs": s.ignored_env_kwargs,
+            }
+            for s in sources
+        },
+        "seeds": seeds,
+        "versions": versions,
+        "machine": machine,
+        "suites": {},
+    }
+    flights: dict = {}
+    tables = []
+    for k, (name, suite) in enumerate(suites.items(), 1):
+        log(f"[{k}/{len(suites)}] {name}: {suite.env_id}, {config.episodes} episodes")
+        suite_start = time.perf_counter()
+        policy_results, flights[name], task = run_suite(name, suite, sources, config, log=log)
+        ran = [m for m in policy_results.values() if "skipped" not in m]
+        results["suites"][name] = {
+            "env_id": suite.env_id,
+            "task": task,
+            "kwargs": suite.kwargs,
+            "vehicle": suite.vehicle,
+            "episodes": config.episodes,
+            "seeds": seeds,
+            "env_steps": sum(m["env_steps"] for m in ran),
+            "wall_s": time.perf_counter() - suite_start,
+            "policies": policy_results,
+        }
+        table = suite_table(name, results["suites"][name])
+        log(table)
+        tables.append(table)
+    results["wall_s"] = time.perf_counter() - start
+    results["env_steps"] = sum(s["env_steps"] for s in results["suites"].values())
+    out = Path(config.out)
+    out.mkdir(parents=True, exist_ok=True)
+    header = (
+        f"# quadenv benchmark\n\n{len(sources)} policies x {len(suites)} suites,"
+        f" {config.episodes} episodes per suite on seeds {seeds[0]}-{seeds[-1]};"
+        f" {results['env_steps']} env steps in {results['wall_s']:.1f} s on {machine['cpu']}"
+        f" ({machine['cpu_count']} CPUs).\n\n"
+    )
+    (out / "benchmark.md").write_text(header + "\n".join(tables))
+    if config.plots:
+        results["plots"] = [p.name for p in write_plots(results, flights, out)]
+    (out / "benchmark.json").write_text(json.dumps(_plain(results), indent=1) + "\n")
+    log(f"benchmark: {results['env_steps']} env steps in {results['wall_s']:.1f} s; wrote {out}/")
+    return results

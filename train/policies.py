@@ -1,0 +1,169 @@
+"""Policies by name for the benchmark and the recorder: the scripted baselines and trained agents.
+
+A :class:`PolicySource` is what a policy needs to act in an env: which tasks it applies to, the
+env keywords it was built for (an agent's interface, e.g. ``action_mode``), and how to build the
+object whose ``predict(observation, state, episode_start, deterministic)`` acts (Stable-Baselines3's
+interface, batched) once the env exists. Baselines and agents go through the same code path.
+
+Names:
+
+* ``random``: actions sampled from the action space with a seeded generator;
+* ``pd_stabiliser``, ``cascade``, ``tracker``: :class:`~quadenv.baselines.PDStabiliserPolicy`,
+  :class:`~quadenv.baselines.HoverCascadePolicy`, :class:`~quadenv.baselines.CheckpointTrackerPolicy`,
+  on hover and checkpoint;
+* ``agents``: every shipped agent (:func:`quadenv.train.agents.shipped_agents`);
+* anything else: a shipped agent's name or an agent's path (:func:`quadenv.train.agents.load_agent`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+BASELINE_TASKS = ("quadenv/Hover-v0", "quadenv/Checkpoint-v0")
+# The env keywords that make an agent's interface: what it observes and how its actions are read.
+# Only these of an agent's training keywords reach the envs it is evaluated in; the others
+# (reward weights, disturbances, task settings) belong to the suite, the same for every policy.
+INTERFACE_KEYS = ("action_mode", "include_last_action", "rate_loop", "dt")
+BASELINES = ("random", "pd_stabiliser", "cascade", "tracker")
+ALL_AGENTS = "agents"  # the entry that stands for every shipped agent
+
+
+class RandomPolicy:
+    """Uniform random actions from ``action_space.sample()`` of a batch space seeded once.
+
+    The same seed gives the same actions for the same batch size; ``observation`` only sets the
+    batch size."""
+
+    def __init__(self, single_action_space, seed: int | None = None) -> None:
+        self.single_action_space = single_action_space
+        self.seed = seed
+        self._space = None
+        self._rng_seed = np.random.SeedSequence(seed)
+
+    def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
+        from gymnasium.vector.utils import batch_space
+
+        obs = np.asarray(observation)
+        single = obs.ndim == 1
+        n = 1 if single else obs.shape[0]
+        if self._space is None or self._space.shape[0] != n:
+            self._space = batch_space(self.single_action_space, n)
+            self._space.seed(int(self._rng_seed.generate_state(1)[0]))
+        action = self._space.sample()
+        return (action[0] if single else action), state
+
+
+@dataclass(frozen=True)
+class PolicySource:
+    """A policy by name, before it meets an env.
+
+    ``tasks``: the env ids it applies to; ``env_kwargs``: the keywords its env is built with on
+    top of a suite's (an agent's interface, :data:`INTERFACE_KEYS`; empty for baselines);
+    ``ignored_env_kwargs``: an agent's other training keywords, not applied; ``build(env, params,
+    seed)``: the object that acts in ``env``, a controller assuming the vehicle ``params`` (None:
+    the env's nominal ones; agents ignore it)."""
+
+    name: str
+    kind: str  # "baseline" or "agent"
+    tasks: tuple[str, ...]
+    build: Callable = field(repr=False, compare=False)
+    env_kwargs: dict = field(default_factory=dict)
+    ignored_env_kwargs: dict = field(default_factory=dict)
+
+    def applies_to(self, env_id: str) -> bool:
+        return env_id in self.tasks
+
+
+def _scripted(cls_name: str) -> Callable:
+    def build(env, params=None, seed=None):
+        from quadenv import baselines
+
+        return getattr(baselines, cls_name)(env, params=params)
+
+    return build
+
+
+def _random(env, params=None, seed=None):
+    space = env.single_action_space if hasattr(env, "single_action_space") else env.action_space
+    return RandomPolicy(space, seed)
+
+
+_BASELINE_BUILDERS = {
+    "random": _random,
+    "pd_stabiliser": _scripted("PDStabiliserPolicy"),
+    "cascade": _scripted("HoverCascadePolicy"),
+    "tracker": _scripted("CheckpointTrackerPolicy"),
+}
+
+
+def _agents_module():
+    """``quadenv.train.agents`` or an error saying it is missing."""
+    try:
+        from quadenv.train import agents
+    except ModuleNotFoundError as error:
+        if error.name != "quadenv.train.agents":
+            raise
+        raise ValueError("trained agents are not available here (no quadenv.train.agents)") from None
+    return agents
+
+
+def shipped_agent_names() -> list[str]:
+    """The names of the shipped agents ([] where this installation has no agents module)."""
+    try:
+        agents = _agents_module()
+    except ValueError:
+        return []
+    return sorted(agents.shipped_agents())
+
+
+def agent_source(agent) -> PolicySource:
+    """A loaded agent (``predict``, ``name``, ``env_id``, ``env_kwargs``) as a policy source; of
+    its env keywords only the interface (:data:`INTERFACE_KEYS`) is kept."""
+    trained = dict(agent.env_kwargs or {})
+    return PolicySource(
+        name=str(agent.name),
+        kind="agent",
+        tasks=(str(agent.env_id),),
+        build=lambda env, params=None, seed=None: agent,
+        env_kwargs={k: v for k, v in trained.items() if k in INTERFACE_KEYS},
+        ignored_env_kwargs={k: v for k, v in trained.items() if k not in INTERFACE_KEYS},
+    )
+
+
+def resolve(name: str) -> PolicySource:
+    """The policy called ``name``: a baseline, a shipped agent or an agent's path; ``ValueError``
+    listing the known names otherwise."""
+    if name in _BASELINE_BUILDERS:
+        return PolicySource(name, "baseline", BASELINE_TASKS, _BASELINE_BUILDERS[name])
+    try:
+        agents = _agents_module()
+    except ValueError as error:
+        raise ValueError(f"unknown policy {name!r}; known: {list(BASELINES)} ({error})") from None
+    try:
+        agent = agents.load_agent(name)
+    except (FileNotFoundError, KeyError, ValueError) as error:
+        baselines = list(BASELINES)
+        raise ValueError(f"unknown policy {name!r}: not a baseline {baselines}, and {error}") from None
+    return agent_source(agent)
+
+
+def resolve_all(names: Sequence[str | PolicySource | object]) -> list[PolicySource]:
+    """The policies of a list of names (``agents``: every shipped agent), loaded agents or
+    sources, in order and without repeats."""
+    sources: list[PolicySource] = []
+    for entry in names:
+        if isinstance(entry, PolicySource):
+            found = [entry]
+        elif not isinstance(entry, str):
+            found = [agent_source(entry)]
+        elif entry == ALL_AGENTS:
+            found = [resolve(agent) for agent in shipped_agent_names()]
+        else:
+            found = [resolve(entry)]
+        for source in found:
+            if source.name not in {s.name for s in sources}:
+                sources.append(source)
+    return sources
