@@ -232,3 +232,29 @@ def test_cli_quick_config_runs_every_suite(tmp_path, capsys):
         assert suite["policies"]["cascade"]["crash_rate"] == 0.0, name
         assert (tmp_path / f"trajectory_{name}.png").is_file()
     assert "### checkpoint_wind" in capsys.readouterr().out
+
+
+@pytest.mark.slow
+def test_an_exported_agent_goes_through_load_agent(tmp_path):
+    """A real (untrained) PPO agent, exported and loaded by path: benchmarked on its own task
+    with its interface only, on one torch thread, and skipped on the other."""
+    pytest.importorskip("stable_baselines3")
+    import torch
+    from stable_baselines3 import PPO
+
+    from quadenv.train.agents import export_agent
+    from quadenv.train.sb3_vec_env import QuadSB3VecEnv
+
+    kwargs = {"action_mode": "thrust_rates", "include_last_action": True, "reward": {"crash": 1.0}}
+    model = PPO("MlpPolicy", QuadSB3VecEnv("quadenv/Hover-v0", num_envs=2, seed=0, **kwargs), n_steps=8)
+    path = export_agent(model, None, tmp_path / "ppo", env_id="quadenv/Hover-v0", env_kwargs=kwargs)
+    threads = torch.get_num_threads()
+    config = bm.load_benchmark_config(
+        "benchmark/quick",
+        [f"out={tmp_path / 'out'}", "suite_names=[hover, checkpoint_L]", "plots=false"],
+    )
+    results = bm.run_benchmark(config, [str(path)], log=lambda *a: None)
+    assert torch.get_num_threads() == threads
+    assert results["policies"]["ppo"]["ignored_env_kwargs"] == {"reward": {"crash": 1.0}}
+    assert results["suites"]["hover"]["policies"]["ppo"]["episodes"] == 3
+    assert "skipped" in results["suites"]["checkpoint_L"]["policies"]["ppo"]

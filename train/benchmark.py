@@ -649,7 +649,7 @@ def run_benchmark(config: BenchmarkConfig, policies: Sequence | None = None, log
     ``policies`` (names, loaded agents or :class:`~quadenv.train.policies.PolicySource`\\ s)
     replaces ``config.policies``."""
     from quadenv.train.config import to_dict
-    from quadenv.train.policies import ALL_AGENTS, resolve_all, shipped_agent_names
+    from quadenv.train.policies import ALL_AGENTS, one_torch_thread, resolve_all, shipped_agent_names
 
     start = time.perf_counter()
     names = config.policies if policies is None else policies
@@ -688,7 +688,8 @@ def run_benchmark(config: BenchmarkConfig, policies: Sequence | None = None, log
     for k, (name, suite) in enumerate(suites.items(), 1):
         log(f"[{k}/{len(suites)}] {name}: {suite.env_id}, {config.episodes} episodes")
         suite_start = time.perf_counter()
-        policy_results, flights[name], task = run_suite(name, suite, sources, config, log=log)
+        with one_torch_thread():
+            policy_results, flights[name], task = run_suite(name, suite, sources, config, log=log)
         ran = [m for m in policy_results.values() if "skipped" not in m]
         results["suites"][name] = {
             "env_id": suite.env_id,

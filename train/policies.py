@@ -17,7 +17,9 @@ Names:
 
 from __future__ import annotations
 
+import sys
 from collections.abc import Callable, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -75,6 +77,25 @@ class PolicySource:
 
     def applies_to(self, env_id: str) -> bool:
         return env_id in self.tasks
+
+
+@contextmanager
+def one_torch_thread():
+    """Run torch on one thread inside the block, where torch is loaded (agents are).
+
+    An agent's small network gains nothing from intra-op threads on a batch of a few hundred
+    observations, and on a machine whose cores are busy (the env's own threads, other runs) they
+    cost: 24-43 ms per batch of 100 with 2 threads on a loaded 2-core machine, 0.45 ms with one."""
+    torch = sys.modules.get("torch")
+    if torch is None:
+        yield
+        return
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(threads)
 
 
 def _scripted(cls_name: str) -> Callable:

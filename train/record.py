@@ -75,7 +75,7 @@ def record(policy: str, env_id: str | None = None, env_kwargs: Mapping | None = 
     import gymnasium as gym
 
     import quadenv  # noqa: F401  (registers the envs)
-    from quadenv.train.policies import resolve
+    from quadenv.train.policies import one_torch_thread, resolve
 
     out = Path(out)
     if out.suffix.lower() not in FORMATS:
@@ -95,24 +95,25 @@ def record(policy: str, env_id: str | None = None, env_kwargs: Mapping | None = 
     env = gym.make(env_id, render_mode="rgb_array", **kwargs)
     start = time.perf_counter()
     try:
-        actor = source.build(env, None, seed)
-        obs, info = env.reset(seed=seed)
-        frames = [env.render()]
-        episode_start = np.ones(1, dtype=bool)
-        state, taken, ret, ended = None, 0, 0.0, "steps"
-        while steps is None or taken < steps:
-            action, state = actor.predict(
-                obs[None], state=state, episode_start=episode_start, deterministic=True
-            )
-            obs, reward, terminated, truncated, info = env.step(np.asarray(action)[0])
-            episode_start[:] = False
-            taken += 1
-            ret += float(reward)
-            if taken % every == 0:
-                frames.append(env.render())
-            if terminated or truncated:
-                ended = info.get("termination_reason", "truncated")
-                break
+        with one_torch_thread():
+            actor = source.build(env, None, seed)
+            obs, info = env.reset(seed=seed)
+            frames = [env.render()]
+            episode_start = np.ones(1, dtype=bool)
+            state, taken, ret, ended = None, 0, 0.0, "steps"
+            while steps is None or taken < steps:
+                action, state = actor.predict(
+                    obs[None], state=state, episode_start=episode_start, deterministic=True
+                )
+                obs, reward, terminated, truncated, info = env.step(np.asarray(action)[0])
+                episode_start[:] = False
+                taken += 1
+                ret += float(reward)
+                if taken % every == 0:
+                    frames.append(env.render())
+                if terminated or truncated:
+                    ended = info.get("termination_reason", "truncated")
+                    break
         dt = env.unwrapped.dt
     finally:
         env.close()
