@@ -614,7 +614,7 @@ def write_plots(results: dict, flights: dict, out: Path) -> list[Path]:
     for key, label, err_key in BAR_METRICS:
         fig, ax = plt.subplots(figsize=(max(6, 1.3 * len(names)), 4))
         for j, policy in enumerate(policies):
-            values, errs, xs = [], [], []
+            values, errs, xs, counts = [], [], [], []
             for i, suite_name in enumerate(names):
                 m = suites[suite_name]["policies"].get(policy, {})
                 if "skipped" in m or not m:
@@ -628,9 +628,13 @@ def write_plots(results: dict, flights: dict, out: Path) -> list[Path]:
                 xs.append(i + (j - (len(policies) - 1) / 2) * width)
                 values.append(value)
                 errs.append(err or 0.0)
+                counts.append(m.get(f"{kind}_count") if key.startswith("time") else None)
             if xs:
                 ax.bar(xs, values, width, yerr=errs if err_key else None, color=colors[policy],
                        label=policy, capsize=2)  # fmt: skip
+                for x, value, count in zip(xs, values, counts):
+                    if count is not None:  # a mean over the settled or successful episodes
+                        ax.text(x, value, f"n={count}", ha="center", va="bottom", fontsize=6)
         ax.set_xticks(range(len(names)), names, rotation=20, ha="right", fontsize=8)
         ax.set_ylabel(label, fontsize=9)
         ax.set_title(label, fontsize=10)
