@@ -66,7 +66,7 @@ def test_writes_every_output(quick_run):
     assert data["seeds"] == [100000, 100001, 100002]
     assert data["config"]["episodes"] == 3
     assert data["versions"]["numpy"] == np.__version__
-    assert data["machine"]["cpu_count"] >= 1
+    assert data["machine"]["cores"] >= 1 and data["machine"]["cpu"]
     cascade = data["suites"]["hover"]["policies"]["cascade"]
     for key in ("success_rate", "crash_rate", "crash_reasons", "return_mean", "return_std",
                 "rms_error_mean", "final_error_mean", "settling_time_mean", "effort_mean",

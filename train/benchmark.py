@@ -500,51 +500,6 @@ def suite_table(name: str, suite_result: dict) -> str:
     return "\n".join(lines)
 
 
-VERSIONED_PACKAGES = (
-    "quadenv",
-    "numpy",
-    "gymnasium",
-    "numba",
-    "matplotlib",
-    "stable-baselines3",
-    "torch",
-)
-
-
-def cpu_name() -> str:
-    """The CPU model (as benchmarks/machine.py reads it)."""
-    import platform
-
-    try:
-        with open("/proc/cpuinfo") as f:
-            for line in f:
-                if line.startswith("model name"):
-                    return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine()
-
-
-def environment_info() -> tuple[dict, dict]:
-    """(package versions, machine) for the JSON."""
-    import os
-    import platform
-    from importlib import metadata
-
-    versions = {"python": platform.python_version()}
-    for package in VERSIONED_PACKAGES:
-        try:
-            versions[package] = metadata.version(package)
-        except metadata.PackageNotFoundError:
-            versions[package] = None
-    machine = {
-        "cpu": cpu_name(),
-        "cpu_count": os.cpu_count(),
-        "platform": platform.platform(),
-    }
-    return versions, machine
-
-
 def _plain(value: Any) -> Any:
     """JSON-ready data: numpy scalars as numbers, NaN as null."""
     if isinstance(value, Mapping):
@@ -670,7 +625,11 @@ def run_benchmark(config: BenchmarkConfig, policies: Sequence | None = None, log
             )
     suites = config.selected_suites()
     seeds = [config.seed + i for i in range(config.episodes)]
-    versions, machine = environment_info()
+    from quadenv.train.machine import environment_info, package_versions
+
+    environment = environment_info()
+    environment["versions"].update(package_versions(("matplotlib",)))
+    machine = environment["machine"]
     results: dict = {
         "config": to_dict(config),
         "policies": {
@@ -683,8 +642,7 @@ def run_benchmark(config: BenchmarkConfig, policies: Sequence | None = None, log
             for s in sources
         },
         "seeds": seeds,
-        "versions": versions,
-        "machine": machine,
+        **environment,
         "suites": {},
     }
     flights: dict = {}
@@ -717,7 +675,7 @@ def run_benchmark(config: BenchmarkConfig, policies: Sequence | None = None, log
         f"# quadenv benchmark\n\n{len(sources)} policies x {len(suites)} suites,"
         f" {config.episodes} episodes per suite on seeds {seeds[0]}-{seeds[-1]};"
         f" {results['env_steps']} env steps in {results['wall_s']:.1f} s on {machine['cpu']}"
-        f" ({machine['cpu_count']} CPUs).\n\n"
+        f" ({machine['cores']} cores).\n\n"
     )
     (out / "benchmark.md").write_text(header + "\n".join(tables))
     if config.plots:
