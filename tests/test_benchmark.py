@@ -192,7 +192,8 @@ def test_overrides_change_only_what_they_name():
     [
         ("episode=3", "episode", "episodes"),
         ("suites.hover.kwarg={}", "kwarg", "vehicle"),
-        ("suites.hover_heavy.vehicle.mass=1.2", "mass", "Ixx"),
+        ("suites.hover_heavy.vehicle.mass=1.2", "mass", "Ax"),
+        ("suites.hover_heavy.vehicle.Ixx=1.2", "Ixx", "action mapping"),
         ("suite_names=[hover, nowhere]", "nowhere", "checkpoint_L"),
     ],
 )

@@ -34,8 +34,9 @@ control effort [rad/s]
 
 A suite's ``vehicle`` gives factors of the nominal parameters for the simulated vehicle (``{m:
 1.2}``: 20 % heavier): the env simulates the changed vehicle while the scripted controllers keep
-the nominal parameters, as a flight controller that was never told would. (The action mappings
-do not depend on the mass, so ``thrust_torque``'s a_0 = 0 still means the nominal hover thrust.)
+the nominal parameters, as a flight controller that was never told would. Only parameters that
+the env's action mapping does not read may change (:data:`VEHICLE_FIELDS`: mass, rotor inertia,
+drag), so ``thrust_torque``'s a_0 = 0 still means the nominal hover thrust.
 
 Outputs in ``out``: ``benchmark.md`` (a table per suite, also printed), ``benchmark.json`` (every
 metric, the config, the seeds, package versions and machine), ``trajectory_<suite>.png`` (each
@@ -59,6 +60,10 @@ from quadenv.config import check_count, check_number, from_mapping
 
 HOVER_ID = "quadenv/Hover-v0"
 CHECKPOINT_ID = "quadenv/Checkpoint-v0"
+# The parameters a suite's vehicle may change: those the env's action mapping does not read
+# (thrust range, mixer and rate loop use k, b, l, the inertia and the rotor-speed limits), so that
+# only the physics differs from what the controllers assume.
+VEHICLE_FIELDS = ("m", "I_M", "Ax", "Ay", "Az")
 WIND = {"wind_velocity": [1.0, 0.5, 0.0], "gust_std": 0.5, "gust_timescale": 1.0}
 
 
@@ -66,7 +71,8 @@ WIND = {"wind_velocity": [1.0, 0.5, 0.0], "gust_std": 0.5, "gust_timescale": 1.0
 class SuiteConfig:
     """One suite: an env (``env_id`` and ``kwargs``, the env card's arguments) and optionally a
     simulated vehicle that differs from the nominal one (``vehicle``: factors of the nominal
-    :class:`~quadenv.QuadParams` fields, e.g. ``{m: 1.2}``; the controllers keep the nominal)."""
+    :class:`~quadenv.QuadParams` fields of :data:`VEHICLE_FIELDS`, e.g. ``{m: 1.2}``; the
+    controllers keep the nominal)."""
 
     env_id: str = HOVER_ID
     kwargs: dict = field(default_factory=dict)
@@ -87,7 +93,13 @@ class SuiteConfig:
         fields = [f.name for f in dataclasses.fields(QuadParams)]
         for key, factor in self.vehicle.items():
             if key not in fields:
-                raise ValueError(f"unknown suite vehicle key {key!r}; known: {fields}")
+                raise ValueError(f"unknown suite vehicle key {key!r}; known: {list(VEHICLE_FIELDS)}")
+            if key not in VEHICLE_FIELDS:
+                raise ValueError(
+                    f"suite vehicle.{key}: the env's own action mapping (mixer, rate loop, thrust"
+                    f" range) reads {key}, so it cannot differ from the nominal one here; a factor"
+                    f" may change {list(VEHICLE_FIELDS)}"
+                )
             check_number(f"suite vehicle.{key}", factor, low=0.0, low_open=True)
 
 

@@ -28,7 +28,7 @@ suites:
         observation_noise_std: 0.005    # in the units of each observation entry
   hover_heavy:  # the simulated vehicle 20 % heavier than the nominal one the controllers assume
     env_id: quadenv/Hover-v0
-    vehicle: {m: 1.2}  # factors of the nominal QuadParams fields
+    vehicle: {m: 1.2}  # factors of nominal QuadParams fields: m, I_M, Ax, Ay, Az
   hover_light:  # 20 % lighter
     env_id: quadenv/Hover-v0
     vehicle: {m: 0.8}
