@@ -259,3 +259,18 @@ def test_an_exported_agent_goes_through_load_agent(tmp_path):
     assert results["policies"]["ppo"]["ignored_env_kwargs"] == {"reward": {"crash": 1.0}}
     assert results["suites"]["hover"]["policies"]["ppo"]["episodes"] == 3
     assert "skipped" in results["suites"]["checkpoint_L"]["policies"]["ppo"]
+
+
+def test_same_seeds_same_starts_same_numbers():
+    import gymnasium as gym
+
+    def run(name, layout="random"):
+        env = gym.make_vec("quadenv/Checkpoint-v0", num_envs=3, layout=layout)
+        return bm.run_batch(env, resolve_all([name])[0].build(env, None, 100000), seed=100000)
+
+    cascade, again, random = run("cascade"), run("cascade"), run("random")
+    assert np.array_equal(cascade.returns, again.returns)
+    assert np.array_equal(cascade.errors[0], random.errors[0])  # the same starts
+    assert np.array_equal(cascade.goals, random.goals)  # the same random courses
+    assert len({tuple(g.ravel()) for g in cascade.goals}) == 3  # one course per seed
+    assert np.array_equal(random.returns, run("random").returns)  # seeded random actions
