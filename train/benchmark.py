@@ -347,6 +347,24 @@ def run_batch(env, policy, seed: int, keep: int = 1) -> EpisodeRecord:
     )
 
 
+def warm_up(env_id: str, num_envs: int) -> float:
+    """Step a vector env of ``num_envs`` once with float64 and once with float32 actions, so that
+    numba compiles (or loads) the kernel variants before any policy is timed; the seconds taken."""
+    import gymnasium as gym
+
+    import quadenv  # noqa: F401  (registers the envs)
+
+    start = time.perf_counter()
+    env = gym.make_vec(env_id, num_envs=num_envs)
+    try:
+        env.reset(seed=0)
+        for dtype in (np.float64, np.float32):
+            env.step(np.zeros((num_envs, 4), dtype=dtype))
+    finally:
+        env.close()
+    return time.perf_counter() - start
+
+
 def _mean(values) -> float | None:
     values = np.asarray(values, dtype=np.float64)
     return float(values.mean()) if values.size else None
@@ -659,6 +677,8 @@ def run_benchmark(config: BenchmarkConfig, policies: Sequence | None = None, log
     }
     flights: dict = {}
     tables = []
+    results["warmup_s"] = warm_up(next(iter(suites.values())).env_id, config.episodes)
+    log(f"benchmark: env kernel ready in {results['warmup_s']:.1f} s (compiled, or loaded from cache)")
     for k, (name, suite) in enumerate(suites.items(), 1):
         log(f"[{k}/{len(suites)}] {name}: {suite.env_id}, {config.episodes} episodes")
         suite_start = time.perf_counter()
@@ -686,8 +706,8 @@ def run_benchmark(config: BenchmarkConfig, policies: Sequence | None = None, log
     header = (
         f"# quadenv benchmark\n\n{len(sources)} policies x {len(suites)} suites,"
         f" {config.episodes} episodes per suite on seeds {seeds[0]}-{seeds[-1]};"
-        f" {results['env_steps']} env steps in {results['wall_s']:.1f} s on {machine['cpu']}"
-        f" ({machine['cores']} cores).\n\n"
+        f" {results['env_steps']} env steps in {results['wall_s']:.1f} s (the env kernel ready in"
+        f" {results['warmup_s']:.1f} s of it) on {machine['cpu']} ({machine['cores']} cores).\n\n"
     )
     (out / "benchmark.md").write_text(header + "\n".join(tables))
     if config.plots:
