@@ -77,14 +77,16 @@ def njit(function=None, **options):
     """
     if not ENABLED:
         return function if function is not None else (lambda f: f)
+    options = {"error_model": "numpy", **options}
+    cache = options.pop("cache", True)
 
-    def compile_lazily(f):
-        dispatcher = _numba.njit(error_model="numpy", **options)(f)
-        # what numba's cache=True does (Dispatcher.enable_caching), with the cache keyed on the sources
-        dispatcher._cache = SourcesCache(f)
+    def decorate(f):
+        dispatcher = _numba.njit(**options)(f)
+        if cache:  # what numba's cache=True does (Dispatcher.enable_caching), keyed on the sources
+            dispatcher._cache = SourcesCache(f)
         return dispatcher
 
-    return compile_lazily(function) if function is not None else compile_lazily
+    return decorate(function) if function is not None else decorate
 
 
 def prange(*args):
