@@ -274,3 +274,17 @@ def test_same_seeds_same_starts_same_numbers():
     assert np.array_equal(cascade.goals, random.goals)  # the same random courses
     assert len({tuple(g.ravel()) for g in cascade.goals}) == 3  # one course per seed
     assert np.array_equal(random.returns, run("random").returns)  # seeded random actions
+
+
+def test_agents_stands_for_every_shipped_agent(monkeypatch):
+    from quadenv.train import agents
+
+    loaded = {name: StandInAgent() for name in ("b_agent", "a_agent")}
+    for name, agent in loaded.items():
+        agent.name = name
+    monkeypatch.setattr(agents, "shipped_agents", lambda: {name: f"/shipped/{name}" for name in loaded})
+    monkeypatch.setattr(agents, "load_agent", lambda name: loaded[name])
+    sources = resolve_all(["cascade", "agents", "a_agent"])
+    assert [s.name for s in sources] == ["cascade", "a_agent", "b_agent"]
+    assert [s.kind for s in sources] == ["baseline", "agent", "agent"]
+    assert sources[1].tasks == ("quadenv/Hover-v0",) and sources[1].build(None) is loaded["a_agent"]
