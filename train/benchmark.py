@@ -197,8 +197,10 @@ def _merge_suites(given: Any) -> Suites:
         raise ValueError(f"suites must be a mapping of suite name -> suite, got {given!r}")
     suites = default_suites()
     for name, value in given.items():
-        if not isinstance(name, str) or not re.fullmatch(r"[A-Za-z0-9_.-]+", name):
-            raise ValueError(f"suite names are letters, digits and _.- only, got {name!r}")
+        if not isinstance(name, str) or not re.fullmatch(r"[A-Za-z0-9_-]+", name):
+            raise ValueError(
+                f"suite names are letters, digits, _ and - (--set keys split at dots), got {name!r}"
+            )
         if value is None:
             suites.pop(name, None)
         elif isinstance(value, SuiteConfig):
