@@ -7,6 +7,7 @@ silently. Nested dataclass fields accept mappings; tuple fields accept lists.
 from __future__ import annotations
 
 import dataclasses
+import re
 import typing
 from pathlib import Path
 from typing import Any, TypeVar
@@ -14,11 +15,15 @@ from typing import Any, TypeVar
 T = TypeVar("T")
 
 
-def from_mapping(cls: type[T], values: Any, where: str | None = None) -> T:
-    """Build dataclass ``cls`` from ``values`` (an instance of it, a mapping, or None for defaults)."""
+def from_mapping(cls: type[T], values: Any, where: str | None = None, base: T | None = None) -> T:
+    """Build dataclass ``cls`` from ``values`` (an instance of it, a mapping, or None for defaults).
+
+    A mapping sets the fields it names and leaves the others at ``base`` (default: the class's
+    defaults); a mapping for a nested dataclass field likewise overrides only the keys it names of
+    that field's default, so ``reward={"position": 2.0}`` keeps a task's other reward weights."""
     where = where or cls.__name__
     if values is None:
-        return cls()
+        return cls() if base is None else base
     if isinstance(values, cls):
         return values
     if not isinstance(values, typing.Mapping):
@@ -32,21 +37,60 @@ def from_mapping(cls: type[T], values: Any, where: str | None = None) -> T:
     for name, value in values.items():
         hint = hints.get(name)
         if dataclasses.is_dataclass(hint) and not isinstance(value, hint):
-            value = from_mapping(hint, value, f"{where}.{name}")
+            current = getattr(base, name) if base is not None else _field_default(fields[name])
+            value = from_mapping(hint, value, f"{where}.{name}", base=current)
         elif isinstance(value, list):
             value = tuple(tuple(v) if isinstance(v, list) else v for v in value)
         kwargs[name] = value
-    return cls(**kwargs)
+    return cls(**kwargs) if base is None else dataclasses.replace(base, **kwargs)
 
 
-def load_yaml(path: str | Path) -> dict:
-    """A YAML file as a dict (needs PyYAML: ``pip install "quadenv[train]"``)."""
+def _field_default(field: dataclasses.Field) -> Any:
+    """A field's default value (None where it has none)."""
+    if field.default is not dataclasses.MISSING:
+        return field.default
+    if field.default_factory is not dataclasses.MISSING:
+        return field.default_factory()
+    return None
+
+
+# YAML 1.2's floats: PyYAML (YAML 1.1) reads 1e-4 and 3e6, which have no dot, as strings
+_FLOAT = re.compile(
+    r"""^(?:[-+]?(?:[0-9][0-9_]*)\.[0-9_]*(?:[eE][-+]?[0-9]+)?
+    |[-+]?(?:[0-9][0-9_]*)(?:[eE][-+]?[0-9]+)
+    |\.[0-9_]+(?:[eE][-+]?[0-9]+)?
+    |[-+]?\.(?:inf|Inf|INF)
+    |\.(?:nan|NaN|NAN))$""",
+    re.X,
+)
+
+
+def yaml_loader():
+    """PyYAML's ``SafeLoader`` (no objects, only plain data) that reads ``1e-4`` as a number."""
     try:
         import yaml
     except ImportError as exc:  # pragma: no cover
         raise ImportError("reading YAML configs needs PyYAML: pip install pyyaml") from exc
+
+    class Loader(yaml.SafeLoader):
+        pass
+
+    Loader.add_implicit_resolver("tag:yaml.org,2002:float", _FLOAT, list("-+0123456789."))
+    return Loader
+
+
+def safe_load(text):
+    """``yaml.safe_load`` with YAML 1.2's floats (:func:`yaml_loader`)."""
+    import yaml
+
+    return yaml.load(text, Loader=yaml_loader())  # a SafeLoader: plain data only
+
+
+def load_yaml(path: str | Path) -> dict:
+    """A YAML file as a dict (needs PyYAML: ``pip install "quadenv[train]"``), read with
+    ``yaml.safe_load``'s loader (:func:`safe_load`)."""
     with open(path) as f:
-        data = yaml.safe_load(f) or {}
+        data = safe_load(f) or {}
     if not isinstance(data, dict):
         raise ValueError(f"{path}: a config file must hold a mapping, got {type(data).__name__}")
     return data

@@ -214,6 +214,7 @@ class QuadBatch:
         self.fconf[kn.F_H] = self.dt / self.substeps
         self.fconf[kn.F_COS_TILT] = cos_deg(task.tilt_limit_deg)
         self.fconf[kn.F_REACH] = task.reach_radius if self.is_checkpoint else 0.0
+        self.fconf[kn.F_PROXIMITY] = 1.0 / task.reward.proximity_scale**2
         self.fconf[kn.F_NOMINAL : kn.F_NOMINAL + len(MODEL_FIELDS)] = self.params.as_array()
         self.fconf[kn.F_TRUE : kn.F_TRUE + len(MODEL_FIELDS)] = true.as_array()
         self.fconf[kn.F_HALF : kn.F_HALF + 12] = task.start.half_widths

@@ -59,7 +59,8 @@ from quadenv.rotors import mix_one
 from quadenv.tasks.terms import REWARD_TERMS, TERMINATION_REASONS
 
 NUM_TERMS = len(REWARD_TERMS)
-T_ALIVE, T_POSITION, T_PROGRESS, T_REACH, T_ATTITUDE, T_RATES, T_EFFORT, T_CRASH = range(NUM_TERMS)
+(T_ALIVE, T_POSITION, T_PROGRESS, T_REACH, T_ATTITUDE, T_RATES, T_EFFORT, T_CRASH,
+ T_PROXIMITY, T_VELOCITY) = range(NUM_TERMS)  # fmt: skip
 RUNNING, SUCCESS, OUT_OF_BOUNDS, TILT, NON_FINITE = range(len(TERMINATION_REASONS))
 
 # The kernel's work block: the integrator's rows (quadenv.dynamics), then R_IB of the new states.
@@ -78,7 +79,8 @@ F_WEIGHTS = 10  # NUM_TERMS
 F_H = F_WEIGHTS + NUM_TERMS  # physics step [s]
 F_COS_TILT = F_H + 1  # cosine of the tilt limit
 F_REACH = F_COS_TILT + 1  # reach radius [m]; 0: the goal never advances (hover)
-F_NOMINAL = F_REACH + 1  # MODEL_SIZE: the nominal parameters, what the flight controller knows
+F_PROXIMITY = F_REACH + 1  # 1 / proximity_scale^2 of the proximity reward term [1/m^2]
+F_NOMINAL = F_PROXIMITY + 1  # MODEL_SIZE: the nominal parameters, what the flight controller knows
 # the episode start of TODO_RESET: state = centre + half * (2 u - 1) for uniform draws u
 F_TRUE = F_NOMINAL + MODEL_SIZE  # MODEL_SIZE: the simulated vehicle of every env (I_VEHICLES 0)
 F_CENTER = F_TRUE + MODEL_SIZE  # 12
@@ -264,8 +266,8 @@ def _outcome(s, R, lo, hi, cos_tilt, goal, prev_dist, reach, is_last):
 
 
 @njit(inline="always")
-def _terms(weights, dist, progress, reached, R, s, a, a_hover, crashed):
-    """The weighted reward terms (an 8-tuple in REWARD_TERMS order)."""
+def _terms(weights, inv_scale2, dist, progress, reached, R, s, a, a_hover, crashed):
+    """The weighted reward terms (a tuple in REWARD_TERMS order)."""
     effort = 0.0
     for j in range(4):
         d = a[j] - a_hover[j]
@@ -279,6 +281,8 @@ def _terms(weights, dist, progress, reached, R, s, a, a_hover, crashed):
         -weights[T_RATES] * math.sqrt(s[9] * s[9] + s[10] * s[10] + s[11] * s[11]),
         -weights[T_EFFORT] * effort,
         -weights[T_CRASH] if crashed else 0.0,
+        weights[T_PROXIMITY] / (1.0 + (dist * dist) * inv_scale2),
+        -weights[T_VELOCITY] * math.sqrt(s[6] * s[6] + s[7] * s[7] + s[8] * s[8]),
     )
 
 
@@ -391,8 +395,8 @@ def _finish_block(work, m, total, fbuf, ibuf, fconf, iconf, goals, obs, info, ou
                fconf[F_ACTION_HOVER + 3])  # fmt: skip
     weights = (fconf[F_WEIGHTS], fconf[F_WEIGHTS + 1], fconf[F_WEIGHTS + 2], fconf[F_WEIGHTS + 3],
                fconf[F_WEIGHTS + 4], fconf[F_WEIGHTS + 5], fconf[F_WEIGHTS + 6],
-               fconf[F_WEIGHTS + 7])  # fmt: skip
-    cos_tilt, reach = fconf[F_COS_TILT], fconf[F_REACH]
+               fconf[F_WEIGHTS + 7], fconf[F_WEIGHTS + 8], fconf[F_WEIGHTS + 9])  # fmt: skip
+    cos_tilt, reach, inv_scale2 = fconf[F_COS_TILT], fconf[F_REACH], fconf[F_PROXIMITY]
     task, last_action = iconf[I_TASK], iconf[I_LAST_ACTION] != 0
     max_steps, autoreset = iconf[I_MAX_STEPS], iconf[I_AUTORESET]
     n = fbuf.shape[0]
@@ -404,7 +408,7 @@ def _finish_block(work, m, total, fbuf, ibuf, fconf, iconf, goals, obs, info, ou
         a = row4(work, K_ACTION, c) if c < m else a_hover
         g, count = ibuf[i, J_GOAL], ibuf[i, J_GOALS]
         terminated = truncated = False  # a new episode's: no reward terms yet
-        terms = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+        terms = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
         if c < m:
             store_state(fbuf, i, s)
             for j in range(4):
@@ -427,7 +431,7 @@ def _finish_block(work, m, total, fbuf, ibuf, fconf, iconf, goals, obs, info, ou
             fbuf[i, B_PREV_DIST] = dist
             ibuf[i, J_CODE] = code
             crashed = code == OUT_OF_BOUNDS or code == TILT or code == NON_FINITE
-            terms = _terms(weights, dist, progress, reached, R, s, a, a_hover, crashed)
+            terms = _terms(weights, inv_scale2, dist, progress, reached, R, s, a, a_hover, crashed)
             elapsed = ibuf[i, J_ELAPSED] + 1
             ibuf[i, J_ELAPSED] = elapsed
             terminated = code != RUNNING

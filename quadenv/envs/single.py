@@ -218,6 +218,8 @@ class HoverEnv(QuadEnv):
     | rates | -norm of the body rates [rad/s] | 0.02 |
     | effort | -squared distance of the action from the hover action | 0.02 |
     | crash | -1 on a crash termination | 10.0 |
+    | proximity | 1 / (1 + (d / proximity_scale)^2), d the distance [m]; proximity_scale = 1 m | 0 |
+    | velocity | -speed [m/s] | 0 |
     | progress, reach | (checkpoint terms) | 0 |
 
     An episode that holds the target to within a few centimetres earns close to 1 per step, 1000
@@ -348,6 +350,7 @@ class CheckpointEnv(QuadEnv):
     | rates | -norm of the body rates [rad/s] | 0.02 |
     | effort | -squared distance of the action from the hover action | 0.02 |
     | crash | -1 on a crash termination | 10.0 |
+    | proximity, velocity | (shaping terms of :class:`quadenv.tasks.RewardWeights`) | 0 |
 
     Flying the default course (6 m) earns about 60 in progress and 40 in reach bonuses.
 

@@ -20,7 +20,13 @@ class RewardWeights:
     is reached), ``attitude`` (minus ``1 - cos`` of the rotation angle between the body and the
     level, yaw-0 attitude), ``rates`` (minus the norm of the body rates [rad/s]), ``effort``
     (minus the squared distance of the action from the hover action), ``crash`` (minus 1 on a
-    crash termination).
+    crash termination), ``proximity`` (``1 / (1 + (d / proximity_scale)^2)`` of the distance d
+    to the goal: a bounded shaping of the squared error, ``1 - d^2 / proximity_scale^2`` near the
+    goal, so it ranks flights by the mean-square error that the RMS position error measures;
+    between 0 and 1, so it never pays a vehicle to end its episode, and its slope only fades as
+    ``1 / d^3`` far away), ``velocity`` (minus the speed [m/s]).
+
+    ``proximity_scale`` [m] is the length scale of the ``proximity`` term, not a weight.
     """
 
     alive: float = 0.0
@@ -31,12 +37,17 @@ class RewardWeights:
     rates: float = 0.0
     effort: float = 0.0
     crash: float = 0.0
+    proximity: float = 0.0
+    velocity: float = 0.0
+    proximity_scale: float = 1.0
 
     def __post_init__(self) -> None:
         for name in REWARD_TERMS:
             object.__setattr__(
                 self, name, check_number(f"reward weight {name}", getattr(self, name), low=0.0)
             )
+        scale = check_number("reward.proximity_scale", self.proximity_scale, low=0.0, low_open=True)
+        object.__setattr__(self, "proximity_scale", scale)
 
     def as_array(self) -> np.ndarray:
         return np.array([getattr(self, name) for name in REWARD_TERMS])

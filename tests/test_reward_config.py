@@ -1,0 +1,59 @@
+"""Reward terms and reward configuration: what a partial ``reward={...}`` does, and the shaping
+terms' definitions."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import quadenv  # noqa: F401
+from quadenv.tasks import CheckpointTask, HoverTask, RewardWeights
+
+
+@pytest.mark.parametrize(("env_id", "task"), [("quadenv/Hover-v0", HoverTask),
+                                              ("quadenv/Checkpoint-v0", CheckpointTask)])  # fmt: skip
+def test_partial_reward_overrides_only_the_weights_it_names(env_id, task):
+    defaults = task().reward
+    env = gym.make(env_id, reward={"position": 2.0})
+    weights = env.unwrapped.task.reward
+    assert weights.position == 2.0
+    for name in ("alive", "crash", "attitude", "rates", "effort", "progress", "reach"):
+        assert getattr(weights, name) == getattr(defaults, name), name
+
+
+def test_partial_nested_settings_keep_the_task_defaults():
+    start = CheckpointTask.from_dict({"start": {"position": 0.3}}).start
+    assert start.position == 0.3
+    assert start.angle_deg == CheckpointTask().start.angle_deg == 5.0  # not the class default 10
+    with pytest.raises(ValueError, match=r"unknown hover task.reward key\(s\) \['positon'\]"):
+        HoverTask.from_dict({"reward": {"positon": 1.0}})
+
+
+def test_a_full_reward_weights_instance_is_taken_as_it_is():
+    weights = RewardWeights(proximity=1.0)
+    assert HoverTask(reward=weights).reward.alive == 0.0
+
+
+def test_shaping_terms_follow_their_definitions():
+    scale = 0.5
+    env = gym.make("quadenv/Hover-v0", reward={"alive": 0.0, "position": 0.0, "attitude": 0.0,
+                   "rates": 0.0, "effort": 0.0, "proximity": 2.0, "velocity": 0.3,
+                   "proximity_scale": scale})  # fmt: skip
+    target = np.array(env.unwrapped.task.target)
+    env.reset(seed=3)
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        _, reward, terminated, _, info = env.step(rng.uniform(-0.3, 0.3, 4).astype(np.float32))
+        s = info["state"]
+        d = np.linalg.norm(target - s[0:3])
+        terms = info["reward_terms"]
+        assert terms["proximity"] == pytest.approx(2.0 / (1.0 + (d / scale) ** 2), rel=1e-12)
+        assert terms["velocity"] == pytest.approx(-0.3 * np.linalg.norm(s[6:9]), rel=1e-12)
+        assert reward == pytest.approx(sum(terms.values()), rel=1e-12)
+        assert not terminated
+
+
+def test_proximity_scale_is_checked():
+    with pytest.raises(ValueError, match=r"reward\.proximity_scale must be > 0"):
+        RewardWeights(proximity_scale=0.0)
