@@ -108,6 +108,69 @@ def run_reproduce(args: argparse.Namespace) -> int:
     return module.main(list(args.extra)) or 0
 
 
+# train --------------------------------------------------------------------------------------------
+def add_config_arguments(p, shipped: str) -> None:
+    """``--config`` and ``--set``, which every configurable subcommand takes."""
+    p.add_argument(
+        "--config",
+        metavar="FILE.yaml",
+        help=f"a YAML config, or the name of a shipped one ({shipped})",
+    )
+    p.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a setting (dotted keys, YAML values), e.g. --set timesteps=1e5"
+        " --set hyperparams.learning_rate=1e-4; repeatable",
+    )
+
+
+def add_train(subparsers) -> None:
+    p = subparsers.add_parser(
+        "train",
+        help="train a PPO, SAC or TD3 agent (Stable-Baselines3) on a quadenv task",
+        description="Train an SB3 agent as a config says (configs/train/*.yaml; quadenv.train."
+        "training.TrainConfig) on the native vector env with VecNormalize, evaluating on fixed"
+        " seeds, keeping the best model and checkpoints, and write a run folder (config, versions"
+        " and machine, models, normalisation statistics, the exported agent, evaluations,"
+        " TensorBoard logs, a learning curve, wall time and env steps).",
+    )
+    add_config_arguments(p, "train/ppo-hover, train/ppo-checkpoint, train/sac-hover, ...")
+    p.add_argument(
+        "--resume",
+        metavar="RUN_DIR",
+        help="continue an interrupted run from its newest checkpoint (its own config.yaml, with"
+        " any --set overrides, such as a larger timesteps)",
+    )
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=run_train)
+
+
+def run_train(args: argparse.Namespace) -> int:
+    import json
+
+    from quadenv.train.training import config_from_run, load_train_config, train
+
+    overrides = list(args.overrides) + (["progress_bar=false"] if args.quiet else [])
+    try:
+        if args.resume is not None:
+            if args.config is not None:
+                return fail("train", "--resume takes its config from the run folder; drop --config")
+            config = config_from_run(args.resume, overrides)
+        else:
+            config = load_train_config(args.config, overrides)
+        result = train(config, resume=args.resume)
+    except ValueError as error:
+        return fail("train", str(error))
+    summary = result.summary
+    print(f"run folder: {result.run_dir}")
+    print(json.dumps({k: summary[k] for k in ("env_steps", "wall_time_s", "steps_per_second",
+                                               "stopped_by", "best_evaluation")}, indent=2))  # fmt: skip
+    return 0
+
+
 # benchmark ----------------------------------------------------------------------------------------
 def add_benchmark(subparsers) -> None:
     p = subparsers.add_parser(
@@ -232,7 +295,7 @@ def run_record(args: argparse.Namespace) -> int:
     return 0
 
 
-SUBCOMMANDS = (add_section3, add_reproduce, add_benchmark, add_record)
+SUBCOMMANDS = (add_section3, add_reproduce, add_train, add_benchmark, add_record)
 
 
 def build_parser() -> argparse.ArgumentParser:

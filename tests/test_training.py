@@ -1,0 +1,196 @@
+"""Training, exported agents and the strict configs of the command line (quadenv.train)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+pytest.importorskip("stable_baselines3")
+pytest.importorskip("safetensors")
+
+from quadenv.train.agents import export_agent, load_agent, shipped_agents
+from quadenv.train.cli import main
+from quadenv.train.config import apply_overrides, parse_override, resolve_config_path
+from quadenv.train.training import TrainConfig, load_train_config, train
+
+TINY = [
+    "timesteps=1024",
+    "num_envs=4",
+    "eval.freq=512",
+    "eval.episodes=2",
+    "checkpoint_freq=512",
+    "progress_bar=false",
+]
+TINY_ALGO = {
+    "ppo": ["hyperparams={n_steps: 128, batch_size: 256, n_epochs: 1}"],
+    "sac": ["hyperparams={learning_starts: 256, batch_size: 64, buffer_size: 4096}"],
+    "td3": [
+        "hyperparams={learning_starts: 256, batch_size: 64, buffer_size: 4096,"
+        " action_noise: {type: normal, sigma: 0.1}}"
+    ],
+}
+
+
+def tiny_config(tmp_path, algo="ppo", *extra) -> TrainConfig:
+    return load_train_config(None, [f"algo={algo}", f"out={tmp_path}", *TINY, *TINY_ALGO[algo], *extra])
+
+
+# Configs ------------------------------------------------------------------------------------------
+def test_unknown_key_names_it_and_the_valid_keys():
+    with pytest.raises(ValueError, match=r"unknown train config key\(s\) \['timestep'\].*'timesteps'"):
+        load_train_config(None, ["timestep=10"])
+    with pytest.raises(ValueError, match=r"train config.eval.*\['episode'\].*'episodes'"):
+        load_train_config(None, ["eval.episode=3"])
+
+
+@pytest.mark.parametrize(
+    ("override", "message"),
+    [
+        ("algo=a2c", "algo must be one of"),
+        ("num_envs=0", "num_envs must be a positive integer"),
+        ("seed=-1", "seed must be a non-negative integer"),
+        ("normalize.obs=yes please", "normalize.obs must be true or false"),
+        ("time_limit_s=-5", "time_limit_s must be > 0"),
+        ("env_kwargs=3", "env_kwargs must be a mapping"),
+    ],
+)
+def test_bad_values_name_the_setting(override, message):
+    with pytest.raises(ValueError, match=message):
+        load_train_config(None, [override])
+
+
+def test_overrides_parse_yaml_values_and_nest():
+    assert parse_override("hyperparams.learning_rate=1e-4") == (["hyperparams", "learning_rate"], 1e-4)
+    assert parse_override("a=[1, 2]") == (["a"], [1, 2])
+    assert parse_override("a=true") == (["a"], True)
+    values = apply_overrides({"a": {"b": 1}}, ["a.c=2", "d.e=x"])
+    assert values == {"a": {"b": 1, "c": 2}, "d": {"e": "x"}}
+    with pytest.raises(ValueError, match="key=value"):
+        parse_override("novalue")
+    with pytest.raises(ValueError, match="a is not a mapping"):
+        apply_overrides({"a": 1}, ["a.b=2"])
+
+
+def test_shipped_configs_resolve_and_load():
+    path = resolve_config_path("train/ppo-hover")
+    assert path.name == "ppo-hover.yaml"
+    config = load_train_config("train/ppo-hover")
+    assert config.algo == "ppo" and config.env_id == "quadenv/Hover-v0"
+    with pytest.raises(ValueError, match=r"shipped:.*train/ppo-hover"):
+        resolve_config_path("train/no-such-config")
+
+
+def test_every_shipped_train_config_loads():
+    from quadenv.train.config import config_roots
+
+    paths = [p for root in config_roots() for p in (root / "train").glob("*.yaml")]
+    assert paths
+    for path in paths:
+        config = load_train_config(path)
+        assert config.timesteps > 0
+
+
+def test_cli_reports_config_errors(capsys):
+    assert main(["train", "--set", "timestep=1"]) == 2
+    assert "unknown train config key(s) ['timestep']" in capsys.readouterr().err
+
+
+# Training -----------------------------------------------------------------------------------------
+def test_ppo_trains_and_writes_its_run_folder(tmp_path):
+    config = tiny_config(tmp_path)
+    result = train(config)
+    run = result.run_dir
+    for name in ("config.yaml", "environment.json", "model.zip", "vecnormalize.pkl",
+                 "best_model.zip", "best_vecnormalize.pkl", "evaluations.npz", "evaluations.json",
+                 "summary.json", "learning_curve.png", "agent/agent.json"):  # fmt: skip
+        assert (run / name).is_file(), name
+    assert list((run / "checkpoints").glob("model_*_steps.zip"))
+    summary = json.loads((run / "summary.json").read_text())
+    assert summary["env_steps"] >= 1024 and summary["wall_time_s"] > 0
+    assert summary["machine"]["cores"] >= 1
+    history = json.loads((run / "evaluations.json").read_text())
+    assert [e["timesteps"] for e in history] == sorted(e["timesteps"] for e in history)
+    assert all(e["rms_position_error_m"] > 0 for e in history)
+    # the resolved config is the run's own, as quadenv train --config takes it
+    assert load_train_config(run / "config.yaml") == config
+
+
+def test_run_folder_is_not_overwritten(tmp_path):
+    train(tiny_config(tmp_path))
+    with pytest.raises(ValueError, match="exists"):
+        train(tiny_config(tmp_path))
+
+
+def test_resume_continues_from_the_newest_checkpoint(tmp_path):
+    first = train(tiny_config(tmp_path))
+    done = first.summary["env_steps"]
+    config = load_train_config(first.run_dir / "config.yaml", ["timesteps=2048"])
+    resumed = train(config, resume=first.run_dir)
+    assert resumed.summary["resumed_from_steps"] > 0
+    assert resumed.summary["env_steps"] >= 2048
+    assert resumed.summary["env_steps_this_run"] <= 2048 - resumed.summary["resumed_from_steps"] + 1024
+    assert resumed.summary["env_steps"] > done
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("algo", ["sac", "td3"])
+def test_off_policy_algorithms_train(tmp_path, algo):
+    result = train(tiny_config(tmp_path, algo))
+    agent = load_agent(result.run_dir)
+    assert agent.algo == algo
+    obs = np.zeros((3, 18), dtype=np.float32)
+    action, _ = agent.predict(obs)
+    assert action.shape == (3, 4) and np.all(np.abs(action) <= 1.0)
+
+
+def test_exported_agent_acts_exactly_as_the_trained_model(tmp_path):
+    result = train(tiny_config(tmp_path))
+    model, venv = result.model, result.model.get_vec_normalize_env()
+    agent_dir = export_agent(model, venv, tmp_path / "exported", env_id="quadenv/Hover-v0",
+                             env_kwargs={})  # fmt: skip
+    agent = load_agent(agent_dir)
+    rng = np.random.default_rng(0)
+    obs = rng.normal(scale=2.0, size=(64, 18)).astype(np.float32)
+    expected, _ = model.predict(venv.normalize_obs(obs), deterministic=True)
+    got, _ = agent.predict(obs)
+    np.testing.assert_array_equal(got, expected)
+    single, _ = agent.predict(obs[0])  # torch's sums in a batch of one round differently
+    np.testing.assert_array_equal(
+        single, model.predict(venv.normalize_obs(obs[0]), deterministic=True)[0]
+    )
+    # the trusted path (SB3 zip and pickle) gives the same actions
+    from_zip = load_agent(result.run_dir / "model.zip")
+    np.testing.assert_array_equal(from_zip.predict(obs)[0], expected)
+
+
+def test_agent_files_are_plain_data(tmp_path):
+    result = train(tiny_config(tmp_path))
+    folder = result.run_dir / "agent"
+    settings = json.loads((folder / "agent.json").read_text())  # strict JSON: no Infinity
+    assert "Infinity" not in (folder / "agent.json").read_text()
+    assert settings["policy_class"] == "ActorCriticPolicy"
+    with np.load(folder / "normalization.npz", allow_pickle=False) as stats:
+        assert stats["mean"].shape == (18,)
+    settings["policy_class"] = "os.system"
+    (folder / "agent.json").write_text(json.dumps(settings))
+    with pytest.raises(ValueError, match="unknown policy_class"):
+        load_agent(folder)
+
+
+def test_load_agent_errors():
+    with pytest.raises(ValueError, match="not a shipped agent"):
+        load_agent("no-such-agent")
+
+
+def test_shipped_agents_load_and_act():
+    agents = shipped_agents()
+    for name in agents:
+        agent = load_agent(name)
+        import gymnasium as gym
+
+        env = gym.make(agent.env_id, **agent.env_kwargs)
+        obs, _ = env.reset(seed=0)
+        action, _ = agent.predict(obs)
+        assert env.action_space.contains(action.astype(np.float32))

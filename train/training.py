@@ -1,0 +1,534 @@
+"""Training Stable-Baselines3 agents on quadenv: ``quadenv train``.
+
+One :class:`TrainConfig` (YAML in ``configs/train/``, ``--set`` overrides) says everything: the
+task and its env keywords, the algorithm (PPO, SAC or TD3) and its hyperparameters, the number
+of envs of the native vector env (:class:`~quadenv.train.sb3_vec_env.QuadSB3VecEnv`), the
+``VecNormalize`` statistics, the budget in env steps and wall time, the evaluation and the
+checkpoints. :func:`train` writes a run folder:
+
+``config.yaml``
+    the resolved config (``quadenv train --config RUN/config.yaml`` trains it again);
+``environment.json``
+    package versions and the machine;
+``model.zip``, ``vecnormalize.pkl``
+    the final model and its normalisation statistics (SB3's formats);
+``best_model.zip``, ``best_vecnormalize.pkl``
+    the model of the best evaluation so far (by mean return on the evaluation episodes);
+``agent/``
+    the best model exported without pickles (:mod:`quadenv.train.agents`): what ships;
+``checkpoints/``
+    periodic checkpoints with their statistics (what ``--resume`` continues from);
+``evaluations.npz``, ``evaluations.json``
+    each evaluation's episode returns, lengths, success, RMS position error;
+``tb/``
+    TensorBoard logs (``tensorboard --logdir RUN/tb``);
+``learning_curve.png``
+    evaluation return and RMS position error against env steps and wall time;
+``summary.json``
+    wall time, env steps, steps per second, the best evaluation, and how the run ended.
+
+Evaluation runs on its own env, seeded ``eval.seed`` at every evaluation (the same episodes
+each time, none of them a training episode: training envs are seeded ``seed`` to ``seed +
+num_envs - 1``), as SB3's ``EvalCallback`` with the training statistics synced.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from quadenv.config import check_count, check_number
+from quadenv.train.config import check_mapping, load_config, to_dict
+from quadenv.train.machine import environment_info
+
+ALGORITHMS = ("ppo", "sac", "td3")
+EVAL_SEED = 10_000  # evaluation episodes during training: apart from training (0..) and the
+# benchmark's seeds (quadenv.train.benchmark)
+
+
+def check_non_negative_int(name: str, value) -> int:
+    """An integer >= 0, or a float that is one (``3e6`` in YAML); ``ValueError`` naming ``name``."""
+    if isinstance(value, float) and value.is_integer():
+        value = int(value)
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 0:
+        raise ValueError(f"{name} must be a non-negative integer, got {value!r}")
+    return int(value)
+
+
+@dataclass(frozen=True)
+class NormalizeConfig:
+    """``VecNormalize`` settings: running mean and variance of observations (and returns)."""
+
+    obs: bool = True
+    reward: bool = False
+    clip_obs: float = 10.0
+    clip_reward: float = 10.0
+
+    def __post_init__(self) -> None:
+        for name in ("obs", "reward"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"normalize.{name} must be true or false, got {getattr(self, name)!r}")
+        for name in ("clip_obs", "clip_reward"):
+            value = check_number(f"normalize.{name}", getattr(self, name), low=0.0, low_open=True)
+            object.__setattr__(self, name, value)
+
+
+@dataclass(frozen=True)
+class EvalConfig:
+    """Evaluation during training: every ``freq`` env steps (0: never), ``episodes`` episodes
+    seeded ``seed`` to ``seed + episodes - 1``, one per env of a vector env of that size."""
+
+    freq: int = 500_000
+    episodes: int = 32
+    seed: int = EVAL_SEED
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "freq", check_non_negative_int("eval.freq", self.freq))
+        object.__setattr__(self, "episodes", check_count("eval.episodes", self.episodes))
+        check_non_negative_int("eval.seed", self.seed)
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """What ``quadenv train`` trains (module docstring; ``configs/train/*.yaml`` for examples).
+
+    env_id, env_kwargs: the task (``gymnasium.make_vec(env_id, **env_kwargs)``); the agent's
+    interface (``action_mode``, ``include_last_action``) is part of it.
+    algo: ``"ppo"``, ``"sac"`` or ``"td3"``; hyperparams: the keyword arguments of the SB3
+    algorithm (``learning_rate: lin_3e-4`` is a linear decay to 0, as in rl-zoo3;
+    ``policy_kwargs.activation_fn`` a name such as ``tanh`` or ``relu``; ``action_noise`` for
+    TD3 ``{type: normal, sigma: 0.1}``).
+    num_envs: envs of the training vector env; seed: training seed (torch, SB3, the envs).
+    timesteps: env steps to train; time_limit_s: stop earlier once this much wall time has passed
+    (None: no limit), checked after each rollout or gradient step.
+    checkpoint_freq: env steps between checkpoints (0: none).
+    torch_threads: torch's intra-op threads (1 is fastest for small networks on a few cores, as
+    the env steps in between).
+    out, name: the run folder is ``out/name`` (default name: ``<algo>-<task>-s<seed>``).
+    """
+
+    env_id: str = "quadenv/Hover-v0"
+    env_kwargs: dict = field(default_factory=dict)
+    algo: str = "ppo"
+    hyperparams: dict = field(default_factory=dict)
+    num_envs: int = 64
+    seed: int = 0
+    timesteps: int = 3_000_000
+    time_limit_s: float | None = None
+    normalize: NormalizeConfig = field(default_factory=NormalizeConfig)
+    eval: EvalConfig = field(default_factory=EvalConfig)
+    checkpoint_freq: int = 1_000_000
+    torch_threads: int = 1
+    progress_bar: bool = True
+    out: str = "runs"
+    name: str | None = None
+
+    def __post_init__(self) -> None:
+        set_ = object.__setattr__
+        if not isinstance(self.env_id, str) or not self.env_id:
+            raise ValueError(f"env_id must be an env id such as quadenv/Hover-v0, got {self.env_id!r}")
+        set_(self, "env_kwargs", check_mapping("env_kwargs", self.env_kwargs))
+        if self.algo not in ALGORITHMS:
+            raise ValueError(f"algo must be one of {ALGORITHMS}, got {self.algo!r}")
+        set_(self, "hyperparams", check_mapping("hyperparams", self.hyperparams))
+        set_(self, "num_envs", check_count("num_envs", self.num_envs))
+        check_non_negative_int("seed", self.seed)
+        set_(self, "timesteps", check_non_negative_int("timesteps", self.timesteps))
+        if self.timesteps < 1:
+            raise ValueError(f"timesteps must be a positive integer, got {self.timesteps!r}")
+        if self.time_limit_s is not None:
+            limit = check_number("time_limit_s", self.time_limit_s, low=0.0, low_open=True)
+            set_(self, "time_limit_s", limit)
+        if (isinstance(self.checkpoint_freq, bool) or not isinstance(self.checkpoint_freq, int)
+                or self.checkpoint_freq < 0):  # fmt: skip
+            raise ValueError(
+                f"checkpoint_freq must be a non-negative integer, got {self.checkpoint_freq!r}"
+            )
+        set_(self, "torch_threads", check_count("torch_threads", self.torch_threads))
+        if not isinstance(self.progress_bar, bool):
+            raise ValueError(f"progress_bar must be true or false, got {self.progress_bar!r}")
+        if self.name is not None and (
+            not isinstance(self.name, str) or "/" in self.name or not self.name
+        ):
+            raise ValueError(f"name must be a folder name, got {self.name!r}")
+
+    @property
+    def run_name(self) -> str:
+        task = self.env_id.split("/")[-1].split("-")[0].lower()
+        return self.name or f"{self.algo}-{task}-s{self.seed}"
+
+
+def load_train_config(path=None, overrides=()) -> TrainConfig:
+    """A :class:`TrainConfig` from YAML and ``--set`` overrides (strict: unknown keys raise)."""
+    return load_config(TrainConfig, path, overrides, "train config")
+
+
+# Environments -------------------------------------------------------------------------------------
+def make_env(config: TrainConfig, num_envs: int, seed: int, *, training: bool):
+    """The SB3 vector env of a run: :class:`QuadSB3VecEnv` seeded ``seed`` (env i: ``seed + i``),
+    in ``VecMonitor`` and ``VecNormalize`` (updating its statistics only where ``training``)."""
+    from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
+
+    from quadenv.train.sb3_vec_env import QuadSB3VecEnv
+
+    venv = VecMonitor(QuadSB3VecEnv(config.env_id, num_envs=num_envs, seed=seed, **config.env_kwargs))
+    norm = config.normalize
+    gamma = float(config.hyperparams.get("gamma", 0.99))
+    return VecNormalize(
+        venv, training=training, norm_obs=norm.obs, norm_reward=norm.reward and training,
+        clip_obs=norm.clip_obs, clip_reward=norm.clip_reward, gamma=gamma,
+    )  # fmt: skip
+
+
+# Hyperparameters ----------------------------------------------------------------------------------
+def linear_schedule(initial: float):
+    """SB3 schedule from ``initial`` at the start to 0 at the end (``progress_remaining``)."""
+
+    def schedule(progress_remaining: float) -> float:
+        return progress_remaining * initial
+
+    return schedule
+
+
+ACTIVATIONS = ("tanh", "relu", "elu", "leaky_relu")
+
+
+def algorithm_kwargs(config: TrainConfig, env) -> dict:
+    """The SB3 constructor's keyword arguments from ``config.hyperparams``: schedules, activation
+    functions and action noise written as data in YAML become their objects."""
+    import torch
+
+    kwargs = dict(config.hyperparams)
+    for name in ("learning_rate", "clip_range"):
+        value = kwargs.get(name)
+        if isinstance(value, str):
+            kind, _, number = value.partition("_")
+            try:
+                initial = float(number)
+            except ValueError:
+                initial = None
+            if kind != "lin" or initial is None:
+                raise ValueError(f"hyperparams.{name} must be a number or lin_<number>, got {value!r}")
+            kwargs[name] = linear_schedule(initial)
+    policy_kwargs = check_mapping("hyperparams.policy_kwargs", kwargs.get("policy_kwargs"))
+    activation = policy_kwargs.get("activation_fn")
+    if activation is not None:
+        modules = {"tanh": torch.nn.Tanh, "relu": torch.nn.ReLU, "elu": torch.nn.ELU,
+                   "leaky_relu": torch.nn.LeakyReLU}  # fmt: skip
+        if activation not in modules:
+            name = "hyperparams.policy_kwargs.activation_fn"
+            raise ValueError(f"{name} must be one of {ACTIVATIONS}, got {activation!r}")
+        policy_kwargs["activation_fn"] = modules[activation]
+    if "net_arch" in policy_kwargs and isinstance(policy_kwargs["net_arch"], dict):
+        policy_kwargs["net_arch"] = {k: list(v) for k, v in policy_kwargs["net_arch"].items()}
+    elif "net_arch" in policy_kwargs:
+        policy_kwargs["net_arch"] = list(policy_kwargs["net_arch"])
+    if policy_kwargs:
+        kwargs["policy_kwargs"] = policy_kwargs
+    noise = kwargs.get("action_noise")
+    if noise is not None:
+        from stable_baselines3.common.noise import NormalActionNoise
+
+        noise = check_mapping("hyperparams.action_noise", noise)
+        if set(noise) != {"type", "sigma"} or noise["type"] != "normal":
+            raise ValueError(
+                f"hyperparams.action_noise must be {{type: normal, sigma: S}}, got {noise!r}"
+            )
+        size = env.action_space.shape[0]
+        sigma = check_number("hyperparams.action_noise.sigma", noise["sigma"], low=0.0)
+        kwargs["action_noise"] = NormalActionNoise(np.zeros(size), np.full(size, sigma))
+    if "train_freq" in kwargs and isinstance(kwargs["train_freq"], (list, tuple)):
+        kwargs["train_freq"] = tuple(kwargs["train_freq"])
+    return kwargs
+
+
+def algorithm_class(algo: str):
+    import stable_baselines3 as sb3
+
+    return {"ppo": sb3.PPO, "sac": sb3.SAC, "td3": sb3.TD3}[algo]
+
+
+# Run folder ---------------------------------------------------------------------------------------
+def write_yaml(path: Path, data: Any) -> None:
+    import yaml
+
+    with open(path, "w") as f:
+        yaml.safe_dump(data, f, sort_keys=False)
+
+
+def write_json(path: Path, data: Any) -> None:
+    with open(path, "w") as f:
+        json.dump(data, f, indent=2, default=str)
+        f.write("\n")
+
+
+# Callbacks ----------------------------------------------------------------------------------------
+def _callbacks(config: TrainConfig, run_dir: Path, eval_env, started: float):
+    """The run's callbacks: fixed-seed evaluation with the best model kept, checkpoints, the wall
+    time limit."""
+    from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback, EvalCallback
+
+    class TimeLimit(BaseCallback):
+        """Stops training once ``limit`` seconds of wall time have passed since ``started``."""
+
+        def __init__(self, limit: float | None) -> None:
+            super().__init__()
+            self.limit = limit
+            self.reached = False
+
+        def _on_step(self) -> bool:
+            if self.limit is not None and time.perf_counter() - started >= self.limit:
+                self.reached = True
+                return False
+            return True
+
+    class SaveBestStatistics(BaseCallback):
+        """Keeps the VecNormalize statistics of the best model beside it."""
+
+        def _on_step(self) -> bool:
+            env = self.model.get_vec_normalize_env()
+            if env is not None:
+                env.save(str(run_dir / "best_vecnormalize.pkl"))
+            return True
+
+    class FixedSeedEval(EvalCallback):
+        """``EvalCallback`` on the same episodes at every evaluation (the eval env is reseeded
+        first), also logging the RMS position error of each episode."""
+
+        def __init__(self, *args, seed: int, layout: dict, **kwargs) -> None:
+            super().__init__(*args, **kwargs)
+            self.seed_base = seed
+            self.goal = layout.get("target_error", layout.get("checkpoint_error"))
+            self.history: list[dict] = []
+
+        def _on_step(self) -> bool:
+            due = self.eval_freq > 0 and self.n_calls % self.eval_freq == 0
+            if due:
+                self.eval_env.seed(self.seed_base)
+                n = self.eval_env.num_envs
+                self._sq, self._steps, self._counting = np.zeros(n), np.zeros(n), np.ones(n, bool)
+            result = super()._on_step()
+            if due:
+                rms = np.sqrt(self._sq / np.maximum(self._steps, 1))
+                entry = {
+                    "timesteps": int(self.num_timesteps),
+                    "wall_time_s": round(time.perf_counter() - started, 2),
+                    "mean_return": float(self.last_mean_reward),
+                    "rms_position_error_m": float(rms.mean()),
+                    "success_rate": float(np.mean(self._is_success_buffer))
+                    if self._is_success_buffer
+                    else None,
+                }
+                self.history.append(entry)
+                self.logger.record("eval/rms_position_error", entry["rms_position_error_m"])
+                write_json(run_dir / "evaluations.json", self.history)
+            return result
+
+        def _log_success_callback(self, locals_: dict, globals_: dict) -> None:
+            super()._log_success_callback(locals_, globals_)
+            i = locals_["i"]
+            if i == 0:  # once per step: the raw observations of every env
+                self._raw = self.eval_env.get_original_obs()
+            if not self._counting[i]:
+                return
+            obs = self._raw[i]
+            if locals_["done"]:
+                obs = locals_["info"].get("terminal_observation", obs)
+                obs = self.eval_env.unnormalize_obs(obs) if self.eval_env.norm_obs else obs
+                self._counting[i] = False
+            if self.goal is not None:
+                self._sq[i] += float(np.sum(np.asarray(obs)[self.goal] ** 2))
+                self._steps[i] += 1
+
+    per_call = max(1, config.num_envs)
+    callbacks = []
+    evaluation = None
+    if config.eval.freq > 0:
+        evaluation = FixedSeedEval(
+            eval_env,
+            n_eval_episodes=config.eval.episodes,
+            eval_freq=max(1, config.eval.freq // per_call),
+            log_path=str(run_dir),  # EvalCallback writes evaluations.npz there
+            best_model_save_path=str(run_dir),
+            callback_on_new_best=SaveBestStatistics(),
+            deterministic=True,
+            verbose=0,
+            seed=config.eval.seed,
+            layout=eval_env.get_attr("observation_layout")[0],
+        )
+        callbacks.append(evaluation)
+    if config.checkpoint_freq > 0:
+        callbacks.append(
+            CheckpointCallback(
+                save_freq=max(1, config.checkpoint_freq // per_call),
+                save_path=str(run_dir / "checkpoints"),
+                name_prefix="model",
+                save_vecnormalize=True,
+            )
+        )
+    limit = TimeLimit(config.time_limit_s)
+    callbacks.append(limit)
+    return callbacks, evaluation, limit
+
+
+# Training -----------------------------------------------------------------------------------------
+@dataclass
+class RunResult:
+    """What :func:`train` returns: the run folder, the trained model, and its summary."""
+
+    run_dir: Path
+    model: Any
+    summary: dict
+
+
+def latest_checkpoint(run_dir: Path) -> tuple[Path, Path] | None:
+    """The newest checkpoint of a run (model, statistics), or None."""
+    folder = run_dir / "checkpoints"
+    models = sorted(folder.glob("model_*_steps.zip"), key=lambda p: int(p.stem.split("_")[1]))
+    if not models:
+        return None
+    steps = models[-1].stem.split("_")[1]
+    return models[-1], folder / f"model_vecnormalize_{steps}_steps.pkl"
+
+
+def train(config: TrainConfig, *, resume: str | Path | None = None, verbose: int = 0) -> RunResult:
+    """Train as ``config`` says and write the run folder (module docstring). ``resume``: a run
+    folder; training continues from its newest checkpoint to ``config.timesteps`` env steps
+    (``config`` is then that run's own ``config.yaml``, with any overrides applied)."""
+    import torch
+    from stable_baselines3.common.utils import set_random_seed
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    torch.set_num_threads(config.torch_threads)
+    set_random_seed(config.seed)
+    if resume is not None:
+        run_dir = Path(resume)
+        checkpoint = latest_checkpoint(run_dir)
+        if checkpoint is None:
+            raise ValueError(f"--resume {resume}: no checkpoint in {run_dir / 'checkpoints'}")
+    else:
+        run_dir = Path(config.out) / config.run_name
+        if (run_dir / "config.yaml").exists():
+            raise ValueError(
+                f"run folder {run_dir} exists; pass another name (--set name=...) or --resume {run_dir}"
+            )
+        checkpoint = None
+    run_dir.mkdir(parents=True, exist_ok=True)
+    write_yaml(run_dir / "config.yaml", to_dict(config))
+    write_json(run_dir / "environment.json", environment_info())
+
+    env = make_env(config, config.num_envs, config.seed, training=True)
+    eval_env = make_env(config, config.eval.episodes, config.eval.seed, training=False)
+    cls = algorithm_class(config.algo)
+    tensorboard = str(run_dir / "tb") if _has_tensorboard() else None
+    done_before = 0
+    if checkpoint is not None:
+        model_path, stats_path = checkpoint
+        env = VecNormalize.load(str(stats_path), env.venv)
+        model = cls.load(str(model_path), env=env, device="cpu", tensorboard_log=tensorboard)
+        done_before = model.num_timesteps
+    else:
+        model = cls("MlpPolicy", env, seed=config.seed, device="cpu", verbose=verbose,
+                    tensorboard_log=tensorboard, **algorithm_kwargs(config, env))  # fmt: skip
+    started = time.perf_counter()
+    callbacks, evaluation, limit = _callbacks(config, run_dir, eval_env, started)
+    remaining = max(0, config.timesteps - done_before)
+    model.learn(
+        total_timesteps=remaining, callback=callbacks, progress_bar=config.progress_bar,
+        reset_num_timesteps=checkpoint is None, tb_log_name="run",
+    )  # fmt: skip
+    wall = time.perf_counter() - started
+    model.save(str(run_dir / "model.zip"))
+    env.save(str(run_dir / "vecnormalize.pkl"))
+
+    from quadenv.train.agents import export_agent
+
+    best = run_dir / "best_model.zip"
+    best_stats = run_dir / "best_vecnormalize.pkl"
+    if best.exists() and best_stats.exists():
+        export_model = cls.load(str(best), device="cpu")
+        export_stats = VecNormalize.load(str(best_stats), env.venv)
+    else:
+        export_model, export_stats = model, env
+    steps = int(model.num_timesteps)
+    history = evaluation.history if evaluation is not None else []
+    best_entry = max(history, key=lambda e: e["mean_return"]) if history else None
+    summary = {
+        "env_id": config.env_id,
+        "algo": config.algo,
+        "seed": config.seed,
+        "env_steps": steps,
+        "env_steps_this_run": steps - done_before,
+        "wall_time_s": round(wall, 2),
+        "steps_per_second": round((steps - done_before) / wall, 1) if wall > 0 else None,
+        "stopped_by": "time_limit" if limit.reached else "timesteps",
+        "resumed_from_steps": done_before if checkpoint is not None else None,
+        "best_evaluation": best_entry,
+        "last_evaluation": history[-1] if history else None,
+        "machine": environment_info()["machine"],
+    }
+    export_agent(
+        export_model, export_stats, run_dir / "agent", env_id=config.env_id,
+        env_kwargs=config.env_kwargs, training=summary, name=config.run_name,
+    )  # fmt: skip
+    write_json(run_dir / "summary.json", summary)
+    if history:
+        plot_learning_curve(history, run_dir / "learning_curve.png", title=config.run_name)
+    env.close()
+    eval_env.close()
+    return RunResult(run_dir, model, summary)
+
+
+def _has_tensorboard() -> bool:
+    import importlib.util
+
+    return importlib.util.find_spec("tensorboard") is not None
+
+
+def plot_learning_curve(history: list[dict], path: Path, title: str = "") -> None:
+    """Evaluation return and RMS position error against env steps and wall time (PNG)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    steps = np.array([e["timesteps"] for e in history]) / 1e6
+    wall = np.array([e["wall_time_s"] for e in history])
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.6), constrained_layout=True)
+    for ax, x, label in ((axes[0], steps, "env steps [millions]"), (axes[1], wall, "wall time [s]")):
+        ax.plot(x, [e["rms_position_error_m"] for e in history], "o-", color="C0")
+        ax.set_xlabel(label)
+        ax.set_ylabel("RMS position error [m]", color="C0")
+        twin = ax.twinx()
+        twin.plot(x, [e["mean_return"] for e in history], "s--", color="C1")
+        twin.set_ylabel("mean return", color="C1")
+        ax.grid(alpha=0.3)
+    fig.suptitle(f"{title}: evaluation on fixed seeds")
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def config_from_run(run_dir: str | Path, overrides=()) -> TrainConfig:
+    """The config of an existing run folder, with ``overrides`` applied (for ``--resume``)."""
+    path = Path(run_dir) / "config.yaml"
+    if not path.is_file():
+        raise ValueError(f"{run_dir} is not a run folder (no config.yaml)")
+    return load_train_config(path, overrides)
+
+
+__all__ = [
+    "ALGORITHMS",
+    "EvalConfig",
+    "NormalizeConfig",
+    "RunResult",
+    "TrainConfig",
+    "config_from_run",
+    "load_train_config",
+    "make_env",
+    "train",
+]
