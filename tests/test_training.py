@@ -194,3 +194,13 @@ def test_shipped_agents_load_and_act():
         obs, _ = env.reset(seed=0)
         action, _ = agent.predict(obs)
         assert env.action_space.contains(action.astype(np.float32))
+
+
+def test_eval_runs_the_benchmark_for_its_policies(tmp_path, capsys):
+    out = tmp_path / "eval"
+    assert main(["eval", "cascade", "--suite", "hover", "--episodes", "2", "--out", str(out)]) == 0
+    results = json.loads((out / "benchmark.json").read_text())
+    assert list(results["suites"]) == ["hover"]
+    assert results["suites"]["hover"]["policies"]["cascade"]["episodes"] == 2
+    assert main(["eval", "no-such-policy", "--out", str(out)]) == 2
+    assert "no-such-policy" in capsys.readouterr().err

@@ -7,6 +7,8 @@ instant (no numpy, numba, torch or SB3 at import). To add a subcommand, write th
 
     quadenv section3             the paper's Section 3 open-loop flight as a table
     quadenv reproduce ...        the paper's figures and numbers (quadenv.baselines.reproduce)
+    quadenv train ...            train an SB3 agent, write a run folder (quadenv.train.training)
+    quadenv eval POLICY ...      a policy on the benchmark suites of its task
     quadenv benchmark ...        agents and baselines on fixed seeds (quadenv.train.benchmark)
     quadenv record ...           a video of one episode of a policy (quadenv.train.record)
 """
@@ -171,6 +173,57 @@ def run_train(args: argparse.Namespace) -> int:
     return 0
 
 
+# eval ---------------------------------------------------------------------------------------------
+def add_eval(subparsers) -> None:
+    p = subparsers.add_parser(
+        "eval",
+        help="evaluate agents or baselines on the benchmark suites of their task",
+        description="Evaluate policies (a shipped agent's name, an agent or run folder, an SB3 zip,"
+        " or a baseline) on fixed evaluation seeds: the benchmark (quadenv.train.benchmark) with"
+        " these policies on the suites of their task (or those named), its tables, JSON and plots"
+        " written to --out.",
+    )
+    p.add_argument("policies", nargs="+", metavar="POLICY", help="what to evaluate")
+    add_config_arguments(p, "benchmark/default, benchmark/quick")
+    p.add_argument(
+        "--suite",
+        dest="suites",
+        action="append",
+        metavar="NAME",
+        help="evaluate on this benchmark suite (default: every suite of the policies' tasks);"
+        " repeatable",
+    )
+    p.add_argument("--episodes", type=int, metavar="N", help="episodes per suite (default: 100)")
+    p.add_argument("--out", default="out/eval", metavar="DIR", help="output folder (default: out/eval)")
+    p.set_defaults(func=run_eval)
+
+
+def run_eval(args: argparse.Namespace) -> int:
+    import dataclasses
+
+    from quadenv.train import benchmark
+    from quadenv.train.policies import resolve_all
+
+    try:
+        config = benchmark.load_benchmark_config(args.config, args.overrides)
+        sources = resolve_all(args.policies)
+        if args.suites:
+            names = tuple(args.suites)
+        else:
+            names = tuple(
+                name for name, suite in config.suites.items()
+                if any(source.applies_to(suite.env_id) for source in sources)
+            )  # fmt: skip
+        changes = {"policies": tuple(args.policies), "suite_names": names, "out": args.out}
+        if args.episodes is not None:
+            changes["episodes"] = args.episodes
+        config = dataclasses.replace(config, **changes)
+        benchmark.run_benchmark(config, policies=sources)
+    except ValueError as error:
+        return fail("eval", str(error))
+    return 0
+
+
 # benchmark ----------------------------------------------------------------------------------------
 def add_benchmark(subparsers) -> None:
     p = subparsers.add_parser(
@@ -295,7 +348,7 @@ def run_record(args: argparse.Namespace) -> int:
     return 0
 
 
-SUBCOMMANDS = (add_section3, add_reproduce, add_train, add_benchmark, add_record)
+SUBCOMMANDS = (add_section3, add_reproduce, add_train, add_eval, add_benchmark, add_record)
 
 
 def build_parser() -> argparse.ArgumentParser:
