@@ -105,15 +105,19 @@ def test_reward_is_sum_of_logged_terms():
         assert reward == pytest.approx(sum(info["reward_terms"].values()), abs=1e-12)
 
 
-def test_hover_at_rest_on_target_earns_alive_only():
+def test_hover_at_rest_on_target_earns_alive_and_proximity_only():
     env = gym.make("quadenv/Hover-v0")
+    weights = env.unwrapped.task.reward
     state = np.zeros(12)
     state[0:3] = env.unwrapped.task.target
     env.reset(seed=0, options={"state": state})
     _, reward, terminated, truncated, info = env.step(hover_action(env))
     terms = info["reward_terms"]
-    assert terms["alive"] == 1.0 and abs(terms["position"]) < 1e-6 and abs(terms["effort"]) < 1e-10
-    assert not terminated and not truncated and reward == pytest.approx(1.0, abs=1e-5)
+    assert terms["alive"] == weights.alive and abs(terms["position"]) < 1e-6
+    assert terms["proximity"] == pytest.approx(weights.proximity, abs=1e-9)
+    assert abs(terms["effort"]) < 1e-10
+    best = weights.alive + weights.proximity  # the most any step can earn
+    assert not terminated and not truncated and reward == pytest.approx(best, abs=1e-5)
 
 
 def test_truncation_at_time_limit_not_termination():

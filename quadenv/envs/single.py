@@ -212,18 +212,21 @@ class HoverEnv(QuadEnv):
 
     | Term | Per step | Weight |
     |------|----------|--------|
-    | alive | 1 | 1.0 |
-    | position | -distance to the target [m] | 0.5 |
+    | alive | 1 | 0.5 |
+    | position | -distance d to the target [m] | 0.5 |
+    | proximity | 1 / (1 + (d / proximity_scale)^2), proximity_scale = 0.5 m | 1.0 |
     | attitude | -(1 - cos of the rotation angle from level, yaw 0) | 0.2 |
-    | rates | -norm of the body rates [rad/s] | 0.02 |
+    | rates | -norm of the body rates [rad/s] | 0.01 |
     | effort | -squared distance of the action from the hover action | 0.02 |
     | crash | -1 on a crash termination | 10.0 |
-    | proximity | 1 / (1 + (d / proximity_scale)^2), d the distance [m]; proximity_scale = 1 m | 0 |
     | velocity | -speed [m/s] | 0 |
     | progress, reach | (checkpoint terms) | 0 |
 
-    An episode that holds the target to within a few centimetres earns close to 1 per step, 1000
-    over 10 s; the alive term outweighs the position term within 2 m, so surviving always pays.
+    An episode that holds the target exactly earns 1.5 per step, 1500 over 10 s. The alive term
+    outweighs the position term within 1 m and the three together stay positive within 1.3 m, so
+    flying on pays; proximity, ``1 - d^2 / proximity_scale^2`` near the target, ranks flights by
+    the squared error that the RMS position error measures, and keeps paying for the last
+    centimetres (docs/training.md).
 
     ## Starting State
 

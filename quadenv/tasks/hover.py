@@ -11,7 +11,13 @@ from quadenv.tasks.base import RewardWeights, StartDistribution, check_tilt_limi
 
 
 def _hover_weights() -> RewardWeights:
-    return RewardWeights(alive=1.0, position=0.5, attitude=0.2, rates=0.02, effort=0.02, crash=10.0)
+    # what PPO trains past the PD cascade with (docs/training.md): every step of flight pays (alive
+    # outweighs the position term within 1 m), the linear term pulls from anywhere, proximity
+    # ranks the approach by its squared error and rewards holding the target exactly
+    return RewardWeights(
+        alive=0.5, position=0.5, proximity=1.0, proximity_scale=0.5, attitude=0.2, rates=0.01,
+        effort=0.02, crash=10.0,
+    )  # fmt: skip
 
 
 @dataclass(frozen=True)
