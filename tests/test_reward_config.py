@@ -57,3 +57,25 @@ def test_shaping_terms_follow_their_definitions():
 def test_proximity_scale_is_checked():
     with pytest.raises(ValueError, match=r"reward\.proximity_scale must be > 0"):
         RewardWeights(proximity_scale=0.0)
+
+
+def test_approach_is_the_change_of_proximity_and_telescopes():
+    scale = 0.4
+    env = gym.make("quadenv/Checkpoint-v0", reward={"approach": 3.0, "proximity_scale": scale})
+    _, info = env.reset(seed=5)
+    course = env.unwrapped._batch.goals[0]
+
+    def proximity(state, g):
+        return 1.0 / (1.0 + (np.linalg.norm(course[g] - state[0:3]) / scale) ** 2)
+
+    state, goal, total = info["state"], 0, 0.0
+    start = proximity(state, 0)
+    for _ in range(60):  # towards the first checkpoint without reaching it
+        _, _, terminated, _, info = env.step(np.array([0.0, 0.0, 0.05, 0.0], dtype=np.float32))
+        assert info["checkpoint_index"] == goal and not terminated
+        expected = 3.0 * (proximity(info["state"], goal) - proximity(state, goal))
+        assert info["reward_terms"]["approach"] == pytest.approx(expected, abs=1e-12)
+        total += info["reward_terms"]["approach"]
+        state = info["state"]
+    # a potential-based term: its sum is the potential's change over the episode
+    assert total == pytest.approx(3.0 * (proximity(state, 0) - start), abs=1e-9)

@@ -60,7 +60,7 @@ from quadenv.tasks.terms import REWARD_TERMS, TERMINATION_REASONS
 
 NUM_TERMS = len(REWARD_TERMS)
 (T_ALIVE, T_POSITION, T_PROGRESS, T_REACH, T_ATTITUDE, T_RATES, T_EFFORT, T_CRASH,
- T_PROXIMITY, T_VELOCITY) = range(NUM_TERMS)  # fmt: skip
+ T_PROXIMITY, T_VELOCITY, T_APPROACH) = range(NUM_TERMS)  # fmt: skip
 RUNNING, SUCCESS, OUT_OF_BOUNDS, TILT, NON_FINITE = range(len(TERMINATION_REASONS))
 
 # The kernel's work block: the integrator's rows (quadenv.dynamics), then R_IB of the new states.
@@ -266,7 +266,13 @@ def _outcome(s, R, lo, hi, cos_tilt, goal, prev_dist, reach, is_last):
 
 
 @njit(inline="always")
-def _terms(weights, inv_scale2, dist, progress, reached, R, s, a, a_hover, crashed):
+def _proximity(dist, inv_scale2):
+    """1 / (1 + (d / proximity_scale)^2)."""
+    return 1.0 / (1.0 + (dist * dist) * inv_scale2)
+
+
+@njit(inline="always")
+def _terms(weights, inv_scale2, dist, progress, approach, reached, R, s, a, a_hover, crashed):
     """The weighted reward terms (a tuple in REWARD_TERMS order)."""
     effort = 0.0
     for j in range(4):
@@ -281,8 +287,9 @@ def _terms(weights, inv_scale2, dist, progress, reached, R, s, a, a_hover, crash
         -weights[T_RATES] * math.sqrt(s[9] * s[9] + s[10] * s[10] + s[11] * s[11]),
         -weights[T_EFFORT] * effort,
         -weights[T_CRASH] if crashed else 0.0,
-        weights[T_PROXIMITY] / (1.0 + (dist * dist) * inv_scale2),
+        weights[T_PROXIMITY] * _proximity(dist, inv_scale2),
         -weights[T_VELOCITY] * math.sqrt(s[6] * s[6] + s[7] * s[7] + s[8] * s[8]),
+        weights[T_APPROACH] * approach,
     )
 
 
@@ -395,7 +402,8 @@ def _finish_block(work, m, total, fbuf, ibuf, fconf, iconf, goals, obs, info, ou
                fconf[F_ACTION_HOVER + 3])  # fmt: skip
     weights = (fconf[F_WEIGHTS], fconf[F_WEIGHTS + 1], fconf[F_WEIGHTS + 2], fconf[F_WEIGHTS + 3],
                fconf[F_WEIGHTS + 4], fconf[F_WEIGHTS + 5], fconf[F_WEIGHTS + 6],
-               fconf[F_WEIGHTS + 7], fconf[F_WEIGHTS + 8], fconf[F_WEIGHTS + 9])  # fmt: skip
+               fconf[F_WEIGHTS + 7], fconf[F_WEIGHTS + 8], fconf[F_WEIGHTS + 9],
+               fconf[F_WEIGHTS + 10])  # fmt: skip
     cos_tilt, reach, inv_scale2 = fconf[F_COS_TILT], fconf[F_REACH], fconf[F_PROXIMITY]
     task, last_action = iconf[I_TASK], iconf[I_LAST_ACTION] != 0
     max_steps, autoreset = iconf[I_MAX_STEPS], iconf[I_AUTORESET]
@@ -408,7 +416,7 @@ def _finish_block(work, m, total, fbuf, ibuf, fconf, iconf, goals, obs, info, ou
         a = row4(work, K_ACTION, c) if c < m else a_hover
         g, count = ibuf[i, J_GOAL], ibuf[i, J_GOALS]
         terminated = truncated = False  # a new episode's: no reward terms yet
-        terms = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+        terms = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
         if c < m:
             store_state(fbuf, i, s)
             for j in range(4):
@@ -416,9 +424,12 @@ def _finish_block(work, m, total, fbuf, ibuf, fconf, iconf, goals, obs, info, ou
             lo = (fbuf[i, B_LO], fbuf[i, B_LO + 1], fbuf[i, B_LO + 2])
             hi = (fbuf[i, B_HI], fbuf[i, B_HI + 1], fbuf[i, B_HI + 2])
             goal, last = _goal(goals, i, g), g + 1 >= count
+            prev_dist = fbuf[i, B_PREV_DIST]
             code, dist, progress, reached = _outcome(
-                s, R, lo, hi, cos_tilt, goal, fbuf[i, B_PREV_DIST], reach, last
+                s, R, lo, hi, cos_tilt, goal, prev_dist, reach, last
             )
+            # to the goal of the step's start, as progress
+            approach = _proximity(dist, inv_scale2) - _proximity(prev_dist, inv_scale2)
             if work[K_FINITE * BLOCK + c] == 0.0:
                 code = NON_FINITE
                 reached = False
@@ -431,7 +442,8 @@ def _finish_block(work, m, total, fbuf, ibuf, fconf, iconf, goals, obs, info, ou
             fbuf[i, B_PREV_DIST] = dist
             ibuf[i, J_CODE] = code
             crashed = code == OUT_OF_BOUNDS or code == TILT or code == NON_FINITE
-            terms = _terms(weights, inv_scale2, dist, progress, reached, R, s, a, a_hover, crashed)
+            terms = _terms(weights, inv_scale2, dist, progress, approach, reached, R, s, a, a_hover,
+                           crashed)  # fmt: skip
             elapsed = ibuf[i, J_ELAPSED] + 1
             ibuf[i, J_ELAPSED] = elapsed
             terminated = code != RUNNING

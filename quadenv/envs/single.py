@@ -220,6 +220,7 @@ class HoverEnv(QuadEnv):
     | effort | -squared distance of the action from the hover action | 0.02 |
     | crash | -1 on a crash termination | 10.0 |
     | velocity | -speed [m/s] | 0 |
+    | approach | increase of proximity over the step (potential-based shaping) | 0 |
     | progress, reach | (checkpoint terms) | 0 |
 
     An episode that holds the target exactly earns 1.5 per step, 1500 over 10 s. The alive term
@@ -353,7 +354,7 @@ class CheckpointEnv(QuadEnv):
     | rates | -norm of the body rates [rad/s] | 0.02 |
     | effort | -squared distance of the action from the hover action | 0.02 |
     | crash | -1 on a crash termination | 10.0 |
-    | proximity, velocity | (shaping terms of :class:`quadenv.tasks.RewardWeights`) | 0 |
+    | proximity, velocity, approach | (shaping terms of :class:`quadenv.tasks.RewardWeights`) | 0 |
 
     Flying the default course (6 m) earns about 60 in progress and 40 in reach bonuses.
 

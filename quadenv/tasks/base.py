@@ -24,7 +24,9 @@ class RewardWeights:
     to the goal: a bounded shaping of the squared error, ``1 - d^2 / proximity_scale^2`` near the
     goal, so it ranks flights by the mean-square error that the RMS position error measures;
     between 0 and 1, so it never pays a vehicle to end its episode, and its slope only fades as
-    ``1 / d^3`` far away), ``velocity`` (minus the speed [m/s]).
+    ``1 / d^3`` far away), ``velocity`` (minus the speed [m/s]), ``approach`` (the increase of
+    the proximity over the step, to the goal of the step's start: a potential-based shaping,
+    which changes no optimal policy, yet pays for the last centimetres to a checkpoint).
 
     ``proximity_scale`` [m] is the length scale of the ``proximity`` term, not a weight.
     """
@@ -39,6 +41,7 @@ class RewardWeights:
     crash: float = 0.0
     proximity: float = 0.0
     velocity: float = 0.0
+    approach: float = 0.0
     proximity_scale: float = 1.0
 
     def __post_init__(self) -> None:

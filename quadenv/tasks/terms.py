@@ -4,7 +4,7 @@
 # so that they sum to the reward. Their definitions: :class:`quadenv.tasks.base.RewardWeights`.
 REWARD_TERMS = (
     "alive", "position", "progress", "reach", "attitude", "rates", "effort", "crash",
-    "proximity", "velocity",
+    "proximity", "velocity", "approach",
 )  # fmt: skip
 
 # Why an episode ended (``info["termination_reason"]``); the first entry: it goes on.
