@@ -152,6 +152,7 @@ def add_train(subparsers) -> None:
 
 def run_train(args: argparse.Namespace) -> int:
     import json
+    import shlex
 
     from quadenv.train.training import config_from_run, load_train_config, train
 
@@ -163,7 +164,7 @@ def run_train(args: argparse.Namespace) -> int:
             config = config_from_run(args.resume, overrides)
         else:
             config = load_train_config(args.config, overrides)
-        result = train(config, resume=args.resume)
+        result = train(config, resume=args.resume, command=shlex.join(["quadenv", *sys.argv[1:]]))
     except ValueError as error:
         return fail("train", str(error))
     summary = result.summary

@@ -329,6 +329,16 @@ def _callbacks(config: TrainConfig, run_dir: Path, eval_env, started: float):
                 write_json(run_dir / "evaluations.json", self.history)
             return result
 
+        def evaluate_now(self) -> None:
+            """An evaluation of the model as it is (the end of training), unless one just ran."""
+            if self.history and self.history[-1]["timesteps"] == self.num_timesteps:
+                return
+            every, self.eval_freq = self.eval_freq, 1
+            try:
+                self._on_step()
+            finally:
+                self.eval_freq = every
+
         def _log_success_callback(self, locals_: dict, globals_: dict) -> None:
             super()._log_success_callback(locals_, globals_)
             i = locals_["i"]
@@ -396,10 +406,12 @@ def latest_checkpoint(run_dir: Path) -> tuple[Path, Path] | None:
     return models[-1], folder / f"model_vecnormalize_{steps}_steps.pkl"
 
 
-def train(config: TrainConfig, *, resume: str | Path | None = None, verbose: int = 0) -> RunResult:
+def train(config: TrainConfig, *, resume: str | Path | None = None, verbose: int = 0,
+          command: str | None = None) -> RunResult:  # fmt: skip
     """Train as ``config`` says and write the run folder (module docstring). ``resume``: a run
     folder; training continues from its newest checkpoint to ``config.timesteps`` env steps
-    (``config`` is then that run's own ``config.yaml``, with any overrides applied)."""
+    (``config`` is then that run's own ``config.yaml``, with any overrides applied). ``command``:
+    the command line that asked for it, kept in the summary."""
     import torch
     from stable_baselines3.common.utils import set_random_seed
     from stable_baselines3.common.vec_env import VecNormalize
@@ -443,6 +455,8 @@ def train(config: TrainConfig, *, resume: str | Path | None = None, verbose: int
         reset_num_timesteps=checkpoint is None, tb_log_name="run",
     )  # fmt: skip
     wall = time.perf_counter() - started
+    if evaluation is not None:  # the final model is evaluated too (and kept if it is the best)
+        evaluation.evaluate_now()
     model.save(str(run_dir / "model.zip"))
     env.save(str(run_dir / "vecnormalize.pkl"))
 
@@ -459,6 +473,7 @@ def train(config: TrainConfig, *, resume: str | Path | None = None, verbose: int
     history = evaluation.history if evaluation is not None else []
     best_entry = max(history, key=lambda e: e["mean_return"]) if history else None
     summary = {
+        "command": command,
         "env_id": config.env_id,
         "algo": config.algo,
         "seed": config.seed,

@@ -1,11 +1,11 @@
 # SAC hyperparameters for rl-zoo3, keyed by env id (usage and the evaluation env's kwargs: ppo.yml).
-# An untuned starting point, rl-zoo3's usual continuous-control settings: SAC has not yet learned
-# a hover here (issue 14: crashing still after 5 minutes at ~190 steps/s on 2 cores).
+# An untuned starting point, rl-zoo3's usual continuous-control settings: SAC has not learned a
+# hover on 2 cores in the wall time PPO takes (docs/training.md).
 quadenv/Hover-v0:
   n_envs: 1  # one gradient step per env step; more envs collect faster than SAC trains on 2 cores
   policy: MlpPolicy  # the observation is a flat vector
   n_timesteps: !!float 1e6  # off-policy: fewer steps than PPO, each far dearer
-  normalize: "{'norm_obs': True, 'norm_reward': False}"  # observations span m, m/s, rad/s
+  normalize: "{'norm_obs': False, 'norm_reward': False}"  # raw observations train better (docs/training.md)
   learning_rate: !!float 7.3e-4  # rl-zoo3's common SAC rate for continuous control
   buffer_size: 300000  # 300 episodes of 10 s
   batch_size: 256

@@ -5,7 +5,7 @@ quadenv/Hover-v0:
   n_envs: 1  # one gradient step per env step
   policy: MlpPolicy  # the observation is a flat vector
   n_timesteps: !!float 1e6  # off-policy: fewer steps than PPO, each far dearer
-  normalize: "{'norm_obs': True, 'norm_reward': False}"  # observations span m, m/s, rad/s
+  normalize: "{'norm_obs': False, 'norm_reward': False}"  # raw observations train better (docs/training.md)
   learning_rate: !!float 1e-3  # rl-zoo3's common TD3 rate
   buffer_size: 300000  # 300 episodes of 10 s
   batch_size: 256
