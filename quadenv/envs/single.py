@@ -346,17 +346,21 @@ class CheckpointEnv(QuadEnv):
 
     | Term | Per step | Weight |
     |------|----------|--------|
-    | progress | decrease of the distance to the current checkpoint over the step [m] | 10.0 |
+    | progress | decrease of the distance d to the current checkpoint over the step [m] | 10.0 |
     | reach | 1 when a checkpoint is reached | 10.0 |
-    | alive | 1 | 0.05 |
+    | approach | increase of 1 / (1 + (d / proximity_scale)^2) over the step (scale 0.2 m) | 10.0 |
     | position | -distance to the current checkpoint [m] | 0.05 |
-    | attitude | -(1 - cos of the rotation angle from level, yaw 0) | 0.1 |
-    | rates | -norm of the body rates [rad/s] | 0.02 |
+    | attitude | -(1 - cos of the rotation angle from level, yaw 0) | 0.2 |
+    | rates | -norm of the body rates [rad/s] | 0.01 |
     | effort | -squared distance of the action from the hover action | 0.02 |
-    | crash | -1 on a crash termination | 10.0 |
-    | proximity, velocity, approach | (shaping terms of :class:`quadenv.tasks.RewardWeights`) | 0 |
+    | crash | -1 on a crash termination | 50.0 |
+    | alive, proximity, velocity | (terms of :class:`quadenv.tasks.RewardWeights`) | 0 |
 
-    Flying the default course (6 m) earns about 60 in progress and 40 in reach bonuses.
+    Flying the default course (6 m) earns about 60 in progress, 40 in reach bonuses and about 20
+    in approach. Progress and approach are potential-based (the change of a function of the
+    distance over the step; at a checkpoint switch the distance is taken to the new one only from
+    the next step on), so they pay for getting closer, never for lingering; there is no alive
+    bonus, which would pay for delaying the finish that ends the episode (docs/training.md).
 
     ## Starting State
 

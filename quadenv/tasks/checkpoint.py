@@ -17,9 +17,12 @@ L_COURSE = ((1.5, 0.0, 1.0), (3.0, 0.0, 1.0), (3.0, 1.5, 1.0), (3.0, 3.0, 1.0))
 
 
 def _checkpoint_weights() -> RewardWeights:
+    # what PPO trains to fly every course with (docs/training.md): progress and reach pay for the
+    # course, approach (potential-based) for the last centimetres into each checkpoint, a crash
+    # costs more than rushing gains, and no alive bonus pays to dawdle before the finish
     return RewardWeights(
-        alive=0.05, position=0.05, progress=10.0, reach=10.0, attitude=0.1, rates=0.02,
-        effort=0.02, crash=10.0,
+        position=0.05, progress=10.0, reach=10.0, approach=10.0, proximity_scale=0.2,
+        attitude=0.2, rates=0.01, effort=0.02, crash=50.0,
     )  # fmt: skip
 
 
