@@ -7,7 +7,7 @@ env_kwargs:
 algo: ppo
 num_envs: 64                       # one native vector env; 64 x 128-step rollouts = 8192 samples
 seed: 0                            # training envs 0..63; evaluation 10000..10031; benchmark 100000..
-timesteps: 8000000                 # ~4 minutes on 2 cores; the learning rate decays to 0 by then
+timesteps: 3000000                 # the learning rate decays to 0 by then (longer runs regress midway)
 hyperparams:
   n_steps: 128
   batch_size: 2048                 # four minibatches per epoch
@@ -25,5 +25,5 @@ normalize:
                                    # normalising it amplifies R_IB's tiny variances and trained worse
   reward: true                     # returns scaled to unit variance for the value function
 eval:
-  freq: 500000
+  freq: 250000
   episodes: 32
