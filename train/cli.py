@@ -111,12 +111,12 @@ def run_reproduce(args: argparse.Namespace) -> int:
 
 
 # train --------------------------------------------------------------------------------------------
-def add_config_arguments(p, shipped: str) -> None:
+def add_config_arguments(p, shipped: str, examples: str) -> None:
     """``--config`` and ``--set``, which every configurable subcommand takes."""
     p.add_argument(
         "--config",
         metavar="FILE.yaml",
-        help=f"a YAML config, or the name of a shipped one ({shipped})",
+        help=f"a YAML config, or the name of a shipped one ({shipped}); default: the defaults",
     )
     p.add_argument(
         "--set",
@@ -124,8 +124,7 @@ def add_config_arguments(p, shipped: str) -> None:
         action="append",
         default=[],
         metavar="KEY=VALUE",
-        help="override a setting (dotted keys, YAML values), e.g. --set timesteps=1e5"
-        " --set hyperparams.learning_rate=1e-4; repeatable",
+        help=f"override a setting (dotted keys, YAML values), e.g. {examples}; repeatable",
     )
 
 
@@ -139,7 +138,11 @@ def add_train(subparsers) -> None:
         " and machine, models, normalisation statistics, the exported agent, evaluations,"
         " TensorBoard logs, a learning curve, wall time and env steps).",
     )
-    add_config_arguments(p, "train/ppo-hover, train/ppo-checkpoint, train/sac-hover, ...")
+    add_config_arguments(
+        p,
+        "train/ppo-hover, train/ppo-checkpoint, train/sac-hover, ...",
+        "--set timesteps=1e5 --set hyperparams.learning_rate=1e-4",
+    )
     p.add_argument(
         "--resume",
         metavar="RUN_DIR",
@@ -175,6 +178,11 @@ def run_train(args: argparse.Namespace) -> int:
 
 
 # eval ---------------------------------------------------------------------------------------------
+BENCHMARK_SET_EXAMPLES = (
+    "--set policies=[cascade,tracker] or --set suites.hover_wind.kwargs.disturbances.gust_std=1.0"
+)
+
+
 def add_eval(subparsers) -> None:
     p = subparsers.add_parser(
         "eval",
@@ -185,7 +193,7 @@ def add_eval(subparsers) -> None:
         " written to --out.",
     )
     p.add_argument("policies", nargs="+", metavar="POLICY", help="what to evaluate")
-    add_config_arguments(p, "benchmark/default, benchmark/quick")
+    add_config_arguments(p, "benchmark/default, benchmark/quick", BENCHMARK_SET_EXAMPLES)
     p.add_argument(
         "--suite",
         dest="suites",
@@ -235,21 +243,7 @@ def add_benchmark(subparsers) -> None:
         " L, random and windy) on the same fixed seeds, each suite as one batch through the vector"
         " env, and write benchmark.md, benchmark.json and PNG plots (quadenv.train.benchmark).",
     )
-    p.add_argument(
-        "--config",
-        metavar="FILE.yaml",
-        help="a YAML config or a shipped one (benchmark/default, benchmark/quick); default: the"
-        " defaults, as configs/benchmark/default.yaml writes them",
-    )
-    p.add_argument(
-        "--set",
-        dest="overrides",
-        action="append",
-        default=[],
-        metavar="KEY=VALUE",
-        help="override a setting (dotted keys, YAML values), e.g. --set policies=[cascade,tracker]"
-        " or --set suites.hover_wind.kwargs.disturbances.gust_std=1.0; repeatable",
-    )
+    add_config_arguments(p, "benchmark/default, benchmark/quick", BENCHMARK_SET_EXAMPLES)
     p.add_argument(
         "--policy",
         dest="policies",
