@@ -55,6 +55,18 @@ class RateLoop:
             object.__setattr__(self, name, tuple(float(v) for v in value))
 
 
+def check_rate_loop_stable(rate_loop: RateLoop, h: float) -> None:
+    """``ValueError`` unless the rate loop, run at every physics step of ``h`` seconds, is stable:
+    each rate's error shrinks by the factor ``1 - K h`` per step, so ``K h`` must stay below 2."""
+    for axis, gain in zip("pqr", rate_loop.gain):
+        if gain * h >= 2.0:
+            raise ValueError(
+                f"rate_loop.gain {gain} on {axis} makes the rate loop unstable at the physics step "
+                f"dt / substeps = {h} s (K dt = {gain * h:g}, must be below 2): lower the gain or "
+                "raise substeps"
+            )
+
+
 def check_mode(action_mode: str) -> int:
     if action_mode not in ACTION_MODES:
         raise ValueError(f"action_mode must be one of {ACTION_MODES}, got {action_mode!r}")

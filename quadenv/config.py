@@ -108,3 +108,29 @@ def check_number(name: str, value, *, low: float | None = None, high: float | No
     if high is not None and value > high:
         raise ValueError(f"{name} must be <= {high}, got {value!r}")
     return value
+
+
+def check_bool(name: str, value) -> bool:
+    """A bool (Python's or numpy's); ``ValueError`` naming ``name`` for anything else, so that a
+    string such as ``"False"`` or ``"no"`` never switches something on."""
+    import numpy as np
+
+    if not isinstance(value, (bool, np.bool_)):
+        raise ValueError(f"{name} must be True or False, got {value!r}")
+    return bool(value)
+
+
+def check_config_value(name: str, cls: type, value) -> None:
+    """``ValueError`` naming ``name`` where ``value`` is the class ``cls`` itself (an instance or a
+    mapping of its fields is meant) or neither an instance, a mapping nor None."""
+    if value is None or isinstance(value, (cls, typing.Mapping)):
+        return
+    if value is cls:
+        raise ValueError(
+            f"{name} must be a {cls.__name__} instance or a mapping of its fields, got the class "
+            f"{cls.__name__} itself (write {cls.__name__}())"
+        )
+    raise ValueError(
+        f"{name} must be a {cls.__name__} or a mapping of its fields, got {type(value).__name__} "
+        f"{value!r}"
+    )

@@ -31,6 +31,11 @@ from dataclasses import dataclass
 
 from quadenv.config import check_number, check_vector, from_mapping
 
+# Wind, gust and noise levels beyond these are refused: far past any weather a quadcopter of this
+# size flies in (100 m/s is a category-5 hurricane's wind), and they keep the forces finite.
+WIND_LIMIT = 100.0  # [m/s] per axis of wind_velocity, and gust_std
+NOISE_LIMIT = 100.0  # observation_noise_std, in the units of each entry
+
 
 @dataclass(frozen=True)
 class Disturbances:
@@ -48,8 +53,14 @@ class Disturbances:
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
-        set_(self, "wind_velocity", check_vector("Disturbances.wind_velocity", self.wind_velocity))
-        set_(self, "gust_std", check_number("Disturbances.gust_std", self.gust_std, low=0.0))
+        wind = check_vector("Disturbances.wind_velocity", self.wind_velocity)
+        if any(abs(v) > WIND_LIMIT for v in wind):
+            raise ValueError(
+                f"Disturbances.wind_velocity must be within +-{WIND_LIMIT:g} m/s per axis, got {wind}"
+            )
+        set_(self, "wind_velocity", wind)
+        gust_std = check_number("Disturbances.gust_std", self.gust_std, low=0.0, high=WIND_LIMIT)
+        set_(self, "gust_std", gust_std)
         set_(
             self,
             "gust_timescale",
@@ -58,7 +69,12 @@ class Disturbances:
         set_(
             self,
             "observation_noise_std",
-            check_number("Disturbances.observation_noise_std", self.observation_noise_std, low=0.0),
+            check_number(
+                "Disturbances.observation_noise_std",
+                self.observation_noise_std,
+                low=0.0,
+                high=NOISE_LIMIT,
+            ),
         )
         if self.motor_tau is not None:
             set_(self, "motor_tau", check_number("Disturbances.motor_tau", self.motor_tau, low=0.0))

@@ -90,6 +90,16 @@ class QuadParams:
             raise ValueError(
                 f"QuadParams.omega_max ({self.omega_max}) must exceed omega_min ({self.omega_min})"
             )
+        # The derived forces and speeds must be numbers too (else every step would be NaN).
+        try:
+            derived = (self.hover_omega, self.max_thrust, self.max_roll_torque, self.max_yaw_torque)
+        except (OverflowError, ZeroDivisionError):
+            derived = (math.inf,)
+        if not all(math.isfinite(v) for v in derived):
+            raise ValueError(
+                "QuadParams give a non-finite hover speed, thrust or torque (k, b, l, m, g or "
+                f"omega_max out of physical range): {self!r}"
+            )
         # A rigid body's principal moments obey the triangle inequality.
         i = (self.Ixx, self.Iyy, self.Izz)
         if any(i[a] > i[(a + 1) % 3] + i[(a + 2) % 3] for a in range(3)):

@@ -6,6 +6,7 @@ kernel in ``quadenv/envs/kernel.py`` would still run the old physics from the ca
 would pass against code that no longer exists). The session therefore caches in a directory named
 after a hash of the package's sources, unless ``NUMBA_CACHE_DIR`` is already set. numba reads the
 variable when it is first imported, which quadenv does lazily, after this file runs.
+The ``human`` render mode's window uses SDL's dummy video driver.
 """
 
 from __future__ import annotations
@@ -15,6 +16,10 @@ import tempfile
 from pathlib import Path
 
 from quadenv._aot import source_digest  # imports no numba
+
+# render_mode="human" opens its pygame window on SDL's dummy driver: the tests show no window
+os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
+os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")
 
 if "NUMBA_CACHE_DIR" not in os.environ:
     os.environ["NUMBA_CACHE_DIR"] = str(

@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import importlib.util
 import pickle
 
 import gymnasium as gym
 import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
+from gymnasium.utils.passive_env_checker import env_render_passive_checker
 
 import quadenv
 from quadenv import QuadParams
@@ -48,7 +50,14 @@ def test_registered_ids():
 def test_gymnasium_check_env(env_id, mode):
     env = gym.make(env_id, action_mode=mode)
     check_env(env.unwrapped, skip_render_check=True)
-    check_env(gym.make(env_id, action_mode=mode, render_mode="rgb_array").unwrapped)
+    rendering = gym.make(env_id, action_mode=mode, render_mode="rgb_array").unwrapped
+    # check_env makes the env in every declared render mode: "human" needs pygame (and is refused
+    # at make without it, tests/test_reliability.py)
+    no_window = importlib.util.find_spec("pygame") is None
+    check_env(rendering, skip_render_check=no_window)
+    if no_window:
+        rendering.reset(seed=0)
+        env_render_passive_checker(rendering)
 
 
 @pytest.mark.filterwarnings("ignore::UserWarning")

@@ -23,7 +23,7 @@ import numpy as np
 from quadenv import _aot, _jit, pcg64
 from quadenv import actions as act
 from quadenv._threads import may_run_parallel, thread_count
-from quadenv.config import check_count, check_number, from_mapping
+from quadenv.config import check_bool, check_config_value, check_count, check_number, from_mapping
 from quadenv.disturbances import Disturbances
 from quadenv.envs import kernel as kn
 from quadenv.params import MODEL_FIELDS, QuadParams
@@ -104,7 +104,46 @@ def _params(params) -> QuadParams:
         return QuadParams()
     if isinstance(params, QuadParams):
         return params
+    check_config_value("params", QuadParams, params)
     return QuadParams.from_dict(params)
+
+
+def _check_task(task) -> None:
+    """The task's geometry and weights within the limits that keep every observation and reward
+    finite (``ValueError`` naming the field)."""
+    start = task.start
+    for name, limit in (("velocity", kn.START_SPEED_LIMIT), ("rate", kn.START_RATE_LIMIT)):
+        check_number(f"start.{name}", getattr(start, name), high=limit)
+    if isinstance(task, CheckpointTask):
+        check_position("start_position", task.start_position)
+        check_number("arena_margin", task.arena_margin, high=kn.POSITION_LIMIT)
+        if task.checkpoints is not None:
+            check_position("checkpoints", task.checkpoints)
+        reach = abs(np.asarray(task.start_position)).max() + task.num_checkpoints * task.leg_length[1]
+        if task.layout == "random" and reach > kn.POSITION_LIMIT:
+            raise ValueError(
+                f"a random course of num_checkpoints={task.num_checkpoints} legs of up to "
+                f"leg_length={task.leg_length[1]} m reaches beyond {kn.POSITION_LIMIT:g} m"
+            )
+    else:
+        check_position("target", task.target)
+        check_number("arena_half_extent", task.arena_half_extent, high=kn.POSITION_LIMIT)
+    for name, weight in zip(REWARD_TERMS, task.reward.as_array().tolist()):
+        check_number(f"reward weight {name}", weight, high=kn.WEIGHT_LIMIT)
+
+
+def check_position(name: str, value) -> None:
+    """Coordinates [m] within ``kernel.POSITION_LIMIT`` (``ValueError`` naming ``name``)."""
+    array = np.asarray(value, dtype=np.float64)
+    if not np.all(np.abs(array) <= kn.POSITION_LIMIT):
+        raise ValueError(f"{name} must be within +-{kn.POSITION_LIMIT:g} m, got {value!r}")
+
+
+def _option_array(name: str, value) -> np.ndarray:
+    try:
+        return np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(f"options[{name!r}] must be numbers, got {value!r}") from None
 
 
 # The keyword arguments of QuadBatch besides the task: every env takes them.
@@ -174,15 +213,23 @@ class QuadBatch:
         if integrator not in ("rk4", "euler"):
             raise ValueError(f"integrator must be 'rk4' or 'euler', got {integrator!r}")
         self.num_envs = n = int(num_envs)
+        drag = check_bool("drag", drag)
+        gyroscopic = check_bool("gyroscopic", gyroscopic)
+        include_last_action = check_bool("include_last_action", include_last_action)
+        _check_task(task)
         self.task = task
         self.params = _params(params)
         self.action_mode = action_mode
         mode = act.check_mode(action_mode)
         self.dt = float(dt)
         self.substeps = int(substeps)
-        self.include_last_action = bool(include_last_action)
+        self.include_last_action = include_last_action
+        check_config_value("disturbances", Disturbances, disturbances)
         self.disturbances = from_mapping(Disturbances, disturbances, "disturbances")
+        check_config_value("rate_loop", act.RateLoop, rate_loop)
         self.rate_loop = from_mapping(act.RateLoop, rate_loop, "rate_loop")
+        if mode == act.THRUST_RATES:
+            act.check_rate_loop_stable(self.rate_loop, self.dt / self.substeps)
         self.is_checkpoint = isinstance(task, CheckpointTask)
         self.observation_layout = observation_layout(task, self.include_last_action)
         self.obs_size = max(s.stop for s in self.observation_layout.values())
@@ -229,8 +276,8 @@ class QuadBatch:
         self.iconf[kn.I_SUBSTEPS] = self.substeps
         self.iconf[kn.I_METHOD] = 0 if integrator == "rk4" else 1
         self.iconf[kn.I_TASK] = kn.TASK_CHECKPOINT if self.is_checkpoint else kn.TASK_HOVER
-        self.iconf[kn.I_DRAG] = int(bool(drag))
-        self.iconf[kn.I_GYRO] = int(bool(gyroscopic))
+        self.iconf[kn.I_DRAG] = int(drag)
+        self.iconf[kn.I_GYRO] = int(gyroscopic)
         self.iconf[kn.I_LAST_ACTION] = int(self.include_last_action)
         self.iconf[kn.I_COURSE] = course.shape[0]
         self.iconf[kn.I_VEHICLES] = int(self.disturbances.randomises)
@@ -325,11 +372,101 @@ class QuadBatch:
     def start_episode(self, i: int, rng: np.random.Generator, options: dict | None = None) -> None:
         """Have the next kernel call (:meth:`run`, :meth:`step`) start a new episode of env i,
         drawn from ``rng`` (kept as env i's generator) in a fixed order: course, start state,
-        vehicle parameters, gusts."""
+        vehicle parameters, gusts. Bad options raise ``ValueError`` and change nothing."""
+        self.begin_episode(i, rng, self.plan_episode(i, rng, options))
+
+    def plan_episode(self, i: int, rng: np.random.Generator, options: dict | None = None):
+        """The first half of :meth:`start_episode`: check env i's reset options and draw from
+        ``rng`` what they leave open (course, start state), writing nothing; None where the
+        kernel starts the episode (no options, the fixed course). ``ValueError`` if an option is
+        bad, with ``rng`` as it was. :meth:`undo_plan` puts ``rng`` back as it was before."""
+        if not options and self._fixed_goals is not None:  # the common case, on the hot path
+            return None
+        synced = rng is self.rngs[i] and bool(self.in_kernel[i])
+        if synced:
+            self.generator(i)  # Python draws: the state goes back to the generator
+        saved = (i, rng.bit_generator.state, synced)
+        try:
+            options = dict(options or {})
+            state = options.pop("state", None)
+            if self.is_checkpoint:
+                course = options.pop("checkpoints", None)
+                if course is not None:
+                    course = _option_array("checkpoints", course)
+                    check_position("options['checkpoints']", course)
+                goals = self.task.goals(rng, course)
+            else:
+                target = options.pop("target", None)
+                if target is not None:
+                    target = _option_array("target", target)
+                    check_position("options['target']", target)
+                goals = self.task.goals(target)
+            if options:
+                raise ValueError(f"unknown reset option(s) {sorted(options)}")
+            lo, hi = self.task.bounds(goals)
+            if state is None:
+                start = self.task.sample_start(rng, goals)
+            else:
+                start = self._check_start(_option_array("state", state), state, lo, hi)
+        except BaseException:
+            self._restore(rng, saved)
+            raise
+        return goals, start, lo, hi, saved
+
+    def _check_start(self, start: np.ndarray, state, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+        """A reset state of options['state'], refused with ``ValueError`` unless it is a state
+        the episode may start from: finite, inside the flight volume, within the tilt limit, with
+        Euler angles within +-pi and speeds and rates within the start limits."""
+        where = "options['state']"
+        if start.shape != (12,) or not np.all(np.isfinite(start)):
+            raise ValueError(f"{where} must be 12 finite numbers, got {state!r}")
+        if np.any(start[0:3] < lo) or np.any(start[0:3] > hi):
+            raise ValueError(
+                f"{where} position {start[0:3].tolist()} is outside the flight volume "
+                f"{lo.tolist()} to {hi.tolist()}"
+            )
+        if abs(start[4]) >= np.pi / 2:
+            raise ValueError(f"{where} has |theta| >= 90 degrees, where W_eta is singular")
+        if np.any(np.abs(start[3:6]) > np.pi):
+            raise ValueError(f"{where} Euler angles must be within +-pi, got {start[3:6].tolist()}")
+        if np.cos(start[3]) * np.cos(start[4]) < self.fconf[kn.F_COS_TILT]:
+            raise ValueError(
+                f"{where} tilts past tilt_limit_deg = {self.task.tilt_limit_deg} (the episode "
+                "would end before it begins)"
+            )
+        if np.any(np.abs(start[6:9]) > kn.START_SPEED_LIMIT):
+            raise ValueError(
+                f"{where} velocity must be within +-{kn.START_SPEED_LIMIT:g} m/s per axis, "
+                f"got {start[6:9].tolist()}"
+            )
+        if np.any(np.abs(start[9:12]) > kn.START_RATE_LIMIT):
+            raise ValueError(
+                f"{where} body rates must be within +-{kn.START_RATE_LIMIT:g} rad/s, "
+                f"got {start[9:12].tolist()}"
+            )
+        return start
+
+    def undo_plan(self, rng: np.random.Generator, plan) -> None:
+        """Put ``rng`` (and where the kernel drew from its state, the kernel's row) back as it was
+        before :meth:`plan_episode` drew ``plan``: an episode that does not go ahead."""
+        if plan is not None:
+            self._restore(rng, plan[-1])
+
+    def _restore(self, rng: np.random.Generator, saved) -> None:
+        i, state, synced = saved
+        rng.bit_generator.state = state
+        if synced:  # the kernel goes on drawing from the generator's state
+            pcg64.load(rng, self.draws, i)
+            self.in_kernel[i] = 1
+
+    def begin_episode(self, i: int, rng: np.random.Generator, plan) -> None:
+        """The second half of :meth:`start_episode`, which cannot fail: write the episode that
+        :meth:`plan_episode` planned (``plan``) for the next kernel call, with ``rng`` as env i's
+        generator from here on."""
         if self.rngs[i] is not rng:  # another generator: the last one's draws and state go
             self.rngs[i] = rng
             self.drawn[i] = self.in_kernel[i] = 0
-        if not options and self._fixed_goals is not None:  # the common case, on the hot path
+        if plan is None:
             if self._kernel_draws:
                 if not self.in_kernel[i]:
                     pcg64.load(rng, self.draws, i)
@@ -339,29 +476,12 @@ class QuadBatch:
                 self._draw_start(i, rng)
             self.todo[i] = kn.TODO_RESET
             return
-        self.generator(i)  # Python draws: the state goes back to the generator
-        options = dict(options or {})
-        state = options.pop("state", None)
-        if self.is_checkpoint:
-            goals = self.task.goals(rng, options.pop("checkpoints", None))
-        else:
-            goals = self.task.goals(options.pop("target", None))
-        if options:
-            raise ValueError(f"unknown reset option(s) {sorted(options)}")
+        goals, start, lo, hi, _ = plan
         if goals.shape[0] > self.goals.shape[1]:  # a longer course than the batch holds: grow
             grown = np.zeros((self.num_envs, goals.shape[0], 3))
             grown[:, : self.goals.shape[1]] = self.goals
             self.goals = grown
             self._bind_args()
-        if state is None:
-            start = self.task.sample_start(rng, goals)
-        else:
-            start = np.asarray(state, dtype=np.float64)
-            if start.shape != (12,) or not np.all(np.isfinite(start)):
-                raise ValueError(f"options['state'] must be 12 finite numbers, got {state!r}")
-            if abs(start[4]) >= np.pi / 2:
-                raise ValueError("options['state'] has |theta| >= 90 degrees, where W_eta is singular")
-        lo, hi = self.task.bounds(goals)
         self.state[i] = start
         self.fbuf[i, kn.B_LO : kn.B_LO + 3] = lo
         self.fbuf[i, kn.B_HI : kn.B_HI + 3] = hi

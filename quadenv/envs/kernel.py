@@ -62,6 +62,19 @@ NUM_TERMS = len(REWARD_TERMS)
 T_ALIVE, T_POSITION, T_PROGRESS, T_REACH, T_ATTITUDE, T_RATES, T_EFFORT, T_CRASH = range(NUM_TERMS)
 RUNNING, SUCCESS, OUT_OF_BOUNDS, TILT, NON_FINITE = range(len(TERMINATION_REASONS))
 
+# Limits that keep every observation and reward finite. A step whose new state has a sum of
+# magnitudes over STATE_LIMIT (or a NaN or inf) ends its episode as non_finite with the last state
+# kept: no flight comes near it (its Euler angles stay where the branch-free sincos is exact,
+# below 1.6e6 rad, and its float32 observation far from overflow). The envs refuse the inputs
+# that would start beyond: positions (targets, courses, flight volumes) beyond POSITION_LIMIT [m],
+# start speeds beyond START_SPEED_LIMIT [m/s] and body rates beyond START_RATE_LIMIT [rad/s] per
+# axis, reward weights beyond WEIGHT_LIMIT.
+STATE_LIMIT = 1e7
+POSITION_LIMIT = 1e6
+START_SPEED_LIMIT = 100.0
+START_RATE_LIMIT = 100.0
+WEIGHT_LIMIT = 1e6
+
 # The kernel's work block: the integrator's rows (quadenv.dynamics), then R_IB of the new states.
 K_ATTITUDE = W_SIZE  # 9, row-major
 K_FINITE = K_ATTITUDE + 9  # 1: 1.0 if the step gave a finite state, else 0.0
@@ -365,20 +378,20 @@ def _attitudes(work, m):
 @njit(nogil=True)
 def _finish_block(work, m, total, fbuf, ibuf, fconf, iconf, goals, obs, info, out, flags,
                   listed):  # fmt: skip
-    """Phase 3. A stepped column whose new state is not finite gets its env's last state and
-    rotor speeds back (so the observation is never NaN) and 0 in the finite row, else 1; R_IB of
+    """Phase 3. A stepped column whose new state is not finite (or beyond STATE_LIMIT) gets its
+    env's last state and rotor speeds back (so the observation is never NaN) and 0 in the finite
+    row, else 1; R_IB of
     every column's state goes into the attitude rows (a vectorised loop). Then per stepped env:
     store the new state, termination, truncation, goal switching and reward terms, and mark an
     ended episode for its autoreset (I_AUTORESET); and per env of the block's columns, stepped or
     not: observation, info row and outputs (``out``; ``flags`` is its O_FLAGS row as bytes). The
     envs whose episode ended and their codes go into the O_ENDED rows from column ``listed`` on;
     returns ``listed`` plus their number."""
-    for c in range(m):  # branch-free, one vectorised pass: x * 0 is 0 for finite x, else NaN
+    for c in range(m):  # branch-free, one vectorised pass: NaN compares false, inf is above
         s = work_state(work, c)
-        z = (s[0] * 0.0 + s[1] * 0.0 + s[2] * 0.0 + s[3] * 0.0 + s[4] * 0.0 + s[5] * 0.0
-             + s[6] * 0.0 + s[7] * 0.0 + s[8] * 0.0 + s[9] * 0.0 + s[10] * 0.0
-             + s[11] * 0.0)  # fmt: skip
-        work[K_FINITE * BLOCK + c] = 1.0 if z == 0.0 else 0.0
+        z = (abs(s[0]) + abs(s[1]) + abs(s[2]) + abs(s[3]) + abs(s[4]) + abs(s[5]) + abs(s[6])
+             + abs(s[7]) + abs(s[8]) + abs(s[9]) + abs(s[10]) + abs(s[11]))  # fmt: skip
+        work[K_FINITE * BLOCK + c] = 1.0 if z <= STATE_LIMIT else 0.0
     for c in range(m):
         if work[K_FINITE * BLOCK + c] == 0.0:
             i = _env(work, c)
@@ -431,7 +444,8 @@ def _finish_block(work, m, total, fbuf, ibuf, fconf, iconf, goals, obs, info, ou
             elapsed = ibuf[i, J_ELAPSED] + 1
             ibuf[i, J_ELAPSED] = elapsed
             terminated = code != RUNNING
-            truncated = not terminated and max_steps > 0 and elapsed >= max_steps
+            # the time limit as gymnasium's TimeLimit sets it: on the last step, terminated or not
+            truncated = max_steps > 0 and elapsed >= max_steps
             if terminated or truncated:
                 out[O_ENDED, listed] = i
                 out[O_ENDED_CODE, listed] = code

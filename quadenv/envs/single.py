@@ -8,9 +8,12 @@ from typing import ClassVar
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
+from gymnasium.error import ResetNeeded
+from gymnasium.utils import seeding
 
 from quadenv.envs.batch import BatchConfig, QuadBatch
 from quadenv.envs.kernel import INVALID_ACTION, J_GOALS, O_REWARD
+from quadenv.envs.window import Window, check_window
 from quadenv.tasks.checkpoint import CheckpointTask
 from quadenv.tasks.hover import HoverTask
 
@@ -18,13 +21,39 @@ TRAIL_LENGTH = 200  # positions kept for the rendered trail (2 s at 100 Hz)
 
 
 def check_action(action, shape: tuple[int, ...]) -> np.ndarray:
-    """The action as float64 of ``shape``; ``ValueError`` saying what was received otherwise."""
-    array = np.asarray(action, dtype=np.float64)
+    """The action as float64 of ``shape``; ``ValueError`` saying what was received otherwise
+    (real numbers only: no strings, bools or complex numbers)."""
+    array = np.asarray(action)
+    if not isinstance(action, np.ndarray) and array.dtype.kind in "fiu" and _holds_bool(action):
+        raise ValueError(f"action must be real numbers (float or int), got a bool in {action!r}")
+    if array.dtype.kind not in "fiu":
+        if array.dtype.kind in "bcSUV" or (array.dtype.kind == "O" and _has_non_real(array)):
+            raise ValueError(
+                f"action must be real numbers (float or int), got {array.dtype.name}: {action!r}"
+            )
+        try:
+            array = array.astype(np.float64)
+        except (TypeError, ValueError):
+            raise ValueError(f"action must be real numbers (float or int), got {action!r}") from None
+    array = np.asarray(array, dtype=np.float64)
     if array.shape != shape:
         raise ValueError(f"action must have shape {shape}, got shape {array.shape}: {action!r}")
     if not np.isfinite(array).all():
         raise ValueError(f"action must be finite, got {action!r}")
     return array
+
+
+def _holds_bool(value) -> bool:
+    """Whether a (nested) list or tuple holds a bool, which numpy would turn into 0 or 1."""
+    if isinstance(value, (list, tuple)):
+        return any(_holds_bool(v) for v in value)
+    return isinstance(value, (bool, np.bool_))
+
+
+def _has_non_real(array: np.ndarray) -> bool:
+    return any(
+        isinstance(v, (bool, np.bool_, complex, np.complexfloating, str, bytes)) for v in array.flat
+    )
 
 
 def make_task(cls, task, task_kwargs: dict):
@@ -39,7 +68,7 @@ def make_task(cls, task, task_kwargs: dict):
 class QuadEnv(BatchConfig, gym.Env):
     """Shared machinery of :class:`HoverEnv` and :class:`CheckpointEnv` (see their env cards)."""
 
-    metadata: ClassVar[dict] = {"render_modes": ["rgb_array"], "render_fps": 100}
+    metadata: ClassVar[dict] = {"render_modes": ["rgb_array", "human"], "render_fps": 100}
     TASK: ClassVar[type]  # the task configuration class of the env
 
     def __init__(
@@ -62,6 +91,8 @@ class QuadEnv(BatchConfig, gym.Env):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             modes = self.metadata["render_modes"]
             raise ValueError(f"render_mode must be one of {modes} or None, got {render_mode!r}")
+        if render_mode == "human":
+            check_window()
         self.task = make_task(self.TASK, task, task_kwargs)
         self._batch = b = QuadBatch(
             1, self.task, params=params, action_mode=action_mode, dt=dt, substeps=substeps,
@@ -73,7 +104,9 @@ class QuadEnv(BatchConfig, gym.Env):
         self.action_space = spaces.Box(-1.0, 1.0, (4,), np.float32)
         self.observation_space = spaces.Box(-np.inf, np.inf, (b.obs_size,), np.float32)
         self._renderer = None
+        self._window = None  # the "human" mode's window
         self._trail: deque = deque(maxlen=TRAIL_LENGTH)
+        self._needs_reset = True
 
     @property
     def vehicle_params(self):
@@ -86,15 +119,27 @@ class QuadEnv(BatchConfig, gym.Env):
         return self._batch.state[0].copy()
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
-        super().reset(seed=seed)
+        # a reset that raises (a bad seed or option) changes nothing, the generator included
+        if seed is not None:
+            rng, rng_seed = seeding.np_random(seed)
+        else:
+            rng = self.np_random
         b = self._batch
-        b.start_episode(0, self.np_random, options)
+        plan = b.plan_episode(0, rng, options)
+        if seed is not None:  # the reset goes ahead: what gymnasium.Env.reset(seed=seed) does
+            self._np_random, self._np_random_seed = rng, rng_seed
+        b.begin_episode(0, rng, plan)
         b.run()  # the kernel writes the episode and its first observation
+        self._needs_reset = False
         self._trail.clear()
         self._trail.append(b.state[0, 0:3].copy())
+        if self.render_mode == "human":
+            self.render()
         return b.obs[0].copy(), b.info()
 
     def step(self, action):
+        if self._needs_reset:
+            raise ResetNeeded("call reset() before step(): the env has no episode yet")
         b = self._batch
         if type(action) is not np.ndarray or action.shape != (4,) or action.dtype.kind != "f":
             action = check_action(action, (4,))  # raises for a wrong shape
@@ -111,12 +156,25 @@ class QuadEnv(BatchConfig, gym.Env):
             terminated = False
         if self.render_mode is not None:
             self._trail.append(b.state[0, 0:3].copy())
+            if self.render_mode == "human":
+                self.render()
         return b._obs0.copy(), b.out.item(O_REWARD, 0), terminated, False, info
 
     def render(self):
         if self.render_mode is None:
             gym.logger.warn("render() called without a render_mode; pass render_mode='rgb_array'")
             return None
+        if self._needs_reset:
+            raise ResetNeeded("call reset() before render(): the env has no episode yet")
+        frame = self._frame()
+        if self.render_mode == "human":
+            if self._window is None:
+                self._window = Window(frame.shape, self.metadata["render_fps"])
+            self._window.show(frame)
+            return None
+        return frame
+
+    def _frame(self) -> np.ndarray:
         from quadenv.render import Renderer
 
         if self._renderer is None:
@@ -135,6 +193,9 @@ class QuadEnv(BatchConfig, gym.Env):
 
     def close(self) -> None:
         self._renderer = None
+        if self._window is not None:
+            self._window.close()
+            self._window = None
 
 
 class HoverEnv(QuadEnv):

@@ -16,6 +16,7 @@ from typing import ClassVar
 
 import numpy as np
 from gymnasium import spaces
+from gymnasium.error import ResetNeeded
 from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
@@ -29,6 +30,10 @@ from quadenv.tasks.terms import REWARD_TERMS, TERMINATION_REASONS
 
 _REASONS = np.array(TERMINATION_REASONS, dtype=object)
 _TERM_MASKS = tuple(f"_{name}" for name in REWARD_TERMS)
+
+
+def _is_seed(seed) -> bool:
+    return isinstance(seed, (int, np.integer)) and not isinstance(seed, bool) and seed >= 0
 
 
 class QuadVectorEnv(BatchConfig, VectorEnv):
@@ -88,6 +93,8 @@ class QuadVectorEnv(BatchConfig, VectorEnv):
         self._all_true.flags.writeable = False
         self._all_term_masks = dict.fromkeys(_TERM_MASKS, self._all_true)
         self._reasons: np.ndarray | None = None  # the last termination reasons handed out
+        self._started = np.zeros(self.num_envs, dtype=np.bool_)  # envs reset at least once
+        self._ready = False  # every env has been reset: step() may run
 
     @property
     def state(self) -> np.ndarray:
@@ -102,14 +109,36 @@ class QuadVectorEnv(BatchConfig, VectorEnv):
         per_env = {}
         single_dims = {"state": 1, "target": 1, "checkpoints": 2}
         for key, value in options.items():
-            array = np.asarray(value, dtype=np.float64)
+            try:
+                array = np.asarray(value, dtype=np.float64)
+            except (TypeError, ValueError):
+                raise ValueError(f"options[{key!r}] must be numbers, got {value!r}") from None
             batched = key in single_dims and array.ndim == single_dims[key] + 1
             if batched and array.shape[0] != self.num_envs:
                 raise ValueError(f"options[{key!r}] has {array.shape[0]} rows for {self.num_envs} envs")
             per_env[key] = array[i] if batched else value
         return per_env
 
+    def _seeds(self, seed) -> list[int | None]:
+        """Each env's seed from ``reset(seed=...)`` (``ValueError`` naming what is wrong)."""
+        n = self.num_envs
+        if seed is None:
+            return [None] * n
+        if _is_seed(seed):
+            return [int(seed) + i for i in range(n)]
+        if isinstance(seed, (str, bytes)) or not hasattr(seed, "__len__") or len(seed) != n:
+            raise ValueError(
+                f"seed must be None, a non-negative int or a list of {n} of them (or None), got {seed!r}"
+            )
+        seeds = list(seed)
+        for i, s in enumerate(seeds):
+            if s is not None and not _is_seed(s):
+                raise ValueError(f"seed[{i}] must be a non-negative int or None, got {s!r}")
+        return [None if s is None else int(s) for s in seeds]
+
     def reset(self, *, seed: int | list | None = None, options: dict | None = None):
+        # Everything that can be wrong is checked, and every env's episode planned, before any env
+        # changes: a reset that raises changes nothing (generators included).
         options = dict(options or {})
         mask = options.pop("reset_mask", None)
         if mask is None:
@@ -120,35 +149,44 @@ class QuadVectorEnv(BatchConfig, VectorEnv):
                 raise ValueError(
                     f"options['reset_mask'] must be a bool array of shape ({self.num_envs},)"
                 )
-        if seed is None:
-            seeds = [None] * self.num_envs
-        elif isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
-            seeds = [int(seed) + i for i in range(self.num_envs)]
-            self._np_random, self._np_random_seed = seeding.np_random(int(seed))
-        else:
-            seeds = list(seed)
-            if len(seeds) != self.num_envs:
-                raise ValueError(f"seed must be an int or a list of {self.num_envs} seeds, got {seed!r}")
+        seeds = self._seeds(seed)
         b = self._batch
-        index = np.flatnonzero(mask)
+        index = np.flatnonzero(mask).tolist()
+        rngs = [
+            seeding.np_random(seeds[i])[0] if seeds[i] is not None or b.rngs[i] is None else b.rngs[i]
+            for i in index
+        ]
+        plans: list = []
+        try:
+            for i, rng in zip(index, rngs):
+                plans.append(b.plan_episode(i, rng, self._options_for(options, i)))
+        except BaseException:
+            for rng, plan in zip(rngs, plans):
+                b.undo_plan(rng, plan)
+            raise
+        if isinstance(seed, (int, np.integer)):
+            self._np_random, self._np_random_seed = seeding.np_random(int(seed))
         pending = b.todo.copy()  # the envs not reset keep their marked autoresets
         pending[index] = kn.TODO_STEP
         b.todo[:] = kn.TODO_SKIP
         try:
-            for i in index:
-                rng = b.rngs[i]
-                if seeds[i] is not None or rng is None:
-                    rng, _ = seeding.np_random(seeds[i])
-                b.start_episode(int(i), rng, self._options_for(options, int(i)))
+            for i, rng, plan in zip(index, rngs, plans):
+                b.begin_episode(i, rng, plan)
             # the last returned arrays belong to the caller; the rows of the envs not reset
             # keep their last step's values (masked out)
             b.new_outputs(keep=True)
             b.run_starts()  # the kernel writes the new episodes, their observations and info rows
         finally:
             b.todo[:] = pending
-        return b.obs, self._infos(index, b.info_rows)
+        if not self._ready:
+            self._started[index] = True
+            self._ready = bool(self._started.all())
+        return b.obs, self._infos(np.asarray(index, dtype=np.intp), b.info_rows)
 
     def step(self, actions):
+        if not self._ready:
+            never = np.flatnonzero(~self._started).tolist()
+            raise ResetNeeded(f"call reset() before step(): env(s) {never} have no episode yet")
         b = self._batch
         # One kernel call steps the envs and starts the episodes that ended at the last step
         # (NEXT_STEP: reward 0, not terminated), marked by the kernel itself; it counts the steps
