@@ -2,16 +2,32 @@
 
 SB3 does not take a Gymnasium vector env, and wrapping N single envs in its ``DummyVecEnv`` would
 give up the batched kernel. :class:`QuadSB3VecEnv` drives one :class:`quadenv.envs.QuadVectorEnv`
-(in ``SAME_STEP`` autoreset mode, SB3's own convention) and follows ``DummyVecEnv`` to the letter:
-a finished env's observation is the first of its next episode, ``infos[i]["terminal_observation"]``
-holds the last one of the finished episode and ``infos[i]["TimeLimit.truncated"]`` tells a time
-limit from a termination. ``infos[i]["is_success"]`` comes at the end of checkpoint episodes, for
-SB3's success-rate logging.
+(in ``SAME_STEP`` autoreset mode, SB3's own convention) and behaves as ``DummyVecEnv`` over N
+single envs made with ``gymnasium.make`` and the same arguments:
+
+* ``step`` returns the same observations, rewards (float32) and dones, and ``infos[i]`` is env i's
+  single-env info (``state``, ``rotor_speeds``, ``reward_terms``, and where the task or the
+  disturbances have them ``checkpoint_index``, ``is_success``, ``wind_force``,
+  ``termination_reason``) with ``TimeLimit.truncated``; a finished env's observation is the first
+  of its next episode, ``infos[i]["terminal_observation"]`` the last of the finished one, and
+  ``reset_infos[i]`` the new episode's reset info;
+* ``reset`` uses the seeds of ``seed()`` and the options of ``set_options()`` once, per env;
+* ``env_method("reset", ..., indices=...)`` resets only those envs, each as ``env.reset(...)``
+  would, and returns their ``(obs, info)``; ``get_wrapper_attr``, ``set_wrapper_attr`` and
+  ``has_wrapper_attr`` work per env too;
+* ``get_attr`` gives each env's value (``state``, ``vehicle_params`` and ``np_random`` are per env,
+  the configuration is shared); ``set_attr`` stores a value per env that ``get_attr`` then returns,
+  as setting an attribute on a wrapped env does (it never changes the simulation);
+* actions must have shape ``(num_envs, 4)``: anything else raises ``ValueError`` (no reshaping).
+
+The per-env info dicts are built from the step's info rows in a few list operations per step
+(docs/reliability.md gives the cost).
 """
 
 from __future__ import annotations
 
 from collections.abc import Iterable, Sequence
+from itertools import repeat
 from typing import Any
 
 import gymnasium as gym
@@ -19,7 +35,12 @@ import numpy as np
 from gymnasium.vector import AutoresetMode
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices
 
+from quadenv.envs import kernel as kn
 from quadenv.envs.vector import QuadVectorEnv
+from quadenv.tasks.terms import REWARD_TERMS
+
+_PER_ENV_ATTRS = ("state", "vehicle_params", "np_random")  # what differs between the envs
+_WRAPPER_METHODS = ("reset", "get_wrapper_attr", "set_wrapper_attr", "has_wrapper_attr")
 
 
 class QuadSB3VecEnv(VecEnv):
@@ -40,57 +61,168 @@ class QuadSB3VecEnv(VecEnv):
             raise ValueError("QuadSB3VecEnv needs a vector env with autoreset_mode=SAME_STEP")
         self.venv = env
         self.render_mode = None
+        self._set: list[dict[str, Any]] = [{} for _ in range(env.num_envs)]  # set_attr's values
         super().__init__(env.num_envs, env.single_observation_space, env.single_action_space)
+        self._action_shape = (self.num_envs, *env.single_action_space.shape)
         if seed is not None:
             self.seed(seed)
         self._actions: np.ndarray | None = None
 
+    # Stepping and resetting ---------------------------------------------------------------------
     def reset(self) -> np.ndarray:
-        seeds = None if all(s is None for s in self._seeds) else self._seeds
-        obs, _ = self.venv.reset(seed=seeds)
+        n = self.num_envs
+        seeds = list(self._seeds)
+        options = [dict(o) if o else {} for o in self._options]
+        plain = [not o for o in options]
+        # one call for the envs without options; each env with options on its own (its rows may
+        # differ in shape from the others', a course of another length)
+        obs = infos = None
+        if all(plain):
+            obs, infos = self.venv.reset(seed=_seed_arg(seeds))
+            self.reset_infos = self._per_env(infos)
+        else:
+            self.reset_infos = [{} for _ in range(n)]
+            groups = [np.array(plain)] + [np.arange(n) == i for i in range(n) if not plain[i]]
+            for i, mask in enumerate(groups):
+                if not mask.any():
+                    continue
+                opts = {"reset_mask": mask, **(options[int(np.argmax(mask))] if i else {})}
+                obs, infos = self.venv.reset(seed=[s if m else None for s, m in zip(seeds, mask)],
+                                             options=opts)  # fmt: skip
+                for j, info in zip(np.flatnonzero(mask).tolist(), self._per_env(infos, mask)):
+                    self.reset_infos[j] = info
+            obs = obs.copy()
         self._reset_seeds()
         self._reset_options()
-        self.reset_infos = [{} for _ in range(self.num_envs)]
         return obs
 
     def step_async(self, actions: np.ndarray) -> None:
-        self._actions = np.asarray(actions).reshape(self.num_envs, -1)
+        if np.shape(actions) != self._action_shape:  # no reshaping: DummyVecEnv hands row i to env i
+            raise ValueError(
+                f"actions must have shape {self._action_shape} (one row per env), got shape "
+                f"{np.shape(actions)}"
+            )
+        self._actions = actions
 
     def step_wait(self):
-        obs, rewards, terminated, truncated, info = self.venv.step(self._actions)
+        if self._actions is None:
+            raise RuntimeError("step_wait() without step_async()")
+        actions, self._actions = self._actions, None
+        obs, rewards, terminated, truncated, info = self.venv.step(actions)
         dones = terminated | truncated
-        infos: list[dict] = [{} for _ in range(self.num_envs)]
-        if dones.any():
-            final_info = info["final_info"]
-            for i in np.flatnonzero(dones):
-                infos[i] = {
-                    "terminal_observation": info["final_obs"][i],
-                    "TimeLimit.truncated": bool(truncated[i] and not terminated[i]),
-                }
-                if "is_success" in final_info:
-                    infos[i]["is_success"] = bool(final_info["is_success"][i])
-                if "termination_reason" in final_info and final_info["_termination_reason"][i]:
-                    infos[i]["termination_reason"] = final_info["termination_reason"][i]
+        time_limits = (truncated & ~terminated).tolist()
+        if not dones.any():
+            return obs, rewards.astype(np.float32), dones, self._per_env(info, None, time_limits)
+        final = info["final_info"]
+        ended = final["_state"]  # the envs whose episode ended
+        infos = self._per_env(info, None, time_limits)
+        index = np.flatnonzero(ended).tolist()
+        finals = self._per_env(final, ended, [time_limits[i] for i in index])
+        final_obs = info["final_obs"]
+        for i, d in zip(index, finals):
+            d["terminal_observation"] = final_obs[i]
+            new = infos[i]
+            del new["TimeLimit.truncated"]
+            self.reset_infos[i] = new
+            infos[i] = d
         return obs, rewards.astype(np.float32), dones, infos
+
+    def _per_env(self, info: dict, mask: np.ndarray | None = None, time_limits=None) -> list[dict]:
+        """The single-env info dicts of a vector env's info (of the envs in ``mask``, default all;
+        with ``TimeLimit.truncated`` from ``time_limits``): views of its rows, built list-wise."""
+        index = slice(None) if mask is None else np.flatnonzero(mask)
+        state = info["state"]
+        rows = state.base  # the info rows in the kernel's layout, of which the entries are views
+        if isinstance(rows, np.ndarray) and rows.ndim == 2 and rows.shape[1] == kn.INFO_SIZE:
+            terms = rows[index, kn.INFO_TERMS :].tolist()
+        else:
+            terms = np.column_stack([info["reward_terms"][k][index] for k in REWARD_TERMS]).tolist()
+        term_dicts = map(dict, map(zip, repeat(REWARD_TERMS), terms))
+        states, rotors = list(state[index]), list(info["rotor_speeds"][index])
+        if time_limits is None:
+            dicts = [
+                {"state": s, "rotor_speeds": w, "reward_terms": t}
+                for s, w, t in zip(states, rotors, term_dicts)
+            ]
+        else:
+            dicts = [
+                {"state": s, "rotor_speeds": w, "reward_terms": t, "TimeLimit.truncated": q}
+                for s, w, t, q in zip(states, rotors, term_dicts, time_limits)
+            ]
+        if "termination_reason" in info:
+            reasons = info["termination_reason"][index].tolist()
+            for d, reason in zip(dicts, reasons):
+                if reason is not None:
+                    d["termination_reason"] = reason
+        if "checkpoint_index" in info:
+            for d, g, ok in zip(dicts, info["checkpoint_index"][index].tolist(),
+                                info["is_success"][index].tolist()):  # fmt: skip
+                d["checkpoint_index"] = g
+                d["is_success"] = ok
+        if "wind_force" in info:
+            for d, f in zip(dicts, list(info["wind_force"][index])):
+                d["wind_force"] = f
+        return dicts
 
     def close(self) -> None:
         self.venv.close()
 
+    # Attributes and methods per env ---------------------------------------------------------------
     def _indices(self, indices: VecEnvIndices) -> list[int]:
-        return list(self._get_indices(indices))
+        index = list(self._get_indices(indices))
+        for i in index:
+            if not 0 <= int(i) < self.num_envs:
+                raise IndexError(f"env index {i} out of range for {self.num_envs} envs")
+        return [int(i) for i in index]
+
+    def _attr(self, name: str, i: int) -> Any:
+        if name in self._set[i]:
+            return self._set[i][name]
+        if name == "state":
+            return self.venv.unwrapped._batch.state[i].copy()
+        if name == "vehicle_params":
+            return self.venv.unwrapped._batch.vehicle_params(i)
+        if name == "np_random":
+            return self.venv.unwrapped._batch.generator(i)
+        return getattr(self.venv, name)
 
     def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
-        value = getattr(self.venv, attr_name)
-        return [value for _ in self._indices(indices)]
+        return [self._attr(attr_name, i) for i in self._indices(indices)]
 
     def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
-        raise AttributeError(
-            f"the envs of a QuadSB3VecEnv share their configuration; cannot set {attr_name}"
-        )
+        for i in self._indices(indices):
+            self._set[i][attr_name] = value
 
     def env_method(self, method_name: str, *method_args, indices: VecEnvIndices = None, **method_kwargs):
-        method = getattr(self.venv, method_name)
-        return [method(*method_args, **method_kwargs) for _ in self._indices(indices)]
+        index = self._indices(indices)
+        if method_name == "reset":
+            return self._reset_envs(index, *method_args, **method_kwargs)
+        if method_name == "get_wrapper_attr":
+            return [self._attr(*method_args, i, **method_kwargs) for i in index]
+        if method_name == "has_wrapper_attr":
+            name = method_args[0] if method_args else method_kwargs["name"]
+            return [name in self._set[i] or name in _PER_ENV_ATTRS or hasattr(self.venv, name)
+                    for i in index]  # fmt: skip
+        if method_name == "set_wrapper_attr":
+            name, value = method_args[:2]
+            self.set_attr(name, value, index)
+            return [None for _ in index]
+        raise AttributeError(
+            f"QuadSB3VecEnv.env_method calls {list(_WRAPPER_METHODS)} per env; the envs share one "
+            f"batch, so {method_name!r} is not available per env"
+        )
+
+    def _reset_envs(self, index: list[int], *, seed: int | None = None, options: dict | None = None):
+        """``env.reset(seed=seed, options=options)`` of each env in ``index`` (the others go on)."""
+        if not index:
+            return []
+        mask = np.zeros(self.num_envs, dtype=np.bool_)
+        mask[index] = True
+        seeds = None if seed is None else [seed if m else None for m in mask.tolist()]
+        obs, infos = self.venv.reset(seed=seeds, options={**(options or {}), "reset_mask": mask})
+        # as DummyVecEnv's env_method, which leaves reset_infos to reset() and the autoresets
+        by_env = dict(zip(np.flatnonzero(mask).tolist(), self._per_env(infos, mask)))
+        return [(obs[i].copy(), by_env[i]) for i in index]
 
     def env_is_wrapped(
         self, wrapper_class: type[gym.Wrapper], indices: VecEnvIndices = None
@@ -103,6 +235,10 @@ class QuadSB3VecEnv(VecEnv):
     def _get_indices(self, indices: VecEnvIndices) -> Iterable[int]:
         if indices is None:
             return range(self.num_envs)
-        if isinstance(indices, int):
-            return [indices]
+        if isinstance(indices, (int, np.integer)):
+            return [int(indices)]
         return indices
+
+
+def _seed_arg(seeds: list[int | None]) -> list[int | None] | None:
+    return None if all(s is None for s in seeds) else seeds
