@@ -12,7 +12,11 @@ Measured in one run, so that the ratios compare like with like on the same machi
   ``integrate_batch_parallel``, one RK4 step of 10 ms per call for 4096 vehicles in preallocated
   arrays; the faster of the two is the "fused integration kernel" reference;
 * the references ``CartPole-v1`` through ``gymnasium.make`` (and unwrapped), and PyFlyt's
-  ``QuadX-Hover`` when PyFlyt is installed.
+  ``QuadX-Hover`` when PyFlyt is installed;
+* with another process keeping one core busy (a ``while True: pass`` child): the vector env of
+  4096 envs with its default thread count (the faster of its threads and one thread, measured as
+  it steps), on one thread, and on all threads always, and two Python threads stepping a vector
+  env of 2048 envs each.
 
 Each figure is the median of ``--repeats`` timed runs of about ``--budget`` seconds each, after a
 warm-up that also sizes the runs; the cases take turns, one timed run each per round, so that a
@@ -71,6 +75,9 @@ TARGET_SINGLE_VS_CARTPOLE = 1.0  # single env through gymnasium.make, each actio
 TARGET_VECTOR_4096 = 5e6  # env-steps/s
 TARGET_VECTOR_VS_KERNEL = 0.5  # the env around the physics costs at most as much as the physics
 TARGET_IMPORT_S = 0.5
+# with another process busy, the default thread count is never slower than one thread (within the
+# timing's noise)
+TARGET_BUSY_VS_ONE_THREAD = 0.95
 TARGET_FIRST_STEP_COLD_S = 5.0
 TARGET_FIRST_STEP_WARM_S = 1.0
 
@@ -223,6 +230,66 @@ def vector_case(
     name += ", results kept a step" if keep_results else ""
     run = run_keeping if keep_results else run
     return Case(name, run, per_call=n, note=note, close=env.close), per_env
+
+
+BUSY_N = 4096  # the vector env timed beside a busy process
+
+
+def busy_core_cases() -> list[Case]:
+    """The vector env of BUSY_N envs with its thread count chosen by measurement (the default),
+    on one thread and on all threads; and two Python threads stepping a vector env each."""
+    cases = []
+    for label, threads in (("threads chosen", None), ("1 thread", 1), ("all threads", None)):
+        env = gym.make_vec(HOVER, num_envs=BUSY_N, num_threads=threads)
+        if label == "all threads":  # the default thread count, never switched to one thread
+            env.unwrapped._batch.thread_choice.adaptive = False
+        env.reset(seed=0)
+        env.action_space.seed(0)
+        pool = [env.action_space.sample() for _ in range(VECTOR_ACTION_POOL)]
+
+        def run(calls: int, step=env.step, pool=pool) -> None:
+            for action in islice(cycle(pool), calls):
+                step(action)
+
+        threads_now = env.unwrapped._batch.threads if threads is None else threads
+        cases.append(Case(f"vector env, N = {BUSY_N}, {label}", run, per_call=BUSY_N,
+                          note=f"{threads_now} numba threads", close=env.close))  # fmt: skip
+    cases.append(two_python_threads_case(BUSY_N // 2))
+    return cases
+
+
+def two_python_threads_case(n: int) -> Case:
+    """Two Python threads, each stepping a vector env of n envs (env-steps/s of both)."""
+    import threading
+
+    envs = [gym.make_vec(HOVER, num_envs=n) for _ in range(2)]
+    pools = []
+    for env in envs:
+        env.reset(seed=0)
+        env.action_space.seed(0)
+        pools.append([env.action_space.sample() for _ in range(VECTOR_ACTION_POOL)])
+
+    def run(calls: int) -> None:
+        def work(env, pool) -> None:
+            for action in islice(cycle(pool), calls):
+                env.step(action)
+
+        threads = [threading.Thread(target=work, args=pair) for pair in zip(envs, pools)]
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join()
+
+    def close() -> None:
+        for env in envs:
+            env.close()
+
+    return Case(f"two Python threads, N = {n} each", run, per_call=2 * n, close=close)
+
+
+def busy_process() -> subprocess.Popen:
+    """Another process that keeps one core busy (until it is terminated)."""
+    return subprocess.Popen([sys.executable, "-c", "while True: pass"])
 
 
 def threads_note(vector_env, n: int) -> str:
@@ -546,6 +613,21 @@ def main(argv: Sequence[str] | None = None) -> int:
         print("PyFlyt QuadX-Hover: skipped (PyFlyt is not installed)")
     print()
 
+    print(f"with another process keeping one core busy (vector env, N = {BUSY_N}, Hover-v0):")
+    busy_cases = busy_core_cases()
+    busy = busy_process()
+    try:
+        measure_interleaved(busy_cases, args.budget, args.repeats, args.warmup)
+    finally:
+        busy.terminate()
+        busy.wait()
+    for case in busy_cases:
+        if case.close is not None:
+            case.close()
+    print_table(busy_cases, cartpole.median)
+    chosen_vs_one = paired_ratio(busy_cases[0], busy_cases[1])
+    print()
+
     print("memory per env (vector env, Hover-v0):")
     for n, per_env in memory.items():
         if per_env is not None:
@@ -602,6 +684,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         )
     else:
         print("  vector env N = 4096: not measured (not in --sizes)")
+    print(
+        f"  vector env N = {BUSY_N}, one core busy, threads chosen / 1 thread: {chosen_vs_one:.2f}"
+        f" (target >= {TARGET_BUSY_VS_ONE_THREAD:g})"
+        f"  {verdict(chosen_vs_one >= TARGET_BUSY_VS_ONE_THREAD)}"
+    )
     t = fresh["warm"]["import"]
     print(
         f"  import quadenv: {t:.3f} s (target < {TARGET_IMPORT_S:g} s)  {verdict(t < TARGET_IMPORT_S)}"

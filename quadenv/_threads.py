@@ -6,6 +6,18 @@ around the ``nogil`` kernel were measured slower: waking them and handing the GI
 about as much as the second core gained, docs/performance.md.) Envs are independent, so the
 result does not depend on the number of threads, bit for bit.
 
+Python threads. numba's ``workqueue`` layer (what numba falls back to without OpenMP or TBB)
+aborts the process when two Python threads launch parallel regions at once, so every parallel
+kernel call holds :data:`PARALLEL_LOCK`: two threads stepping large vector envs take turns
+(each call has the cores to itself; the layers that allow concurrent launches would have split the
+same cores between them).
+
+Load from elsewhere. With another process busy on one of two cores, the thread that shares that
+core runs its half at half speed and the other waits (GNU OpenMP spins while it waits, on a core
+that Python needs too): measured, two threads then stepped at half the one-thread rate. A batch
+whose thread count is left to the default therefore times its steps both ways now and then
+(:class:`ThreadChoice`) and steps the faster way; the results are the same bit for bit.
+
 Fork safety. Where TBB is not installed, numba's threading layer is GNU OpenMP, which cannot run
 a parallel region in a process forked from one that already ran one (numba terminates such a
 child). A forked child of a process that stepped a parallel batch therefore steps its batches on
@@ -16,7 +28,10 @@ that is fork-safe, keep their threads.
 
 from __future__ import annotations
 
+import math
 import os
+import threading
+from time import perf_counter
 
 # A batch at least this large is split over the threads (below it, starting the threads costs
 # more than the work they take over).
@@ -63,3 +78,55 @@ def may_run_parallel() -> bool:
         _parallel_pid = pid
         return True
     return layer != "omp"
+
+
+PARALLEL_LOCK = threading.Lock()  # held by every parallel kernel call (the workqueue layer)
+
+
+class ThreadChoice:
+    """Whether a batch steps on its threads or on one, the faster as measured: at the first steps
+    and then every ``INTERVAL`` seconds, ``PROBE`` steps run the other way and the next ``PROBE``
+    this way (each run after one unmeasured step, which may compile or fill caches); the way
+    with the shorter fastest step is kept from there (a switch needs a 5 % gain). That costs
+    ~1 % of the time where the threads win on a quiet machine, and wins where another process
+    holds a core. ``adaptive=False``: always the threads."""
+
+    INTERVAL = 0.5  # [s]
+    PROBE = 4
+
+    def __init__(self, adaptive: bool) -> None:
+        self.adaptive = adaptive
+        self.parallel = True  # the way chosen
+        self._phase = 1  # 0: steady, 1: the other way, 2: this way again
+        self._k = 0  # steps into the phase
+        self._probe = self._kept = math.inf
+        self._next = 0.0  # perf_counter() of the next probe
+
+    def use_parallel(self) -> bool:
+        """Whether the next timed step runs on the threads."""
+        return (not self.adaptive) or self.parallel != (self._phase == 1)
+
+    def record(self, seconds: float) -> None:
+        """The time of the timed step that :meth:`use_parallel` chose the way of."""
+        if not self.adaptive:
+            return
+        phase, k = self._phase, self._k
+        if phase == 0:
+            if perf_counter() >= self._next:
+                self._phase, self._k = 1, 0
+            return
+        if k > 0:  # k = 0: the first step of a phase, unmeasured
+            if phase == 1:
+                self._probe = min(self._probe, seconds)
+            else:
+                self._kept = min(self._kept, seconds)
+        if k < self.PROBE:
+            self._k = k + 1
+        elif phase == 1:
+            self._phase, self._k = 2, 0
+        else:
+            if self._probe < 0.95 * self._kept:
+                self.parallel = not self.parallel
+            self._probe = self._kept = math.inf
+            self._phase, self._k = 0, 0
+            self._next = perf_counter() + self.INTERVAL

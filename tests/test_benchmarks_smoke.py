@@ -103,11 +103,16 @@ def test_throughput_main_prints_every_figure(throughput, capsys):
         "resident set growth",
         "numba threads",
         *[f"Hover-v0 {mode}, gymnasium.make" for mode in throughput.ACTION_MODES],
+        "one core busy",
+        "vector env, N = 4096, threads chosen",
+        "vector env, N = 4096, 1 thread",
+        "two Python threads",
     ]:
         assert name in out, name
     assert "PyFlyt" in out  # measured or skipped with a note
-    # single / CartPole, vector / 5e6, vector / kernel, import, first step warm (cold skipped)
-    assert len(target_lines(out)) == 5
+    # single / CartPole, vector / 5e6, vector / kernel, busy core, import, first step warm (cold
+    # skipped)
+    assert len(target_lines(out)) == 6
 
 
 @pytest.mark.slow
@@ -115,7 +120,7 @@ def test_throughput_quick_run_with_cold_start(throughput, capsys):
     assert throughput.main(["--quick"]) == 0
     out = capsys.readouterr().out
     assert "cold (empty numba cache)" in out
-    assert len(target_lines(out)) == 6
+    assert len(target_lines(out)) == 7
 
 
 @pytest.fixture(scope="module")

@@ -17,12 +17,13 @@ before Python draws from it again (reset options).
 from __future__ import annotations
 
 import sys
+from time import perf_counter
 
 import numpy as np
 
 from quadenv import _aot, _jit, pcg64
 from quadenv import actions as act
-from quadenv._threads import may_run_parallel, thread_count
+from quadenv._threads import PARALLEL_LOCK, ThreadChoice, may_run_parallel, thread_count
 from quadenv.config import check_bool, check_config_value, check_count, check_number, from_mapping
 from quadenv.disturbances import Disturbances
 from quadenv.envs import kernel as kn
@@ -313,6 +314,8 @@ class QuadBatch:
         self._kernel_draws = False  # draw_in_kernel
         self.draws_per_step = self._has_wind or self._noise  # the step uses the generators
         self.threads = thread_count(n, num_threads)  # threads that step the batch
+        # on its threads or on one, as measured (the default thread count), else on its threads
+        self.thread_choice = ThreadChoice(adaptive=num_threads is None and self.threads > 1)
         # the kernel's scratch: a work block per thread (allocated once, not at each call)
         self.scratch = np.zeros((self.threads, kn.K_SIZE * kn.BLOCK))
         self._blocks = getattr(kn.num_blocks, "py_func", kn.num_blocks)(n)  # nothing to compile
@@ -550,7 +553,7 @@ class QuadBatch:
         # the drag of Eq. 21 on the air-relative velocity
         np.multiply(self.model[:, _DRAG], air, out=self.force)
 
-    def run(self, fresh: bool = False, action: np.ndarray | None = None) -> int:
+    def run(self, fresh: bool = False, action: np.ndarray | None = None, timed: bool = False) -> int:
         """One kernel call: each env is stepped with its action in ``action``, starts the episode
         :meth:`start_episode` prepared, or is left alone (``todo``: ``kernel.TODO_*``); stepped
         envs and new episodes get their observation, reward terms, reward, terminated and
@@ -562,27 +565,41 @@ class QuadBatch:
         check actions first). ``fresh``: write the observations, info rows, rewards and flags into
         arrays that no caller holds (:meth:`new_outputs`), which the caller may hand out without a
         copy; the rows of envs left alone are then undefined. ``action``: the kernel reads the
-        actions from there instead (:meth:`step_in_place`).
+        actions from there instead (:meth:`step_in_place`). ``timed``: a step of every env, which
+        :attr:`thread_choice` times to choose between the threads and one.
         """
         noisy = np.flatnonzero(self.todo != kn.TODO_SKIP) if self._noise else None
         if fresh:
             self.new_outputs()
-        if action is None:
-            if self.threads > 1 and may_run_parallel():
-                marked = self._parallel(*self._parallel_args)
+        if self.threads > 1 and may_run_parallel():
+            choice = self.thread_choice
+            parallel = choice.use_parallel() if timed else choice.parallel
+            start = perf_counter()
+            if parallel:
+                with PARALLEL_LOCK:  # numba's workqueue layer aborts on concurrent launches
+                    if action is None:
+                        marked = self._parallel(*self._parallel_args)
+                    else:  # the same arguments with another action array
+                        head, tail = self._parallel_args[:3], self._parallel_args[4:]
+                        marked = self._parallel(*head, action, *tail)
             else:
-                marked = self._serial(*self._args)
-        else:  # the same arguments with another action array
-            if self.threads > 1 and may_run_parallel():
-                head, tail = self._parallel_args[:3], self._parallel_args[4:]
-                marked = self._parallel(*head, action, *tail)
-            else:
-                head, tail = self._args[:4], self._args[5:]
-                marked = self._serial(*head, action, *tail)
+                marked = self._run_serial(action)
+            if timed:
+                choice.record(perf_counter() - start)
+        elif action is None:  # the single env's step, kept short
+            marked = self._serial(*self._args)
+        else:
+            marked = self._run_serial(action)
         if noisy is not None:
             for i in noisy:
                 self._add_noise(i)
         return marked
+
+    def _run_serial(self, action: np.ndarray | None) -> int:
+        if action is None:
+            return self._serial(*self._args)
+        head, tail = self._args[:4], self._args[5:]  # the same arguments with another action array
+        return self._serial(*head, action, *tail)
 
     def _bind_args(self) -> None:
         arrays = (self.fbuf, self.ibuf, self.action, self.fconf, self.iconf, self.goals,
@@ -668,7 +685,7 @@ class QuadBatch:
             self.action[...] = actions
         if self._has_wind:
             self._update_wind()
-        return self.run(fresh)
+        return self.run(fresh, timed=True)
 
     def run_starts(self) -> int:
         """:meth:`run` where no env is stepped (only episode starts): the kernel then reads no
@@ -685,7 +702,7 @@ class QuadBatch:
         if self._serial_is_aot and actions.dtype != np.float64:  # compiled for float64 only
             self.action[...] = actions
             actions = self.action
-        return self.run(True, actions)
+        return self.run(True, actions, timed=True)
 
     def set_autoreset(self, enabled: bool, max_episode_steps: int | None) -> None:
         """Truncation after ``max_episode_steps`` (None: never), counted in the kernel, and

@@ -1,0 +1,95 @@
+"""The vector env's threads: never an abort with two Python threads stepping large batches (numba's
+workqueue layer), and the faster of threads and one thread chosen by measurement."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import textwrap
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import quadenv  # noqa: F401
+from quadenv._threads import ThreadChoice, available_cores
+
+TWO_THREADS = textwrap.dedent(
+    """
+    import threading
+    import gymnasium as gym, numba, numpy as np
+    import quadenv
+    envs = [gym.make_vec("quadenv/Hover-v0", num_envs=512) for _ in range(2)]
+    for e in envs:
+        e.reset(seed=0)
+    def work(e):
+        a = np.zeros((512, 4), np.float32)
+        for _ in range(200):
+            e.step(a)
+    threads = [threading.Thread(target=work, args=(e,)) for e in envs]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    print("layer", numba.threading_layer())
+    """
+)
+
+
+def test_two_python_threads_stepping_under_the_workqueue_layer_do_not_abort():
+    env = {**os.environ, "NUMBA_THREADING_LAYER": "workqueue"}
+    done = subprocess.run([sys.executable, "-c", TWO_THREADS], env=env, capture_output=True,
+                          text=True, timeout=600)  # fmt: skip
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert "layer workqueue" in done.stdout
+
+
+def choose(parallel_s: float, serial_s: float, steps: int = 30) -> ThreadChoice:
+    choice = ThreadChoice(adaptive=True)
+    for _ in range(steps):
+        choice.record(parallel_s if choice.use_parallel() else serial_s)
+    return choice
+
+
+def test_the_faster_way_is_kept():
+    assert choose(parallel_s=1.0, serial_s=1.8).parallel  # a quiet machine: the threads
+    assert not choose(parallel_s=16.0, serial_s=0.6).parallel  # a busy core: one thread
+    assert choose(parallel_s=1.0, serial_s=0.97).parallel  # within 5 %: no switch
+    assert ThreadChoice(adaptive=False).use_parallel()
+
+
+def test_the_choice_is_measured_again_after_its_interval(monkeypatch):
+    choice = choose(parallel_s=16.0, serial_s=0.6)
+    assert not choice.parallel
+    monkeypatch.setattr(ThreadChoice, "INTERVAL", 0.0)
+    choice._next = 0.0
+    for _ in range(30):  # the load has gone: the threads are faster again
+        choice.record(0.5 if choice.use_parallel() else 0.9)
+    assert choice.parallel
+
+
+def test_the_way_chosen_does_not_change_the_numbers():
+    """A default vector env (which may switch between threads and one thread) gives the numbers
+    of one that always steps on its threads."""
+    if available_cores() < 2:
+        pytest.skip("one core: the default vector env has one thread, nothing to choose")
+    chosen = gym.make_vec("quadenv/Hover-v0", num_envs=300, max_episode_steps=20)
+    threads = gym.make_vec("quadenv/Hover-v0", num_envs=300, max_episode_steps=20, num_threads=2)
+    assert chosen.unwrapped._batch.thread_choice.adaptive
+    assert not threads.unwrapped._batch.thread_choice.adaptive
+    choice = chosen.unwrapped._batch.thread_choice
+    o1, _ = chosen.reset(seed=3)
+    o2, _ = threads.reset(seed=3)
+    np.testing.assert_array_equal(o1, o2)
+    rng = np.random.default_rng(0)
+    ways = set()
+    for t in range(60):
+        if t % 10 == 0:  # switch ways every ten steps
+            choice.parallel = not choice.parallel
+        ways.add(choice.use_parallel())
+        a = rng.uniform(-1, 1, (300, 4)).astype(np.float32)
+        r1, r2 = chosen.step(a), threads.step(a)
+        for x, y in zip(r1[:4], r2[:4]):
+            np.testing.assert_array_equal(x, y)
+    assert ways == {True, False}
