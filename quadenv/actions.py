@@ -40,7 +40,8 @@ class RateLoop:
     ``tau_B = I K (nu_c - nu) + nu x (I nu)``: a proportional loop on each axis that also cancels
     the rigid body's gyroscopic coupling, so each rate follows its set-point as a first-order lag of
     time constant 1/K (50 ms on roll and pitch, 100 ms on yaw with the defaults), well inside
-    the stability bound K dt < 2 of a loop run at the physics rate (K dt = 0.2 at 100 Hz).
+    the stability bound K dt < 2 of a loop run at the physics rate (K dt = 0.2 at 100 Hz); the
+    ``thrust_rates`` envs refuse gains past it (:func:`check_rate_loop_stable`).
     ``rate_max`` is the set-point of a full action [rad/s].
     """
 

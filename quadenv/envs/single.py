@@ -213,8 +213,9 @@ class HoverEnv(QuadEnv):
 
     ## Action Space
 
-    ``Box(-1, 1, (4,), float32)`` in every ``action_mode``; out-of-range actions are clipped, NaN or
-    inf actions and wrong shapes raise ``ValueError``.
+    ``Box(-1, 1, (4,), float32)`` in every ``action_mode``; out-of-range actions are clipped; NaN or
+    inf actions, bool, complex or string actions and wrong shapes raise ``ValueError`` and leave
+    the env unchanged. ``step()`` before ``reset()`` raises ``ResetNeeded``.
 
     | Num | rotor_speeds | thrust_torque | thrust_rates | Min | Max |
     |-----|--------------|---------------|--------------|-----|-----|
@@ -289,7 +290,10 @@ class HoverEnv(QuadEnv):
     Position uniform within 1 m of the target per axis, each Euler angle uniform within +-10
     degrees, each velocity component within +-0.1 m/s, each body rate within +-0.1 rad/s, all from
     ``np_random``; rotors spinning at hover speed. ``reset(options={"state": s})`` starts from a
-    given 12-state, ``options={"target": (x, y, z)}`` sets the target.
+    given 12-state, ``options={"target": (x, y, z)}`` sets the target. A given state must lie in
+    the flight volume, within the tilt limit, with Euler angles within +-pi, speeds within 100 m/s
+    and body rates within 100 rad/s per axis; a bad seed or option raises ``ValueError`` and
+    changes nothing (the generator included).
 
     ## Episode End
 
@@ -297,12 +301,13 @@ class HoverEnv(QuadEnv):
     1. ``out_of_bounds``: the vehicle leaves the box of +-4 m around the target;
     2. ``tilt``: the tilt (angle between body z and inertial z) exceeds ``tilt_limit_deg`` = 75
        degrees, well before theta = 90 degrees, where W_eta is singular (erratum E1);
-    3. ``non_finite``: the integration produced a non-finite state; the last finite state is kept,
-       so the observation is never NaN.
+    3. ``non_finite``: the integration produced a non-finite state, or one whose magnitudes sum
+       past 1e7 (diverging); the last state is kept, so the observation is never NaN or inf.
 
     ### Truncation
     The time limit: 1000 steps (10 s), the length of the paper's Section 4 simulation. The single
-    env gets it from ``gymnasium.make``'s ``TimeLimit``; the vector env counts it inside.
+    env gets it from ``gymnasium.make``'s ``TimeLimit``; the vector env counts it inside and, as
+    ``TimeLimit``, reports ``truncated`` on the last allowed step also where it terminated.
 
     ## Arguments
 
@@ -317,10 +322,12 @@ class HoverEnv(QuadEnv):
     * ``disturbances``: :class:`quadenv.disturbances.Disturbances` or a mapping: wind and gusts,
       observation noise, motor lag, domain randomisation (all off by default).
     * ``rate_loop``: :class:`quadenv.actions.RateLoop` of the ``thrust_rates`` mode.
-    * ``drag``, ``gyroscopic``: switch Eq. 21's drag and Eq. 11's rotor term.
+    * ``drag``, ``gyroscopic``: switch Eq. 21's drag and Eq. 11's rotor term (bools; so is
+      ``include_last_action``).
     * task keywords (:class:`quadenv.tasks.HoverTask`): ``target``, ``start``,
       ``arena_half_extent``, ``tilt_limit_deg``, ``reward``; or ``task=HoverTask(...)``.
-    * ``render_mode``: ``"rgb_array"`` (and ``"human"`` through Gymnasium's wrapper).
+    * ``render_mode``: ``"rgb_array"``, or ``"human"``: a pygame window (``pip install
+      "quadenv[human]"``; refused at make without pygame).
 
     ## Version History
 
@@ -346,8 +353,9 @@ class CheckpointEnv(QuadEnv):
 
     ## Action Space
 
-    ``Box(-1, 1, (4,), float32)`` in every ``action_mode``; out-of-range actions are clipped, NaN or
-    inf actions and wrong shapes raise ``ValueError``.
+    ``Box(-1, 1, (4,), float32)`` in every ``action_mode``; out-of-range actions are clipped; NaN or
+    inf actions, bool, complex or string actions and wrong shapes raise ``ValueError`` and leave
+    the env unchanged. ``step()`` before ``reset()`` raises ``ResetNeeded``.
 
     | Num | rotor_speeds | thrust_torque | thrust_rates | Min | Max |
     |-----|--------------|---------------|--------------|-----|-----|
@@ -416,8 +424,8 @@ class CheckpointEnv(QuadEnv):
 
     At rest and level at (0, 0, 1), perturbed within 0.1 m per axis, 5 degrees per Euler angle,
     0.1 m/s and 0.1 rad/s per component (the paper's method assumes a level, still start).
-    ``reset(options={"state": s})`` starts from a given 12-state, ``options={"checkpoints": (K, 3)}``
-    flies a given course.
+    ``reset(options={"state": s})`` starts from a given 12-state (within the limits of
+    :class:`HoverEnv`'s), ``options={"checkpoints": (K, 3)}`` flies a given course.
 
     ## Episode End
 
@@ -426,7 +434,8 @@ class CheckpointEnv(QuadEnv):
     2. ``out_of_bounds``: the vehicle leaves the bounding box of start and course grown by 2 m;
     3. ``tilt``: the tilt exceeds ``tilt_limit_deg`` = 75 degrees (below 90, where W_eta is
        singular, erratum E1);
-    4. ``non_finite``: the integration produced a non-finite state (the last finite one is kept).
+    4. ``non_finite``: the integration produced a non-finite or diverging state (the last one is
+       kept).
 
     ### Truncation
     The time limit: 2000 steps (20 s).

@@ -46,6 +46,10 @@ class QuadVectorEnv(BatchConfig, VectorEnv):
     a parallel step). ``reset(seed=s)`` seeds env i with ``s + i``: env i then follows a single
     env made with the same arguments and seeded ``s + i``, step for step, through its autoresets.
 
+    A reset that raises (a bad seed, a bad row of a batched option) changes no env; ``step()``
+    before every env has been reset raises ``ResetNeeded``. Its steps run on numba's threads or on
+    one, whichever is measured faster (:mod:`quadenv._threads`), unless ``num_threads`` is given.
+
     ``step`` and ``reset`` hand out arrays that no later call writes into while the caller holds
     them (itself, a view of it, or a dict it is in), so a caller may keep them without a copy. An
     array the caller has let go of is written again by the next call, which keeps it in the
