@@ -297,7 +297,9 @@ def threads_note(vector_env, n: int) -> str:
     batch = getattr(vector_env, "_batch", None)
     threads = getattr(batch, "threads", None)
     if isinstance(threads, int):
-        return f"kernel on {threads} thread{'s' if threads > 1 else ''}"
+        choice = getattr(batch, "thread_choice", None)
+        measured = ", or 1 where faster" if getattr(choice, "adaptive", False) else ""
+        return f"kernel on {threads} thread{'s' if threads > 1 else ''}{measured}"
     threshold = parallel_min_envs()
     if threshold is None:
         return ""

@@ -48,7 +48,8 @@ def test_unknown_keys_raise(tmp_path):
         gym.make(env_id, **kwargs)
 
 
-def test_human_render_mode_goes_through_gymnasium_wrapper():
+def test_human_render_mode_is_the_envs_own():
+    pytest.importorskip("pygame")
     env = gym.make("quadenv/Hover-v0", render_mode="human")
-    assert isinstance(env, gym.wrappers.HumanRendering)
-    assert env.unwrapped.render_mode == "rgb_array"
+    assert not isinstance(env, gym.wrappers.HumanRendering)
+    assert env.unwrapped.render_mode == "human"
