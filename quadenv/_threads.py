@@ -84,15 +84,20 @@ PARALLEL_LOCK = threading.Lock()  # held by every parallel kernel call (the work
 
 
 class ThreadChoice:
-    """Whether a batch steps on its threads or on one, the faster as measured: at the first steps
-    and then every ``INTERVAL`` seconds, ``PROBE`` steps run the other way and the next ``PROBE``
-    this way (each run after one unmeasured step, which may compile or fill caches); the way
-    with the shorter fastest step is kept from there (a switch needs a 5 % gain). That costs
-    ~1 % of the time where the threads win on a quiet machine, and wins where another process
-    holds a core. ``adaptive=False``: always the threads."""
+    """Whether a batch steps on its threads or on one, the faster as measured.
+
+    At the first steps, then after an interval, ``PROBE`` steps run the other way and the next
+    ``PROBE`` this way (on one thread after one unmeasured step, which may compile the kernel);
+    the way with the shorter fastest step is kept (a switch needs a 5 % gain). A probe whose step
+    takes over twice the kept way's stops at once. The interval starts at ``INTERVAL`` seconds
+    and doubles, up to ``MAX_INTERVAL``, with every probe that changes nothing; and where the
+    threads are kept and their steps slow down to over twice their measured time (another process
+    took a core), the next probe comes at once. ``adaptive=False``: always the threads."""
 
     INTERVAL = 0.5  # [s]
+    MAX_INTERVAL = 8.0  # [s]
     PROBE = 4
+    SLOWER = 3  # steps of the kept way over twice its time that call a probe
 
     def __init__(self, adaptive: bool) -> None:
         self.adaptive = adaptive
@@ -100,7 +105,10 @@ class ThreadChoice:
         self._phase = 1  # 0: steady, 1: the other way, 2: this way again
         self._k = 0  # steps into the phase
         self._probe = self._kept = math.inf
+        self._kept_time = math.inf  # the kept way's fastest step at the last probe
+        self._interval = self.INTERVAL
         self._next = 0.0  # perf_counter() of the next probe
+        self._slow = 0  # consecutive kept-way steps over twice its time
 
     def use_parallel(self) -> bool:
         """Whether the next timed step runs on the threads."""
@@ -112,12 +120,18 @@ class ThreadChoice:
             return
         phase, k = self._phase, self._k
         if phase == 0:
-            if perf_counter() >= self._next:
-                self._phase, self._k = 1, 0
+            if self.parallel:  # the threads are what another process slows down
+                self._slow = self._slow + 1 if seconds > 2.0 * self._kept_time else 0
+            if self._slow >= self.SLOWER or perf_counter() >= self._next:
+                self._phase, self._k, self._slow = 1, 0, 0
             return
-        if k > 0:  # k = 0: the first step of a phase, unmeasured
+        on_threads = self.parallel != (phase == 1)
+        if k > 0 or on_threads:  # a phase's first step on one thread is unmeasured (a compile)
             if phase == 1:
                 self._probe = min(self._probe, seconds)
+                if seconds > 2.0 * self._kept_time:  # no contest: stop the probe
+                    self._settle(switched=False)
+                    return
             else:
                 self._kept = min(self._kept, seconds)
         if k < self.PROBE:
@@ -125,8 +139,14 @@ class ThreadChoice:
         elif phase == 1:
             self._phase, self._k = 2, 0
         else:
-            if self._probe < 0.95 * self._kept:
+            switch = self._probe < 0.95 * self._kept
+            if switch:
                 self.parallel = not self.parallel
-            self._probe = self._kept = math.inf
-            self._phase, self._k = 0, 0
-            self._next = perf_counter() + self.INTERVAL
+            self._kept_time = self._probe if switch else self._kept
+            self._settle(switched=switch)
+
+    def _settle(self, switched: bool) -> None:
+        self._interval = self.INTERVAL if switched else min(2.0 * self._interval, self.MAX_INTERVAL)
+        self._probe = self._kept = math.inf
+        self._phase, self._k = 0, 0
+        self._next = perf_counter() + self._interval

@@ -69,6 +69,26 @@ def test_the_choice_is_measured_again_after_its_interval(monkeypatch):
     assert choice.parallel
 
 
+def test_a_hopeless_probe_stops_at_once(monkeypatch):
+    choice = choose(parallel_s=1.0, serial_s=1.8)
+    monkeypatch.setattr(ThreadChoice, "INTERVAL", 0.0)
+    choice._next = 0.0
+    ways = []
+    for _ in range(12):
+        ways.append(choice.use_parallel())
+        choice.record(1.0 if ways[-1] else 5.0)
+    assert ways.count(False) == 2  # the unmeasured step and one measured one
+    assert choice.parallel
+
+
+def test_a_slowdown_of_the_kept_way_calls_a_probe_at_once():
+    choice = choose(parallel_s=1.0, serial_s=1.8)
+    choice._next = float("inf")  # no probe due
+    for _ in range(15):  # another process starts: the threads slow down 16-fold
+        choice.record(16.0 if choice.use_parallel() else 1.8)
+    assert not choice.parallel
+
+
 def test_the_way_chosen_does_not_change_the_numbers():
     """A default vector env (which may switch between threads and one thread) gives the numbers
     of one that always steps on its threads."""
