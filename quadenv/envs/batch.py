@@ -362,7 +362,7 @@ class QuadBatch:
 
     def _draw_model(self, i: int, rng: np.random.Generator) -> None:
         d = self.disturbances
-        row = self.true_params.as_array()
+        row = self.fconf[kn.F_TRUE : kn.F_TRUE + len(MODEL_FIELDS)].copy()  # the true vehicle
         if d.randomises:
             factors = rng.uniform(-1.0, 1.0, 4) * [d.mass_range, d.inertia_range, d.k_range, d.b_range]
             row[_IDX["m"]] *= 1.0 + factors[0]
@@ -376,19 +376,22 @@ class QuadBatch:
         """Have the next kernel call (:meth:`run`, :meth:`step`) start a new episode of env i,
         drawn from ``rng`` (kept as env i's generator) in a fixed order: course, start state,
         vehicle parameters, gusts. Bad options raise ``ValueError`` and change nothing."""
-        self.begin_episode(i, rng, self.plan_episode(i, rng, options))
+        # without options nothing can fail once drawn: no state is kept to undo the draws
+        self.begin_episode(i, rng, self.plan_episode(i, rng, options, undoable=bool(options)))
 
-    def plan_episode(self, i: int, rng: np.random.Generator, options: dict | None = None):
+    def plan_episode(self, i: int, rng: np.random.Generator, options: dict | None = None,
+                     undoable: bool = True):  # fmt: skip
         """The first half of :meth:`start_episode`: check env i's reset options and draw from
         ``rng`` what they leave open (course, start state), writing nothing; None where the
         kernel starts the episode (no options, the fixed course). ``ValueError`` if an option is
-        bad, with ``rng`` as it was. :meth:`undo_plan` puts ``rng`` back as it was before."""
+        bad, with ``rng`` as it was. :meth:`undo_plan` puts ``rng`` back as it was before
+        (``undoable``; else the plan keeps no state to put back)."""
         if not options and self._fixed_goals is not None:  # the common case, on the hot path
             return None
         synced = rng is self.rngs[i] and bool(self.in_kernel[i])
         if synced:
             self.generator(i)  # Python draws: the state goes back to the generator
-        saved = (i, rng.bit_generator.state, synced)
+        saved = (i, rng.bit_generator.state if undoable else None, synced)
         try:
             options = dict(options or {})
             state = options.pop("state", None)
@@ -457,6 +460,8 @@ class QuadBatch:
 
     def _restore(self, rng: np.random.Generator, saved) -> None:
         i, state, synced = saved
+        if state is None:  # not undoable
+            return
         rng.bit_generator.state = state
         if synced:  # the kernel goes on drawing from the generator's state
             pcg64.load(rng, self.draws, i)
@@ -538,17 +543,27 @@ class QuadBatch:
             air = np.asarray(self.disturbances.wind_velocity) + self.gust[i]
             self.force[i] = self.model[i, _DRAG] * air
 
-    def _add_noise(self, i: int) -> None:
-        noise = self.rngs[i].standard_normal(self.obs_size) * self.disturbances.observation_noise_std
-        self.obs[i] += np.where(self._noise_mask, noise, 0.0).astype(np.float32)
+    def _add_noise(self, index: np.ndarray) -> None:
+        """Observation noise for the envs in ``index``, each from its own generator: the draws
+        env by env (into one array), the arithmetic for all at once (the same numbers)."""
+        noise = np.empty((len(index), self.obs_size))
+        rngs = self.rngs
+        for row, i in zip(noise, index.tolist()):
+            rngs[i].standard_normal(out=row)
+        noise *= self.disturbances.observation_noise_std
+        self.obs[index] += np.where(self._noise_mask, noise, 0.0).astype(np.float32)
 
     def _update_wind(self) -> None:
         d = self.disturbances
         if d.gust_std > 0.0:
             decay = np.exp(-self.dt / d.gust_timescale)
             spread = d.gust_std * np.sqrt(1.0 - decay**2)
-            for i in np.flatnonzero(self.todo == kn.TODO_STEP):
-                self.gust[i] = self.gust[i] * decay + spread * self.rngs[i].standard_normal(3)
+            index = np.flatnonzero(self.todo == kn.TODO_STEP)
+            normals = np.empty((len(index), 3))
+            rngs = self.rngs
+            for row, i in zip(normals, index.tolist()):  # each env's draws from its generator
+                rngs[i].standard_normal(out=row)
+            self.gust[index] = self.gust[index] * decay + spread * normals
         air = np.asarray(d.wind_velocity) + self.gust  # (N, 3)
         # the drag of Eq. 21 on the air-relative velocity
         np.multiply(self.model[:, _DRAG], air, out=self.force)
@@ -590,9 +605,8 @@ class QuadBatch:
             marked = self._serial(*self._args)
         else:
             marked = self._run_serial(action)
-        if noisy is not None:
-            for i in noisy:
-                self._add_noise(i)
+        if noisy is not None and len(noisy):
+            self._add_noise(noisy)
         return marked
 
     def _run_serial(self, action: np.ndarray | None) -> int:

@@ -104,19 +104,26 @@ class CheckpointTask:
         return self.random_course(rng)
 
     def random_course(self, rng: np.random.Generator) -> np.ndarray:
-        points = np.empty((self.num_checkpoints, 3))
-        position = np.array(self.start_position)
-        heading = rng.uniform(-np.pi, np.pi)
-        for j in range(self.num_checkpoints):
+        """A course of ``num_checkpoints`` legs: the first heading uniform in [-pi, pi), each
+        later one turned by a uniform in [-pi/2, pi/2), each leg's length and climb uniform in
+        ``leg_length`` and +-``max_climb``. All its uniforms come from one draw of ``rng``, in the
+        order heading, length, climb, then turn, length, climb per leg (the numbers
+        ``Generator.uniform`` would give one by one)."""
+        k = self.num_checkpoints
+        u = rng.random(3 * k).tolist()
+        lo, hi = self.leg_length
+        climb_max = self.max_climb
+        points = np.empty((k, 3))
+        x, y, z = self.start_position
+        heading = -np.pi + (np.pi - -np.pi) * u[0]
+        for j in range(k):
             if j > 0:
-                heading += rng.uniform(-np.pi / 2, np.pi / 2)
-            length = rng.uniform(*self.leg_length)
-            climb = rng.uniform(-self.max_climb, self.max_climb)
+                heading += -np.pi / 2 + (np.pi / 2 - -np.pi / 2) * u[3 * j]
+            length = lo + (hi - lo) * u[3 * j + 1]
+            climb = -climb_max + (climb_max - -climb_max) * u[3 * j + 2]
             horizontal = np.sqrt(max(length**2 - climb**2, 0.0))
-            position = position + np.array(
-                [horizontal * np.cos(heading), horizontal * np.sin(heading), climb]
-            )
-            points[j] = position
+            x, y, z = x + horizontal * np.cos(heading), y + horizontal * np.sin(heading), z + climb
+            points[j] = x, y, z
         return points
 
     def bounds(self, goals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
