@@ -243,9 +243,6 @@ def test_sb3_time_limit_flag_stays_false_on_a_termination_at_the_last_step():
 
     start = level_state((0.0, 0.0, 4.8))
     start[8] = 5.0
-    venv = QuadSB3VecEnv(HOVER, num_envs=1, seed=0, max_episode_steps=3)
-    venv.set_options({"state": start})
-    venv.reset()
     probe = gym.make(HOVER)
     probe.reset(seed=0, options={"state": start})
     last = next(t for t in range(1, 100) if probe.step(ACTION)[2])
