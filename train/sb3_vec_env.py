@@ -27,7 +27,6 @@ The per-env info dicts are built from the step's info rows in a few list operati
 from __future__ import annotations
 
 from collections.abc import Iterable, Sequence
-from itertools import repeat
 from typing import Any
 
 import gymnasium as gym
@@ -40,6 +39,16 @@ from quadenv.envs.vector import QuadVectorEnv
 from quadenv.tasks.terms import REWARD_TERMS
 
 _PER_ENV_ATTRS = ("state", "vehicle_params", "np_random")  # what differs between the envs
+
+
+def _terms_dict_maker():
+    """``row -> {name: row[j]}`` over REWARD_TERMS, as one dict display: half the time of
+    ``dict(zip(REWARD_TERMS, row))``, on the adapter's hot path (one dict per env and step)."""
+    body = ", ".join(f"{name!r}: row[{j}]" for j, name in enumerate(REWARD_TERMS))
+    return eval(f"lambda row: {{{body}}}")  # the source is built from the term names alone
+
+
+_terms_dict = _terms_dict_maker()
 _WRAPPER_METHODS = ("reset", "get_wrapper_attr", "set_wrapper_attr", "has_wrapper_attr")
 
 
@@ -137,7 +146,7 @@ class QuadSB3VecEnv(VecEnv):
             terms = rows[index, kn.INFO_TERMS :].tolist()
         else:
             terms = np.column_stack([info["reward_terms"][k][index] for k in REWARD_TERMS]).tolist()
-        term_dicts = map(dict, map(zip, repeat(REWARD_TERMS), terms))
+        term_dicts = map(_terms_dict, terms)
         states, rotors = list(state[index]), list(info["rotor_speeds"][index])
         if time_limits is None:
             dicts = [
