@@ -57,7 +57,7 @@ def test_single_env_starts_are_one_draw_per_start():
 def test_per_start_draws_keep_their_order_under_domain_randomisation():
     env = gym.make("quadenv/Hover-v0", disturbances={"mass_range": 0.2})
     batch = env.unwrapped._batch
-    assert not batch._starts_only
+    assert batch._starts_only  # a vector env's kernel would draw the vehicles too
     masses = []
 
     def draw_parameters(rng):  # the vehicle parameters follow each start state
@@ -75,13 +75,20 @@ def test_per_start_draws_keep_their_order_under_domain_randomisation():
         assert mass == expected_mass
 
 
-@pytest.mark.parametrize("disturbances", [None, {"gust_std": 0.2, "observation_noise_std": 0.01}])
-def test_vector_autoresets_start_the_episodes_a_single_env_would(disturbances):
+RANDOMISED = {"mass_range": 0.3, "inertia_range": 0.2, "k_range": 0.1, "b_range": 0.1,
+              "motor_tau": 0.02, "wind_velocity": (1.0, 0.0, 0.0)}  # fmt: skip
+
+
+@pytest.mark.parametrize(
+    ("disturbances", "in_kernel"),
+    [(None, True), (RANDOMISED, True), ({"gust_std": 0.2, "observation_noise_std": 0.01}, False)],
+)
+def test_vector_autoresets_start_the_episodes_a_single_env_would(disturbances, in_kernel):
     # every env ends its episode at every other step: many starts, drawn by the kernel where the
-    # generators draw nothing else, else by Python
+    # generators draw nothing but start states and vehicles, else by Python
     n = 3
     venv = gym.make_vec("quadenv/Hover-v0", num_envs=n, max_episode_steps=1, disturbances=disturbances)
-    assert venv.unwrapped._batch._kernel_draws == (disturbances is None)
+    assert venv.unwrapped._batch._kernel_draws == in_kernel
     drawn_courses = gym.make_vec("quadenv/Checkpoint-v0", num_envs=2, layout="random")
     assert not drawn_courses.unwrapped._batch._kernel_draws  # Python draws each course
     singles = [gym.make("quadenv/Hover-v0", disturbances=disturbances) for _ in range(n)]
@@ -100,6 +107,7 @@ def test_vector_autoresets_start_the_episodes_a_single_env_would(disturbances):
                 assert vrew[i] == rew and vtrunc[i]
             np.testing.assert_array_equal(vobs[i], obs)
             np.testing.assert_array_equal(vinfo["state"][i], info["state"])
+            assert venv.unwrapped._batch.vehicle_params(i) == env.unwrapped.vehicle_params
             if disturbances is not None:
                 np.testing.assert_array_equal(vinfo["wind_force"][i], info["wind_force"])
 

@@ -5,13 +5,13 @@ task; :meth:`QuadBatch.run` calls the fused kernel of :mod:`quadenv.envs.kernel`
 which steps each env or starts its next episode as the env's ``todo`` entry says. The single env
 is a batch of one.
 
-Episode starts draw from each env's own generator in a fixed order: course (a random layout),
-start state, vehicle parameters, gusts. Where the generator draws nothing but start states (a
-fixed course, no domain randomisation, gusts or observation noise), a vector env's kernel draws
-them itself (:meth:`QuadBatch.draw_in_kernel`): the generator's state moves into the env's row of
-``draws`` and the kernel steps it (:mod:`quadenv.pcg64`), giving the same numbers in the same
-order, so that an autoreset costs no Python call per env. The state moves back to the generator
-before Python draws from it again (reset options).
+Episode starts draw from each env's own generator in a fixed order: course (a random layout), start
+state, vehicle parameters, gusts. Where the generator draws nothing but start states and vehicles (a
+fixed course, no gusts or observation noise), a vector env's kernel draws them itself
+(:meth:`QuadBatch.draw_in_kernel`): the generator's state moves into the env's row of ``draws`` and
+the kernel steps it (:mod:`quadenv.pcg64`), giving the same numbers in the same order, so that an
+autoreset costs no Python call per env. The state moves back to the generator before Python draws
+from it again (reset options).
 """
 
 from __future__ import annotations
@@ -266,6 +266,9 @@ class QuadBatch:
         self.fconf[kn.F_TRUE : kn.F_TRUE + len(MODEL_FIELDS)] = true.as_array()
         self.fconf[kn.F_HALF : kn.F_HALF + 12] = task.start.half_widths
         self.fconf[kn.F_HOVER_OMEGA] = self.params.hover_omega
+        d = self.disturbances
+        self.fconf[kn.F_RANGES : kn.F_RANGES + 4] = (d.mass_range, d.inertia_range, d.k_range,
+                                                     d.b_range)  # fmt: skip
         if self._fixed_goals is not None:
             _, lo, hi, center = self._fixed_goals
             self.fconf[kn.F_CENTER : kn.F_CENTER + 12] = center
@@ -307,10 +310,8 @@ class QuadBatch:
         self._noise = self.disturbances.observation_noise_std > 0.0
         self._gusts = self.disturbances.gust_std > 0.0
         self._randomises = self.disturbances.randomises
-        # the generators draw nothing but start states (the kernel may draw them)
-        self._starts_only = self._fixed_goals is not None and not (
-            self._randomises or self._gusts or self._noise
-        )
+        # the generators draw nothing but start states and vehicles (the kernel may draw them)
+        self._starts_only = self._fixed_goals is not None and not (self._gusts or self._noise)
         self._kernel_draws = False  # draw_in_kernel
         self.draws_per_step = self._has_wind or self._noise  # the step uses the generators
         self.threads = thread_count(n, num_threads)  # threads that step the batch
@@ -479,7 +480,9 @@ class QuadBatch:
                 if not self.in_kernel[i]:
                     pcg64.load(rng, self.draws, i)
                     self.in_kernel[i] = 1
-                self._draw_episode(i, rng)  # draws nothing here: a constant wind's force
+                if self._has_wind:  # a constant wind's force (the kernel draws the vehicle)
+                    air = np.asarray(self.disturbances.wind_velocity) + self.gust[i]
+                    self.force[i] = self.model[i, _DRAG] * air
             elif not self.drawn[i]:
                 self._draw_start(i, rng)
             self.todo[i] = kn.TODO_RESET

@@ -54,7 +54,7 @@ from quadenv.dynamics import (
     work_rotor,
     work_state,
 )
-from quadenv.params import IXX, IYY, IZZ, MODEL_SIZE, OMEGA_MAX, OMEGA_MIN, B, K, L
+from quadenv.params import IXX, IYY, IZZ, MODEL_SIZE, OMEGA_MAX, OMEGA_MIN, B, K, L, M
 from quadenv.rotors import mix_one
 from quadenv.tasks.terms import REWARD_TERMS, TERMINATION_REASONS
 
@@ -99,7 +99,10 @@ F_HALF = F_CENTER + 12  # 12
 F_HOVER_OMEGA = F_HALF + 12  # the rotor speed every episode starts at [rad/s]
 F_LO = F_HOVER_OMEGA + 1  # 3, flight volume of the fixed course, lower corner [m]
 F_HI = F_LO + 3  # 3, upper corner [m]
-F_COURSE = F_HI + 3  # 3 per goal (iconf[I_COURSE] of them): the fixed course; fconf ends there
+# 4: the domain randomisation's fractions of mass, inertia, k and b (quadenv.disturbances), with
+# which an episode start in the kernel draws its vehicle (where any is above 0)
+F_RANGES = F_HI + 3
+F_COURSE = F_RANGES + 4  # 3 per goal (iconf[I_COURSE] of them): the fixed course; fconf ends there
 
 # Integer configuration vector `iconf`.
 I_MODE, I_SUBSTEPS, I_METHOD, I_TASK, I_DRAG, I_GYRO, I_LAST_ACTION, I_COURSE = range(8)
@@ -301,11 +304,31 @@ def _goal(goals, i, g):
 
 
 @njit(inline="always")
+def _draw_vehicle(i, fbuf, fconf, draws):
+    """Env i's randomised vehicle from its generator's state: the nominal vehicle's mass, inertia,
+    k and b times 1 + U(-1, 1) times their fractions, the numbers of ``QuadBatch._draw_model``
+    (``Generator.uniform(-1, 1)`` is ``-1 + 2 u`` for the generator's next double u)."""
+    f_m = (-1.0 + 2.0 * pcg64.next_double(draws, i)) * fconf[F_RANGES]
+    f_i = (-1.0 + 2.0 * pcg64.next_double(draws, i)) * fconf[F_RANGES + 1]
+    f_k = (-1.0 + 2.0 * pcg64.next_double(draws, i)) * fconf[F_RANGES + 2]
+    f_b = (-1.0 + 2.0 * pcg64.next_double(draws, i)) * fconf[F_RANGES + 3]
+    for p in range(MODEL_SIZE):
+        fbuf[i, B_MODEL + p] = fconf[F_TRUE + p]
+    fbuf[i, B_MODEL + M] = fconf[F_TRUE + M] * (1.0 + f_m)
+    fbuf[i, B_MODEL + IXX] = fconf[F_TRUE + IXX] * (1.0 + f_i)
+    fbuf[i, B_MODEL + IYY] = fconf[F_TRUE + IYY] * (1.0 + f_i)
+    fbuf[i, B_MODEL + IZZ] = fconf[F_TRUE + IZZ] * (1.0 + f_i)
+    fbuf[i, B_MODEL + K] = fconf[F_TRUE + K] * (1.0 + f_k)
+    fbuf[i, B_MODEL + B] = fconf[F_TRUE + B] * (1.0 + f_b)
+
+
+@njit(inline="always")
 def _start_episode(i, todo, fbuf, ibuf, fconf, iconf, goals, draws):
     """Env i's new episode: the fixed course from its draws, or else from 12 uniforms drawn from
-    its generator's state (TODO_RESET), or the state, flight volume and course already in its rows
-    (TODO_BEGIN). The rotors spin at hover speed; the finish phase observes the episode with the
-    hover action as its last action and no reward terms yet."""
+    its generator's state (TODO_RESET; then also its vehicle where the vehicles are randomised),
+    or the state, flight volume and course already in its rows (TODO_BEGIN). The rotors spin at
+    hover speed; the finish phase observes the episode with the hover action as its last action
+    and no reward terms yet."""
     if todo == TODO_RESET:
         drawn = ibuf[i, J_DRAWN] != 0
         ibuf[i, J_DRAWN] = 0
@@ -315,6 +338,10 @@ def _start_episode(i, todo, fbuf, ibuf, fconf, iconf, goals, draws):
             else:
                 u_j = pcg64.next_double(draws, i)
             fbuf[i, B_STATE + j] = fconf[F_CENTER + j] + fconf[F_HALF + j] * (2.0 * u_j - 1.0)
+        randomised = (fconf[F_RANGES] + fconf[F_RANGES + 1] + fconf[F_RANGES + 2]
+                      + fconf[F_RANGES + 3]) > 0.0  # fmt: skip
+        if randomised and not drawn:  # the vehicle: 4 uniforms, after the state
+            _draw_vehicle(i, fbuf, fconf, draws)
         for j in range(3):
             fbuf[i, B_LO + j] = fconf[F_LO + j]
             fbuf[i, B_HI + j] = fconf[F_HI + j]
