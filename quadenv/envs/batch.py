@@ -514,9 +514,10 @@ class QuadBatch:
         return rng
 
     def draw_in_kernel(self) -> None:
-        """Have the kernel draw each new episode's start state from the env's own generator, where
-        the generators draw nothing but start states (else Python keeps drawing): a vector env's
-        batch. The generators' states move into the kernel's rows at the next starts."""
+        """Have the kernel draw each new episode's start state (and randomised vehicle) from the
+        env's own generator, where the generators draw nothing but start states and vehicles (else
+        Python keeps drawing): a vector env's batch. The generators' states move into the
+        kernel's rows at the next starts."""
         self._kernel_draws = self._starts_only
 
     def start_episodes(self, index: np.ndarray) -> None:

@@ -18,8 +18,9 @@ same numbers); one marked ``TODO_BEGIN`` from a start state, flight
 volume and course that Python wrote (reset options, a course drawn per episode). The kernel also
 counts each episode's steps, truncates, lists the envs whose episode ended, and in a vector env's
 NEXT_STEP mode marks an ended episode for its start at the next call (I_AUTORESET). So an
-autoreset costs no Python per env where the generators draw nothing but start states, and resets
-and steps share one compiled kernel.
+autoreset costs no Python per env where the generators draw nothing but start states and vehicles
+(domain randomisation: 4 uniforms after the start's 12), and resets and steps share one compiled
+kernel.
 
 Both the single env and the vector env call :func:`step_blocks` (the single env is a batch of
 one); a vector env of ``quadenv._threads.PARALLEL_MIN_ENVS`` envs or more calls
