@@ -40,7 +40,8 @@ class RateLoop:
     ``tau_B = I K (nu_c - nu) + nu x (I nu)``: a proportional loop on each axis that also cancels
     the rigid body's gyroscopic coupling, so each rate follows its set-point as a first-order lag of
     time constant 1/K (50 ms on roll and pitch, 100 ms on yaw with the defaults), well inside
-    the stability bound K dt < 2 of a loop run at the physics rate (K dt = 0.2 at 100 Hz).
+    the stability bound K dt < 2 of a loop run at the physics rate (K dt = 0.2 at 100 Hz); the
+    ``thrust_rates`` envs refuse gains past it (:func:`check_rate_loop_stable`).
     ``rate_max`` is the set-point of a full action [rad/s].
     """
 
@@ -53,6 +54,18 @@ class RateLoop:
             if value.shape != (3,) or not np.all(np.isfinite(value)) or np.any(value <= 0):
                 raise ValueError(f"RateLoop.{name} must be three positive numbers, got {value!r}")
             object.__setattr__(self, name, tuple(float(v) for v in value))
+
+
+def check_rate_loop_stable(rate_loop: RateLoop, h: float) -> None:
+    """``ValueError`` unless the rate loop, run at every physics step of ``h`` seconds, is stable:
+    each rate's error shrinks by the factor ``1 - K h`` per step, so ``K h`` must stay below 2."""
+    for axis, gain in zip("pqr", rate_loop.gain):
+        if gain * h >= 2.0:
+            raise ValueError(
+                f"rate_loop.gain {gain} on {axis} makes the rate loop unstable at the physics step "
+                f"dt / substeps = {h} s (K dt = {gain * h:g}, must be below 2): lower the gain or "
+                "raise substeps"
+            )
 
 
 def check_mode(action_mode: str) -> int:

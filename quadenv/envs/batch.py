@@ -5,25 +5,26 @@ task; :meth:`QuadBatch.run` calls the fused kernel of :mod:`quadenv.envs.kernel`
 which steps each env or starts its next episode as the env's ``todo`` entry says. The single env
 is a batch of one.
 
-Episode starts draw from each env's own generator in a fixed order: course (a random layout),
-start state, vehicle parameters, gusts. Where the generator draws nothing but start states (a
-fixed course, no domain randomisation, gusts or observation noise), a vector env's kernel draws
-them itself (:meth:`QuadBatch.draw_in_kernel`): the generator's state moves into the env's row of
-``draws`` and the kernel steps it (:mod:`quadenv.pcg64`), giving the same numbers in the same
-order, so that an autoreset costs no Python call per env. The state moves back to the generator
-before Python draws from it again (reset options).
+Episode starts draw from each env's own generator in a fixed order: course (a random layout), start
+state, vehicle parameters, gusts. Where the generator draws nothing but start states and vehicles (a
+fixed course, no gusts or observation noise), a vector env's kernel draws them itself
+(:meth:`QuadBatch.draw_in_kernel`): the generator's state moves into the env's row of ``draws`` and
+the kernel steps it (:mod:`quadenv.pcg64`), giving the same numbers in the same order, so that an
+autoreset costs no Python call per env. The state moves back to the generator before Python draws
+from it again (reset options).
 """
 
 from __future__ import annotations
 
 import sys
+from time import perf_counter
 
 import numpy as np
 
 from quadenv import _aot, _jit, pcg64
 from quadenv import actions as act
-from quadenv._threads import may_run_parallel, thread_count
-from quadenv.config import check_count, check_number, from_mapping
+from quadenv._threads import PARALLEL_LOCK, ThreadChoice, may_run_parallel, thread_count
+from quadenv.config import check_bool, check_config_value, check_count, check_number, from_mapping
 from quadenv.disturbances import Disturbances
 from quadenv.envs import kernel as kn
 from quadenv.params import MODEL_FIELDS, QuadParams
@@ -104,7 +105,46 @@ def _params(params) -> QuadParams:
         return QuadParams()
     if isinstance(params, QuadParams):
         return params
+    check_config_value("params", QuadParams, params)
     return QuadParams.from_dict(params)
+
+
+def _check_task(task) -> None:
+    """The task's geometry and weights within the limits that keep every observation and reward
+    finite (``ValueError`` naming the field)."""
+    start = task.start
+    for name, limit in (("velocity", kn.START_SPEED_LIMIT), ("rate", kn.START_RATE_LIMIT)):
+        check_number(f"start.{name}", getattr(start, name), high=limit)
+    if isinstance(task, CheckpointTask):
+        check_position("start_position", task.start_position)
+        check_number("arena_margin", task.arena_margin, high=kn.POSITION_LIMIT)
+        if task.checkpoints is not None:
+            check_position("checkpoints", task.checkpoints)
+        reach = abs(np.asarray(task.start_position)).max() + task.num_checkpoints * task.leg_length[1]
+        if task.layout == "random" and reach > kn.POSITION_LIMIT:
+            raise ValueError(
+                f"a random course of num_checkpoints={task.num_checkpoints} legs of up to "
+                f"leg_length={task.leg_length[1]} m reaches beyond {kn.POSITION_LIMIT:g} m"
+            )
+    else:
+        check_position("target", task.target)
+        check_number("arena_half_extent", task.arena_half_extent, high=kn.POSITION_LIMIT)
+    for name, weight in zip(REWARD_TERMS, task.reward.as_array().tolist()):
+        check_number(f"reward weight {name}", weight, high=kn.WEIGHT_LIMIT)
+
+
+def check_position(name: str, value) -> None:
+    """Coordinates [m] within ``kernel.POSITION_LIMIT`` (``ValueError`` naming ``name``)."""
+    array = np.asarray(value, dtype=np.float64)
+    if not np.all(np.abs(array) <= kn.POSITION_LIMIT):
+        raise ValueError(f"{name} must be within +-{kn.POSITION_LIMIT:g} m, got {value!r}")
+
+
+def _option_array(name: str, value) -> np.ndarray:
+    try:
+        return np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(f"options[{name!r}] must be numbers, got {value!r}") from None
 
 
 # The keyword arguments of QuadBatch besides the task: every env takes them.
@@ -174,15 +214,23 @@ class QuadBatch:
         if integrator not in ("rk4", "euler"):
             raise ValueError(f"integrator must be 'rk4' or 'euler', got {integrator!r}")
         self.num_envs = n = int(num_envs)
+        drag = check_bool("drag", drag)
+        gyroscopic = check_bool("gyroscopic", gyroscopic)
+        include_last_action = check_bool("include_last_action", include_last_action)
+        _check_task(task)
         self.task = task
         self.params = _params(params)
         self.action_mode = action_mode
         mode = act.check_mode(action_mode)
         self.dt = float(dt)
         self.substeps = int(substeps)
-        self.include_last_action = bool(include_last_action)
+        self.include_last_action = include_last_action
+        check_config_value("disturbances", Disturbances, disturbances)
         self.disturbances = from_mapping(Disturbances, disturbances, "disturbances")
+        check_config_value("rate_loop", act.RateLoop, rate_loop)
         self.rate_loop = from_mapping(act.RateLoop, rate_loop, "rate_loop")
+        if mode == act.THRUST_RATES:
+            act.check_rate_loop_stable(self.rate_loop, self.dt / self.substeps)
         self.is_checkpoint = isinstance(task, CheckpointTask)
         self.observation_layout = observation_layout(task, self.include_last_action)
         self.obs_size = max(s.stop for s in self.observation_layout.values())
@@ -219,6 +267,9 @@ class QuadBatch:
         self.fconf[kn.F_TRUE : kn.F_TRUE + len(MODEL_FIELDS)] = true.as_array()
         self.fconf[kn.F_HALF : kn.F_HALF + 12] = task.start.half_widths
         self.fconf[kn.F_HOVER_OMEGA] = self.params.hover_omega
+        d = self.disturbances
+        self.fconf[kn.F_RANGES : kn.F_RANGES + 4] = (d.mass_range, d.inertia_range, d.k_range,
+                                                     d.b_range)  # fmt: skip
         if self._fixed_goals is not None:
             _, lo, hi, center = self._fixed_goals
             self.fconf[kn.F_CENTER : kn.F_CENTER + 12] = center
@@ -230,8 +281,8 @@ class QuadBatch:
         self.iconf[kn.I_SUBSTEPS] = self.substeps
         self.iconf[kn.I_METHOD] = 0 if integrator == "rk4" else 1
         self.iconf[kn.I_TASK] = kn.TASK_CHECKPOINT if self.is_checkpoint else kn.TASK_HOVER
-        self.iconf[kn.I_DRAG] = int(bool(drag))
-        self.iconf[kn.I_GYRO] = int(bool(gyroscopic))
+        self.iconf[kn.I_DRAG] = int(drag)
+        self.iconf[kn.I_GYRO] = int(gyroscopic)
         self.iconf[kn.I_LAST_ACTION] = int(self.include_last_action)
         self.iconf[kn.I_COURSE] = course.shape[0]
         self.iconf[kn.I_VEHICLES] = int(self.disturbances.randomises)
@@ -260,13 +311,13 @@ class QuadBatch:
         self._noise = self.disturbances.observation_noise_std > 0.0
         self._gusts = self.disturbances.gust_std > 0.0
         self._randomises = self.disturbances.randomises
-        # the generators draw nothing but start states (the kernel may draw them)
-        self._starts_only = self._fixed_goals is not None and not (
-            self._randomises or self._gusts or self._noise
-        )
+        # the generators draw nothing but start states and vehicles (the kernel may draw them)
+        self._starts_only = self._fixed_goals is not None and not (self._gusts or self._noise)
         self._kernel_draws = False  # draw_in_kernel
         self.draws_per_step = self._has_wind or self._noise  # the step uses the generators
         self.threads = thread_count(n, num_threads)  # threads that step the batch
+        # on its threads or on one, as measured (the default thread count), else on its threads
+        self.thread_choice = ThreadChoice(adaptive=num_threads is None and self.threads > 1)
         # the kernel's scratch: a work block per thread (allocated once, not at each call)
         self.scratch = np.zeros((self.threads, kn.K_SIZE * kn.BLOCK))
         self._blocks = getattr(kn.num_blocks, "py_func", kn.num_blocks)(n)  # nothing to compile
@@ -313,7 +364,7 @@ class QuadBatch:
 
     def _draw_model(self, i: int, rng: np.random.Generator) -> None:
         d = self.disturbances
-        row = self.true_params.as_array()
+        row = self.fconf[kn.F_TRUE : kn.F_TRUE + len(MODEL_FIELDS)].copy()  # the true vehicle
         if d.randomises:
             factors = rng.uniform(-1.0, 1.0, 4) * [d.mass_range, d.inertia_range, d.k_range, d.b_range]
             row[_IDX["m"]] *= 1.0 + factors[0]
@@ -326,43 +377,123 @@ class QuadBatch:
     def start_episode(self, i: int, rng: np.random.Generator, options: dict | None = None) -> None:
         """Have the next kernel call (:meth:`run`, :meth:`step`) start a new episode of env i,
         drawn from ``rng`` (kept as env i's generator) in a fixed order: course, start state,
-        vehicle parameters, gusts."""
+        vehicle parameters, gusts. Bad options raise ``ValueError`` and change nothing."""
+        # without options nothing can fail once drawn: no state is kept to undo the draws
+        self.begin_episode(i, rng, self.plan_episode(i, rng, options, undoable=bool(options)))
+
+    def plan_episode(self, i: int, rng: np.random.Generator, options: dict | None = None,
+                     undoable: bool = True):  # fmt: skip
+        """The first half of :meth:`start_episode`: check env i's reset options and draw from
+        ``rng`` what they leave open (course, start state), writing nothing; None where the
+        kernel starts the episode (no options, the fixed course). ``ValueError`` if an option is
+        bad, with ``rng`` as it was. :meth:`undo_plan` puts ``rng`` back as it was before
+        (``undoable``; else the plan keeps no state to put back)."""
+        if not options and self._fixed_goals is not None:  # the common case, on the hot path
+            return None
+        synced = rng is self.rngs[i] and bool(self.in_kernel[i])
+        if synced:
+            self.generator(i)  # Python draws: the state goes back to the generator
+        saved = (i, rng.bit_generator.state if undoable else None, synced)
+        try:
+            options = dict(options or {})
+            state = options.pop("state", None)
+            if self.is_checkpoint:
+                course = options.pop("checkpoints", None)
+                if course is not None:
+                    course = _option_array("checkpoints", course)
+                    check_position("options['checkpoints']", course)
+                goals = self.task.goals(rng, course)
+            else:
+                target = options.pop("target", None)
+                if target is not None:
+                    target = _option_array("target", target)
+                    check_position("options['target']", target)
+                goals = self.task.goals(target)
+            if options:
+                raise ValueError(f"unknown reset option(s) {sorted(options)}")
+            lo, hi = self.task.bounds(goals)
+            if state is None:
+                start = self.task.sample_start(rng, goals)
+            else:
+                start = self._check_start(_option_array("state", state), state, lo, hi)
+        except BaseException:
+            self._restore(rng, saved)
+            raise
+        return goals, start, lo, hi, saved
+
+    def _check_start(self, start: np.ndarray, state, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+        """A reset state of options['state'], refused with ``ValueError`` unless it is a state
+        the episode may start from: finite, inside the flight volume, within the tilt limit, with
+        Euler angles within +-pi and speeds and rates within the start limits."""
+        where = "options['state']"
+        if start.shape != (12,) or not np.all(np.isfinite(start)):
+            raise ValueError(f"{where} must be 12 finite numbers, got {state!r}")
+        if np.any(start[0:3] < lo) or np.any(start[0:3] > hi):
+            raise ValueError(
+                f"{where} position {start[0:3].tolist()} is outside the flight volume "
+                f"{lo.tolist()} to {hi.tolist()}"
+            )
+        if abs(start[4]) >= np.pi / 2:
+            raise ValueError(f"{where} has |theta| >= 90 degrees, where W_eta is singular")
+        if np.any(np.abs(start[3:6]) > np.pi):
+            raise ValueError(f"{where} Euler angles must be within +-pi, got {start[3:6].tolist()}")
+        if np.cos(start[3]) * np.cos(start[4]) < self.fconf[kn.F_COS_TILT]:
+            raise ValueError(
+                f"{where} tilts past tilt_limit_deg = {self.task.tilt_limit_deg} (the episode "
+                "would end before it begins)"
+            )
+        if np.any(np.abs(start[6:9]) > kn.START_SPEED_LIMIT):
+            raise ValueError(
+                f"{where} velocity must be within +-{kn.START_SPEED_LIMIT:g} m/s per axis, "
+                f"got {start[6:9].tolist()}"
+            )
+        if np.any(np.abs(start[9:12]) > kn.START_RATE_LIMIT):
+            raise ValueError(
+                f"{where} body rates must be within +-{kn.START_RATE_LIMIT:g} rad/s, "
+                f"got {start[9:12].tolist()}"
+            )
+        return start
+
+    def undo_plan(self, rng: np.random.Generator, plan) -> None:
+        """Put ``rng`` (and where the kernel drew from its state, the kernel's row) back as it was
+        before :meth:`plan_episode` drew ``plan``: an episode that does not go ahead."""
+        if plan is not None:
+            self._restore(rng, plan[-1])
+
+    def _restore(self, rng: np.random.Generator, saved) -> None:
+        i, state, synced = saved
+        if state is None:  # not undoable
+            return
+        rng.bit_generator.state = state
+        if synced:  # the kernel goes on drawing from the generator's state
+            pcg64.load(rng, self.draws, i)
+            self.in_kernel[i] = 1
+
+    def begin_episode(self, i: int, rng: np.random.Generator, plan) -> None:
+        """The second half of :meth:`start_episode`, which cannot fail: write the episode that
+        :meth:`plan_episode` planned (``plan``) for the next kernel call, with ``rng`` as env i's
+        generator from here on."""
         if self.rngs[i] is not rng:  # another generator: the last one's draws and state go
             self.rngs[i] = rng
             self.drawn[i] = self.in_kernel[i] = 0
-        if not options and self._fixed_goals is not None:  # the common case, on the hot path
+        if plan is None:
             if self._kernel_draws:
                 if not self.in_kernel[i]:
                     pcg64.load(rng, self.draws, i)
                     self.in_kernel[i] = 1
-                self._draw_episode(i, rng)  # draws nothing here: a constant wind's force
+                if self._has_wind:  # a constant wind's force (the kernel draws the vehicle)
+                    air = np.asarray(self.disturbances.wind_velocity) + self.gust[i]
+                    self.force[i] = self.model[i, _DRAG] * air
             elif not self.drawn[i]:
                 self._draw_start(i, rng)
             self.todo[i] = kn.TODO_RESET
             return
-        self.generator(i)  # Python draws: the state goes back to the generator
-        options = dict(options or {})
-        state = options.pop("state", None)
-        if self.is_checkpoint:
-            goals = self.task.goals(rng, options.pop("checkpoints", None))
-        else:
-            goals = self.task.goals(options.pop("target", None))
-        if options:
-            raise ValueError(f"unknown reset option(s) {sorted(options)}")
+        goals, start, lo, hi, _ = plan
         if goals.shape[0] > self.goals.shape[1]:  # a longer course than the batch holds: grow
             grown = np.zeros((self.num_envs, goals.shape[0], 3))
             grown[:, : self.goals.shape[1]] = self.goals
             self.goals = grown
             self._bind_args()
-        if state is None:
-            start = self.task.sample_start(rng, goals)
-        else:
-            start = np.asarray(state, dtype=np.float64)
-            if start.shape != (12,) or not np.all(np.isfinite(start)):
-                raise ValueError(f"options['state'] must be 12 finite numbers, got {state!r}")
-            if abs(start[4]) >= np.pi / 2:
-                raise ValueError("options['state'] has |theta| >= 90 degrees, where W_eta is singular")
-        lo, hi = self.task.bounds(goals)
         self.state[i] = start
         self.fbuf[i, kn.B_LO : kn.B_LO + 3] = lo
         self.fbuf[i, kn.B_HI : kn.B_HI + 3] = hi
@@ -384,9 +515,10 @@ class QuadBatch:
         return rng
 
     def draw_in_kernel(self) -> None:
-        """Have the kernel draw each new episode's start state from the env's own generator, where
-        the generators draw nothing but start states (else Python keeps drawing): a vector env's
-        batch. The generators' states move into the kernel's rows at the next starts."""
+        """Have the kernel draw each new episode's start state (and randomised vehicle) from the
+        env's own generator, where the generators draw nothing but start states and vehicles (else
+        Python keeps drawing): a vector env's batch. The generators' states move into the
+        kernel's rows at the next starts."""
         self._kernel_draws = self._starts_only
 
     def start_episodes(self, index: np.ndarray) -> None:
@@ -416,22 +548,32 @@ class QuadBatch:
             air = np.asarray(self.disturbances.wind_velocity) + self.gust[i]
             self.force[i] = self.model[i, _DRAG] * air
 
-    def _add_noise(self, i: int) -> None:
-        noise = self.rngs[i].standard_normal(self.obs_size) * self.disturbances.observation_noise_std
-        self.obs[i] += np.where(self._noise_mask, noise, 0.0).astype(np.float32)
+    def _add_noise(self, index: np.ndarray) -> None:
+        """Observation noise for the envs in ``index``, each from its own generator: the draws
+        env by env (into one array), the arithmetic for all at once (the same numbers)."""
+        noise = np.empty((len(index), self.obs_size))
+        rngs = self.rngs
+        for row, i in zip(noise, index.tolist()):
+            rngs[i].standard_normal(out=row)
+        noise *= self.disturbances.observation_noise_std
+        self.obs[index] += np.where(self._noise_mask, noise, 0.0).astype(np.float32)
 
     def _update_wind(self) -> None:
         d = self.disturbances
         if d.gust_std > 0.0:
             decay = np.exp(-self.dt / d.gust_timescale)
             spread = d.gust_std * np.sqrt(1.0 - decay**2)
-            for i in np.flatnonzero(self.todo == kn.TODO_STEP):
-                self.gust[i] = self.gust[i] * decay + spread * self.rngs[i].standard_normal(3)
+            index = np.flatnonzero(self.todo == kn.TODO_STEP)
+            normals = np.empty((len(index), 3))
+            rngs = self.rngs
+            for row, i in zip(normals, index.tolist()):  # each env's draws from its generator
+                rngs[i].standard_normal(out=row)
+            self.gust[index] = self.gust[index] * decay + spread * normals
         air = np.asarray(d.wind_velocity) + self.gust  # (N, 3)
         # the drag of Eq. 21 on the air-relative velocity
         np.multiply(self.model[:, _DRAG], air, out=self.force)
 
-    def run(self, fresh: bool = False, action: np.ndarray | None = None) -> int:
+    def run(self, fresh: bool = False, action: np.ndarray | None = None, timed: bool = False) -> int:
         """One kernel call: each env is stepped with its action in ``action``, starts the episode
         :meth:`start_episode` prepared, or is left alone (``todo``: ``kernel.TODO_*``); stepped
         envs and new episodes get their observation, reward terms, reward, terminated and
@@ -443,27 +585,40 @@ class QuadBatch:
         check actions first). ``fresh``: write the observations, info rows, rewards and flags into
         arrays that no caller holds (:meth:`new_outputs`), which the caller may hand out without a
         copy; the rows of envs left alone are then undefined. ``action``: the kernel reads the
-        actions from there instead (:meth:`step_in_place`).
+        actions from there instead (:meth:`step_in_place`). ``timed``: a step of every env, which
+        :attr:`thread_choice` times to choose between the threads and one.
         """
         noisy = np.flatnonzero(self.todo != kn.TODO_SKIP) if self._noise else None
         if fresh:
             self.new_outputs()
-        if action is None:
-            if self.threads > 1 and may_run_parallel():
-                marked = self._parallel(*self._parallel_args)
+        if self.threads > 1 and may_run_parallel():
+            choice = self.thread_choice
+            parallel = choice.use_parallel() if timed else choice.parallel
+            start = perf_counter()
+            if parallel:
+                with PARALLEL_LOCK:  # numba's workqueue layer aborts on concurrent launches
+                    if action is None:
+                        marked = self._parallel(*self._parallel_args)
+                    else:  # the same arguments with another action array
+                        head, tail = self._parallel_args[:3], self._parallel_args[4:]
+                        marked = self._parallel(*head, action, *tail)
             else:
-                marked = self._serial(*self._args)
-        else:  # the same arguments with another action array
-            if self.threads > 1 and may_run_parallel():
-                head, tail = self._parallel_args[:3], self._parallel_args[4:]
-                marked = self._parallel(*head, action, *tail)
-            else:
-                head, tail = self._args[:4], self._args[5:]
-                marked = self._serial(*head, action, *tail)
-        if noisy is not None:
-            for i in noisy:
-                self._add_noise(i)
+                marked = self._run_serial(action)
+            if timed:
+                choice.record(perf_counter() - start)
+        elif action is None:  # the single env's step, kept short
+            marked = self._serial(*self._args)
+        else:
+            marked = self._run_serial(action)
+        if noisy is not None and len(noisy):
+            self._add_noise(noisy)
         return marked
+
+    def _run_serial(self, action: np.ndarray | None) -> int:
+        if action is None:
+            return self._serial(*self._args)
+        head, tail = self._args[:4], self._args[5:]  # the same arguments with another action array
+        return self._serial(*head, action, *tail)
 
     def _bind_args(self) -> None:
         arrays = (self.fbuf, self.ibuf, self.action, self.fconf, self.iconf, self.goals,
@@ -549,7 +704,7 @@ class QuadBatch:
             self.action[...] = actions
         if self._has_wind:
             self._update_wind()
-        return self.run(fresh)
+        return self.run(fresh, timed=True)
 
     def run_starts(self) -> int:
         """:meth:`run` where no env is stepped (only episode starts): the kernel then reads no
@@ -566,7 +721,7 @@ class QuadBatch:
         if self._serial_is_aot and actions.dtype != np.float64:  # compiled for float64 only
             self.action[...] = actions
             actions = self.action
-        return self.run(True, actions)
+        return self.run(True, actions, timed=True)
 
     def set_autoreset(self, enabled: bool, max_episode_steps: int | None) -> None:
         """Truncation after ``max_episode_steps`` (None: never), counted in the kernel, and

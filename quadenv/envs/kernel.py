@@ -18,8 +18,9 @@ same numbers); one marked ``TODO_BEGIN`` from a start state, flight
 volume and course that Python wrote (reset options, a course drawn per episode). The kernel also
 counts each episode's steps, truncates, lists the envs whose episode ended, and in a vector env's
 NEXT_STEP mode marks an ended episode for its start at the next call (I_AUTORESET). So an
-autoreset costs no Python per env where the generators draw nothing but start states, and resets
-and steps share one compiled kernel.
+autoreset costs no Python per env where the generators draw nothing but start states and vehicles
+(domain randomisation: 4 uniforms after the start's 12), and resets and steps share one compiled
+kernel.
 
 Both the single env and the vector env call :func:`step_blocks` (the single env is a batch of
 one); a vector env of ``quadenv._threads.PARALLEL_MIN_ENVS`` envs or more calls
@@ -54,7 +55,7 @@ from quadenv.dynamics import (
     work_rotor,
     work_state,
 )
-from quadenv.params import IXX, IYY, IZZ, MODEL_SIZE, OMEGA_MAX, OMEGA_MIN, B, K, L
+from quadenv.params import IXX, IYY, IZZ, MODEL_SIZE, OMEGA_MAX, OMEGA_MIN, B, K, L, M
 from quadenv.rotors import mix_one
 from quadenv.tasks.terms import REWARD_TERMS, TERMINATION_REASONS
 
@@ -62,6 +63,19 @@ NUM_TERMS = len(REWARD_TERMS)
 (T_ALIVE, T_POSITION, T_PROGRESS, T_REACH, T_ATTITUDE, T_RATES, T_EFFORT, T_CRASH,
  T_PROXIMITY, T_VELOCITY, T_APPROACH) = range(NUM_TERMS)  # fmt: skip
 RUNNING, SUCCESS, OUT_OF_BOUNDS, TILT, NON_FINITE = range(len(TERMINATION_REASONS))
+
+# Limits that keep every observation and reward finite. A step whose new state has a sum of
+# magnitudes over STATE_LIMIT (or a NaN or inf) ends its episode as non_finite with the last state
+# kept: no flight comes near it (its Euler angles stay where the branch-free sincos is exact,
+# below 1.6e6 rad, and its float32 observation far from overflow). The envs refuse the inputs
+# that would start beyond: positions (targets, courses, flight volumes) beyond POSITION_LIMIT [m],
+# start speeds beyond START_SPEED_LIMIT [m/s] and body rates beyond START_RATE_LIMIT [rad/s] per
+# axis, reward weights beyond WEIGHT_LIMIT.
+STATE_LIMIT = 1e7
+POSITION_LIMIT = 1e6
+START_SPEED_LIMIT = 100.0
+START_RATE_LIMIT = 100.0
+WEIGHT_LIMIT = 1e6
 
 # The kernel's work block: the integrator's rows (quadenv.dynamics), then R_IB of the new states.
 K_ATTITUDE = W_SIZE  # 9, row-major
@@ -88,7 +102,10 @@ F_HALF = F_CENTER + 12  # 12
 F_HOVER_OMEGA = F_HALF + 12  # the rotor speed every episode starts at [rad/s]
 F_LO = F_HOVER_OMEGA + 1  # 3, flight volume of the fixed course, lower corner [m]
 F_HI = F_LO + 3  # 3, upper corner [m]
-F_COURSE = F_HI + 3  # 3 per goal (iconf[I_COURSE] of them): the fixed course; fconf ends there
+# 4: the domain randomisation's fractions of mass, inertia, k and b (quadenv.disturbances), with
+# which an episode start in the kernel draws its vehicle (where any is above 0)
+F_RANGES = F_HI + 3
+F_COURSE = F_RANGES + 4  # 3 per goal (iconf[I_COURSE] of them): the fixed course; fconf ends there
 
 # Integer configuration vector `iconf`.
 I_MODE, I_SUBSTEPS, I_METHOD, I_TASK, I_DRAG, I_GYRO, I_LAST_ACTION, I_COURSE = range(8)
@@ -299,11 +316,31 @@ def _goal(goals, i, g):
 
 
 @njit(inline="always")
+def _draw_vehicle(i, fbuf, fconf, draws):
+    """Env i's randomised vehicle from its generator's state: the nominal vehicle's mass, inertia,
+    k and b times 1 + U(-1, 1) times their fractions, the numbers of ``QuadBatch._draw_model``
+    (``Generator.uniform(-1, 1)`` is ``-1 + 2 u`` for the generator's next double u)."""
+    f_m = (-1.0 + 2.0 * pcg64.next_double(draws, i)) * fconf[F_RANGES]
+    f_i = (-1.0 + 2.0 * pcg64.next_double(draws, i)) * fconf[F_RANGES + 1]
+    f_k = (-1.0 + 2.0 * pcg64.next_double(draws, i)) * fconf[F_RANGES + 2]
+    f_b = (-1.0 + 2.0 * pcg64.next_double(draws, i)) * fconf[F_RANGES + 3]
+    for p in range(MODEL_SIZE):
+        fbuf[i, B_MODEL + p] = fconf[F_TRUE + p]
+    fbuf[i, B_MODEL + M] = fconf[F_TRUE + M] * (1.0 + f_m)
+    fbuf[i, B_MODEL + IXX] = fconf[F_TRUE + IXX] * (1.0 + f_i)
+    fbuf[i, B_MODEL + IYY] = fconf[F_TRUE + IYY] * (1.0 + f_i)
+    fbuf[i, B_MODEL + IZZ] = fconf[F_TRUE + IZZ] * (1.0 + f_i)
+    fbuf[i, B_MODEL + K] = fconf[F_TRUE + K] * (1.0 + f_k)
+    fbuf[i, B_MODEL + B] = fconf[F_TRUE + B] * (1.0 + f_b)
+
+
+@njit(inline="always")
 def _start_episode(i, todo, fbuf, ibuf, fconf, iconf, goals, draws):
     """Env i's new episode: the fixed course from its draws, or else from 12 uniforms drawn from
-    its generator's state (TODO_RESET), or the state, flight volume and course already in its rows
-    (TODO_BEGIN). The rotors spin at hover speed; the finish phase observes the episode with the
-    hover action as its last action and no reward terms yet."""
+    its generator's state (TODO_RESET; then also its vehicle where the vehicles are randomised),
+    or the state, flight volume and course already in its rows (TODO_BEGIN). The rotors spin at
+    hover speed; the finish phase observes the episode with the hover action as its last action
+    and no reward terms yet."""
     if todo == TODO_RESET:
         drawn = ibuf[i, J_DRAWN] != 0
         ibuf[i, J_DRAWN] = 0
@@ -313,6 +350,10 @@ def _start_episode(i, todo, fbuf, ibuf, fconf, iconf, goals, draws):
             else:
                 u_j = pcg64.next_double(draws, i)
             fbuf[i, B_STATE + j] = fconf[F_CENTER + j] + fconf[F_HALF + j] * (2.0 * u_j - 1.0)
+        randomised = (fconf[F_RANGES] + fconf[F_RANGES + 1] + fconf[F_RANGES + 2]
+                      + fconf[F_RANGES + 3]) > 0.0  # fmt: skip
+        if randomised and not drawn:  # the vehicle: 4 uniforms, after the state
+            _draw_vehicle(i, fbuf, fconf, draws)
         for j in range(3):
             fbuf[i, B_LO + j] = fconf[F_LO + j]
             fbuf[i, B_HI + j] = fconf[F_HI + j]
@@ -376,20 +417,20 @@ def _attitudes(work, m):
 @njit(nogil=True)
 def _finish_block(work, m, total, fbuf, ibuf, fconf, iconf, goals, obs, info, out, flags,
                   listed):  # fmt: skip
-    """Phase 3. A stepped column whose new state is not finite gets its env's last state and
-    rotor speeds back (so the observation is never NaN) and 0 in the finite row, else 1; R_IB of
+    """Phase 3. A stepped column whose new state is not finite (or beyond STATE_LIMIT) gets its
+    env's last state and rotor speeds back (so the observation is never NaN) and 0 in the finite
+    row, else 1; R_IB of
     every column's state goes into the attitude rows (a vectorised loop). Then per stepped env:
     store the new state, termination, truncation, goal switching and reward terms, and mark an
     ended episode for its autoreset (I_AUTORESET); and per env of the block's columns, stepped or
     not: observation, info row and outputs (``out``; ``flags`` is its O_FLAGS row as bytes). The
     envs whose episode ended and their codes go into the O_ENDED rows from column ``listed`` on;
     returns ``listed`` plus their number."""
-    for c in range(m):  # branch-free, one vectorised pass: x * 0 is 0 for finite x, else NaN
+    for c in range(m):  # branch-free, one vectorised pass: NaN compares false, inf is above
         s = work_state(work, c)
-        z = (s[0] * 0.0 + s[1] * 0.0 + s[2] * 0.0 + s[3] * 0.0 + s[4] * 0.0 + s[5] * 0.0
-             + s[6] * 0.0 + s[7] * 0.0 + s[8] * 0.0 + s[9] * 0.0 + s[10] * 0.0
-             + s[11] * 0.0)  # fmt: skip
-        work[K_FINITE * BLOCK + c] = 1.0 if z == 0.0 else 0.0
+        z = (abs(s[0]) + abs(s[1]) + abs(s[2]) + abs(s[3]) + abs(s[4]) + abs(s[5]) + abs(s[6])
+             + abs(s[7]) + abs(s[8]) + abs(s[9]) + abs(s[10]) + abs(s[11]))  # fmt: skip
+        work[K_FINITE * BLOCK + c] = 1.0 if z <= STATE_LIMIT else 0.0
     for c in range(m):
         if work[K_FINITE * BLOCK + c] == 0.0:
             i = _env(work, c)
@@ -447,7 +488,8 @@ def _finish_block(work, m, total, fbuf, ibuf, fconf, iconf, goals, obs, info, ou
             elapsed = ibuf[i, J_ELAPSED] + 1
             ibuf[i, J_ELAPSED] = elapsed
             terminated = code != RUNNING
-            truncated = not terminated and max_steps > 0 and elapsed >= max_steps
+            # the time limit as gymnasium's TimeLimit sets it: on the last step, terminated or not
+            truncated = max_steps > 0 and elapsed >= max_steps
             if terminated or truncated:
                 out[O_ENDED, listed] = i
                 out[O_ENDED_CODE, listed] = code
