@@ -46,6 +46,22 @@ def test_env_keywords_reach_the_env(tmp_path):
     assert main([*argv[:-2], "--set", "nonsense=1", "--out", str(out)]) == 2
 
 
+def test_an_env_config_gives_the_env_and_set_changes_it(tmp_path, monkeypatch):
+    import quadenv.train.record as rec
+
+    seen = {}
+
+    def fake_record(policy, env_id, env_kwargs, **kwargs):
+        seen.update(policy=policy, env_id=env_id, env_kwargs=env_kwargs)
+
+    monkeypatch.setattr(rec, "record", fake_record)
+    argv = ["record", "--policy", "tracker", "--config", "envs/checkpoint-random",
+            "--set", "reach_radius=0.3", "--out", str(tmp_path / "x.mp4")]  # fmt: skip
+    assert main(argv) == 0
+    assert seen["env_id"] == "quadenv/Checkpoint-v0"
+    assert seen["env_kwargs"]["layout"] == "random" and seen["env_kwargs"]["reach_radius"] == 0.3
+
+
 def test_unknown_policy_is_a_clear_error(tmp_path, capsys):
     assert main(["record", "--policy", "nobody", "--out", str(tmp_path / "x.mp4")]) == 2
     err = capsys.readouterr().err

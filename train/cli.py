@@ -295,7 +295,14 @@ def add_record(subparsers) -> None:
     p.add_argument(
         "--env",
         metavar="ID",
-        help="env id (default: the agent's task; quadenv/Hover-v0 for the baselines)",
+        help="env id (default: the --config's, else the agent's task; quadenv/Hover-v0 for the"
+        " baselines)",
+    )
+    p.add_argument(
+        "--config",
+        metavar="FILE.yaml",
+        help="an env config (id and kwargs), or a shipped one by name (envs/hover-windy,"
+        " envs/checkpoint-random, ...); --set changes its kwargs",
     )
     p.add_argument(
         "--set",
@@ -324,14 +331,19 @@ def add_record(subparsers) -> None:
 
 
 def run_record(args: argparse.Namespace) -> int:
-    from quadenv.train.config import apply_overrides
+    from quadenv.config import env_config
+    from quadenv.train.config import apply_overrides, resolve_config_path
     from quadenv.train.record import record
 
     try:
-        env_kwargs = apply_overrides({}, args.overrides)
+        env_id, env_kwargs = args.env, {}
+        if args.config is not None:  # an env config: id and kwargs (configs/envs/)
+            config_id, env_kwargs = env_config(resolve_config_path(args.config))
+            env_id = env_id or config_id
+        env_kwargs = apply_overrides(env_kwargs, args.overrides)
         record(
             args.policy,
-            args.env,
+            env_id,
             env_kwargs,
             seed=args.seed,
             out=args.out,
