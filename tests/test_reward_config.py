@@ -55,8 +55,9 @@ def test_shaping_terms_follow_their_definitions():
 
 
 def test_proximity_scale_is_checked():
-    with pytest.raises(ValueError, match=r"reward\.proximity_scale must be > 0"):
-        RewardWeights(proximity_scale=0.0)
+    for bad in (0.0, 1e-200):
+        with pytest.raises(ValueError, match=r"reward\.proximity_scale must be >= 0\.001"):
+            RewardWeights(proximity_scale=bad)
 
 
 def test_approach_is_the_change_of_proximity_and_telescopes():

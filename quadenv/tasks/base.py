@@ -28,7 +28,8 @@ class RewardWeights:
     the proximity over the step, to the goal of the step's start: a potential-based shaping,
     which changes no optimal policy, yet pays for the last centimetres to a checkpoint).
 
-    ``proximity_scale`` [m] is the length scale of the ``proximity`` term, not a weight.
+    ``proximity_scale`` [m] is the length scale of ``proximity`` and ``approach`` (1 mm to 1e6 m),
+    not a weight.
     """
 
     alive: float = 0.0
@@ -49,7 +50,8 @@ class RewardWeights:
             object.__setattr__(
                 self, name, check_number(f"reward weight {name}", getattr(self, name), low=0.0)
             )
-        scale = check_number("reward.proximity_scale", self.proximity_scale, low=0.0, low_open=True)
+        # a millimetre at least: 1 / scale^2 stays finite, so the term is never 0 * inf at d = 0
+        scale = check_number("reward.proximity_scale", self.proximity_scale, low=1e-3, high=1e6)
         object.__setattr__(self, "proximity_scale", scale)
 
     def as_array(self) -> np.ndarray:
