@@ -132,6 +132,10 @@ def test_resume_continues_from_the_newest_checkpoint(tmp_path):
     assert resumed.summary["env_steps"] >= 2048
     assert resumed.summary["env_steps_this_run"] <= 2048 - resumed.summary["resumed_from_steps"] + 1024
     assert resumed.summary["env_steps"] > done
+    # the evaluations go on from the checkpoint's, and the best model is the best of them all
+    history = json.loads((first.run_dir / "evaluations.json").read_text())
+    steps = [e["timesteps"] for e in history]
+    assert steps == sorted(steps) and steps[0] <= resumed.summary["resumed_from_steps"] < steps[-1]
 
 
 @pytest.mark.slow

@@ -449,6 +449,8 @@ def train(config: TrainConfig, *, resume: str | Path | None = None, verbose: int
                     tensorboard_log=tensorboard, **algorithm_kwargs(config, env))  # fmt: skip
     started = time.perf_counter()
     callbacks, evaluation, limit = _callbacks(config, run_dir, eval_env, started)
+    if checkpoint is not None and evaluation is not None:
+        _restore_evaluations(evaluation, run_dir, done_before)
     remaining = max(0, config.timesteps - done_before)
     model.learn(
         total_timesteps=remaining, callback=callbacks, progress_bar=config.progress_bar,
@@ -497,6 +499,18 @@ def train(config: TrainConfig, *, resume: str | Path | None = None, verbose: int
     env.close()
     eval_env.close()
     return RunResult(run_dir, model, summary)
+
+
+def _restore_evaluations(evaluation, run_dir: Path, done: int) -> None:
+    """A resumed run's evaluations up to its checkpoint, so that its history goes on and a new
+    best model must beat the best so far."""
+    path = run_dir / "evaluations.json"
+    if not path.is_file():
+        return
+    history = [e for e in json.loads(path.read_text()) if e["timesteps"] <= done]
+    evaluation.history = history
+    if history and (run_dir / "best_model.zip").is_file():
+        evaluation.best_mean_reward = max(e["mean_return"] for e in history)
 
 
 def _has_tensorboard() -> bool:
