@@ -22,6 +22,7 @@ TINY = [
     "eval.episodes=2",
     "checkpoint_freq=512",
     "progress_bar=false",
+    "normalize.obs=true",  # off by default; on here, so that exporting its statistics is tested
 ]
 TINY_ALGO = {
     "ppo": ["hyperparams={n_steps: 128, batch_size: 256, n_epochs: 1}"],

@@ -62,10 +62,12 @@ def check_non_negative_int(name: str, value) -> int:
 
 @dataclass(frozen=True)
 class NormalizeConfig:
-    """``VecNormalize`` settings: running mean and variance of observations (and returns)."""
+    """``VecNormalize`` settings: running mean and variance of observations and returns. By
+    default returns only: quadenv's raw observation is on a unit scale, and normalising it blows
+    the rotation matrix's tiny variances up into large inputs (docs/training.md)."""
 
-    obs: bool = True
-    reward: bool = False
+    obs: bool = False
+    reward: bool = True
     clip_obs: float = 10.0
     clip_reward: float = 10.0
 
