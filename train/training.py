@@ -268,9 +268,9 @@ def write_json(path: Path, data: Any) -> None:
 
 
 # Callbacks ----------------------------------------------------------------------------------------
-def _callbacks(config: TrainConfig, run_dir: Path, eval_env, started: float):
+def _callbacks(config: TrainConfig, run_dir: Path, eval_env, started: float, on_evaluation=None):
     """The run's callbacks: fixed-seed evaluation with the best model kept, checkpoints, the wall
-    time limit."""
+    time limit. ``on_evaluation``: called with each evaluation's history entry."""
     from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback, EvalCallback
 
     class TimeLimit(BaseCallback):
@@ -327,6 +327,8 @@ def _callbacks(config: TrainConfig, run_dir: Path, eval_env, started: float):
                 self.history.append(entry)
                 self.logger.record("eval/rms_position_error", entry["rms_position_error_m"])
                 write_json(run_dir / "evaluations.json", self.history)
+                if on_evaluation is not None:
+                    on_evaluation(dict(entry))
             return result
 
         def evaluate_now(self) -> None:
@@ -407,11 +409,12 @@ def latest_checkpoint(run_dir: Path) -> tuple[Path, Path] | None:
 
 
 def train(config: TrainConfig, *, resume: str | Path | None = None, verbose: int = 0,
-          command: str | None = None) -> RunResult:  # fmt: skip
+          command: str | None = None, on_evaluation=None) -> RunResult:  # fmt: skip
     """Train as ``config`` says and write the run folder (module docstring). ``resume``: a run
     folder; training continues from its newest checkpoint to ``config.timesteps`` env steps
     (``config`` is then that run's own ``config.yaml``, with any overrides applied). ``command``:
-    the command line that asked for it, kept in the summary."""
+    the command line that asked for it, kept in the summary. ``on_evaluation``: called with each
+    evaluation's entry of ``evaluations.json`` as it is made (how a sweep reports to Ray Tune)."""
     import torch
     from stable_baselines3.common.utils import set_random_seed
     from stable_baselines3.common.vec_env import VecNormalize
@@ -448,7 +451,7 @@ def train(config: TrainConfig, *, resume: str | Path | None = None, verbose: int
         model = cls("MlpPolicy", env, seed=config.seed, device="cpu", verbose=verbose,
                     tensorboard_log=tensorboard, **algorithm_kwargs(config, env))  # fmt: skip
     started = time.perf_counter()
-    callbacks, evaluation, limit = _callbacks(config, run_dir, eval_env, started)
+    callbacks, evaluation, limit = _callbacks(config, run_dir, eval_env, started, on_evaluation)
     remaining = max(0, config.timesteps - done_before)
     model.learn(
         total_timesteps=remaining, callback=callbacks, progress_bar=config.progress_bar,
