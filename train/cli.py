@@ -11,6 +11,7 @@ instant (no numpy, numba, torch or SB3 at import). To add a subcommand, write th
     quadenv eval POLICY ...      a policy on the benchmark suites of its task
     quadenv benchmark ...        agents and baselines on fixed seeds (quadenv.train.benchmark)
     quadenv record ...           a video of one episode of a policy (quadenv.train.record)
+    quadenv sweep ...            hyperparameter, reward and seed sweeps on Ray Tune (quadenv.train.sweep)
 """
 
 from __future__ import annotations
@@ -355,7 +356,54 @@ def run_record(args: argparse.Namespace) -> int:
     return 0
 
 
-SUBCOMMANDS = (add_section3, add_reproduce, add_train, add_eval, add_benchmark, add_record)
+# sweep --------------------------------------------------------------------------------------------
+def add_sweep(subparsers) -> None:
+    p = subparsers.add_parser(
+        "sweep",
+        help="sweep training settings or seeds on Ray Tune (locally, or on a cluster by --address)",
+        description="Train one base config (a training YAML) many times over a search space of"
+        " its settings (configs/sweep/*.yaml; quadenv.train.sweep.SweepConfig) on Ray Tune, Optuna's"
+        " TPE and ASHA by default, each trial a quadenv train run reporting its evaluations, and"
+        " write a sweep folder: the trials' run folders, a ranked table (results.md, results.json),"
+        " best_config.yaml and plots. Needs the sweep extra: pip install 'quadenv[sweep]'.",
+    )
+    add_config_arguments(
+        p,
+        "sweep/ppo-hover, sweep/ppo-hover-seeds",
+        "--set num_samples=16 --set 'overrides=[timesteps=1e6]'",
+    )
+    p.add_argument(
+        "--address",
+        metavar="ADDR",
+        help="an existing Ray cluster (host:port of `ray start --head`, or auto); default: a local"
+        " Ray on this machine",
+    )
+    p.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue the interrupted sweep of this config's folder; finished trials are kept",
+    )
+    p.set_defaults(func=run_sweep)
+
+
+def run_sweep(args: argparse.Namespace) -> int:
+    from quadenv.train import sweep
+
+    try:
+        sweep.require_sweep_extra()
+        config = sweep.load_sweep_config(args.config, args.overrides)
+        results = sweep.run_sweep(config, address=args.address, resume=args.resume)
+    except sweep.MissingExtra as error:
+        return fail("sweep", str(error))
+    except ValueError as error:
+        return fail("sweep", str(error))
+    folder = config.folder
+    print(f"sweep folder: {folder}")
+    print((folder / "results.md").read_text())
+    return 0 if results["trials"] else 1
+
+
+SUBCOMMANDS = (add_section3, add_reproduce, add_train, add_eval, add_benchmark, add_record, add_sweep)
 
 
 def build_parser() -> argparse.ArgumentParser:
