@@ -260,6 +260,10 @@ def run_trial(params: dict, sweep: dict) -> None:
     from quadenv.train.training import train
 
     run_dir = str(config.folder / "trials" / trial_id)
+    if Path(run_dir).exists():  # a trial cut off by an interruption: Tune restarts it from scratch
+        import shutil
+
+        shutil.rmtree(run_dir)
     reported = []
 
     def report(entry: dict) -> None:
