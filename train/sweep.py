@@ -533,6 +533,7 @@ def plot_results(config: SweepConfig, rows: list[dict], folder: Path) -> None:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    import matplotlib.ticker
 
     metric = config.metric
     fig, ax = plt.subplots(figsize=(7, 4), constrained_layout=True)
@@ -551,9 +552,13 @@ def plot_results(config: SweepConfig, rows: list[dict], folder: Path) -> None:
     plt.close(fig)
 
     keys = list(config.space) or ["trial"]
-    fig, axes = plt.subplots(1, len(keys), figsize=(3.2 * len(keys), 3.2), constrained_layout=True,
-                             squeeze=False)  # fmt: skip
-    for ax, key in zip(axes[0], keys):
+    columns = min(4, len(keys))
+    fig, axes = plt.subplots(math.ceil(len(keys) / columns), columns, squeeze=False,
+                             figsize=(3.4 * columns, 3.0 * math.ceil(len(keys) / columns)),
+                             constrained_layout=True)  # fmt: skip
+    for ax in axes.flat[len(keys) :]:
+        ax.set_visible(False)
+    for ax, key in zip(axes.flat, keys):
         scored = [r for r in rows if r["final"] is not None]
         values = [r["params"].get(key, r["trial_id"]) for r in scored]
         numeric = all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values)
@@ -565,6 +570,7 @@ def plot_results(config: SweepConfig, rows: list[dict], folder: Path) -> None:
             ax.set_xticks(range(len(labels)), labels, rotation=30, fontsize=7)
         elif "loguniform" in config.space.get(key, {}):
             ax.set_xscale("log")
+            ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
         ax.set_xlabel(key, fontsize=8)
         ax.set_ylabel(f"final {metric}", fontsize=8)
         ax.grid(alpha=0.3)
