@@ -178,10 +178,18 @@ def test_resume_keeps_finished_trials(tiny_sweep):
 
 
 @needs_ray
-def test_seed_grid_reports_mean_and_interval(tmp_path):
-    path = write_sweep(tmp_path / "seeds.yaml", space={"seed": {"grid": [0, 1]}}, num_samples=1,
-                       searcher="random", scheduler="fifo", name="seeds")  # fmt: skip
+def test_seed_grid_reports_mean_and_interval(tmp_path, monkeypatch):
+    # a base of one's own, by a path relative to here: trials run in folders (and on machines) of
+    # their own, so they get its contents
+    monkeypatch.chdir(tmp_path)
+    Path("mine.yaml").write_text("env_kwargs: {action_mode: thrust_rates}\n")
+    path = write_sweep(tmp_path / "seeds.yaml", base="mine.yaml", space={"seed": {"grid": [0, 1]}},
+                       num_samples=1, searcher="random", scheduler="fifo", name="seeds")  # fmt: skip
     assert main(["sweep", "--config", str(path)]) == 0
+    run = Path(
+        json.loads((load_sweep_config(path).folder / "results.json").read_text())["trials"][0]["run_dir"]
+    )
+    assert load_train_config(run / "config.yaml").env_kwargs == {"action_mode": "thrust_rates"}
     results = json.loads((load_sweep_config(path).folder / "results.json").read_text())
     assert sorted(t["params"]["seed"] for t in results["trials"]) == [0, 1]
     (group,) = results["seeds"]

@@ -400,7 +400,11 @@ def run_sweep(args: argparse.Namespace) -> int:
     folder = config.folder
     print(f"sweep folder: {folder}")
     print((folder / "results.md").read_text())
-    return 0 if results["trials"] else 1
+    failed = [t["trial_id"] for t in results["trials"] if t["status"] == "error"]
+    if failed:
+        print(f"quadenv sweep: {len(failed)} trial(s) failed: {failed}; their errors are in"
+              f" {folder / 'tune'}/<trial>/error.txt", file=sys.stderr)  # fmt: skip
+    return 1 if failed or not results["trials"] else 0
 
 
 SUBCOMMANDS = (add_section3, add_reproduce, add_train, add_eval, add_benchmark, add_record, add_sweep)

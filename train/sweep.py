@@ -198,11 +198,24 @@ def trial_overrides(config: SweepConfig, params: dict) -> list[str]:
     return result
 
 
-def trial_config(config: SweepConfig, params: dict, **changes):
-    """The training config of one trial (``changes``: fields replaced, such as ``out``)."""
-    from quadenv.train.training import load_train_config
+def base_values(config: SweepConfig) -> dict:
+    """The base training config's YAML as data (what trials on other machines get, not a path)."""
+    from quadenv.config import load_yaml
 
-    train_config = load_train_config(resolve_config_path(config.base), trial_overrides(config, params))
+    return load_yaml(resolve_config_path(config.base)) or {}
+
+
+def trial_config(config: SweepConfig, params: dict, *, base: dict | None = None, **changes):
+    """The training config of one trial: ``base`` (default: read from ``config.base``) with the
+    sweep's and the trial's overrides; ``changes``: fields replaced, such as ``out``."""
+    from quadenv.config import from_mapping
+    from quadenv.train.config import apply_overrides
+    from quadenv.train.training import TrainConfig
+
+    values = apply_overrides(
+        base_values(config) if base is None else base, trial_overrides(config, params)
+    )
+    train_config = from_mapping(TrainConfig, values, "train config")
     return dataclasses.replace(train_config, **changes) if changes else train_config
 
 
@@ -250,13 +263,14 @@ def _trial_id() -> str:
     return context.get_trial_id()
 
 
-def run_trial(params: dict, sweep: dict) -> None:
+def run_trial(params: dict, sweep: dict, base: dict) -> None:
     """One trial (in a Ray worker): train the base config with the drawn settings, reporting each
-    evaluation. ``sweep``: the :class:`SweepConfig` as plain data."""
+    evaluation. ``sweep``: the :class:`SweepConfig` as plain data; ``base``: the base training
+    config's YAML as data (a worker's folder, or machine, need not hold the file)."""
     config = SweepConfig(**{k: tuple(v) if k == "overrides" else v for k, v in sweep.items()})
     trial_id = _trial_id()
-    train_config = trial_config(config, params, out=str(config.folder / "trials"), name=trial_id,
-                                progress_bar=False)  # fmt: skip
+    train_config = trial_config(config, params, base=base, out=str(config.folder / "trials"),
+                                name=trial_id, progress_bar=False)  # fmt: skip
     from quadenv.train.training import train
 
     run_dir = str(config.folder / "trials" / trial_id)
@@ -306,7 +320,7 @@ def _searcher(config: SweepConfig):
 def _trainable(config: SweepConfig):
     from ray import tune
 
-    trainable = tune.with_parameters(run_trial, sweep=to_dict(config))
+    trainable = tune.with_parameters(run_trial, sweep=to_dict(config), base=base_values(config))
     resources = {k: float(v) for k, v in config.resources_per_trial.items()}
     return tune.with_resources(trainable, resources)
 
@@ -325,6 +339,8 @@ def run_sweep(config: SweepConfig, *, address: str | None = None, resume: bool =
 
     # trials run in Ray workers, in folders of their own: every path absolute
     config = dataclasses.replace(config, out=str(Path(config.out).resolve()))
+    if Path(config.base).is_file():  # a file rather than a shipped name: found from anywhere
+        config = dataclasses.replace(config, base=str(Path(config.base).resolve()))
     folder = config.folder
     tune_dir = folder / "tune"
     if resume:  # the sweep goes on as it started: its own sweep.yaml
