@@ -356,7 +356,7 @@ def run_sweep(config: SweepConfig, *, address: str | None = None, resume: bool =
     write_yaml(folder / "sweep.yaml", to_dict(config))
     started_here = not ray.is_initialized()
     if started_here:
-        ray.init(address=address, include_dashboard=False, log_to_driver=False,
+        ray.init(address=address or "local", include_dashboard=False, log_to_driver=False,
                  configure_logging=False)  # fmt: skip
     try:
         if resume:
