@@ -79,6 +79,8 @@ def test_unknown_keys_and_bad_spaces_are_named(tmp_path):
         ValueError, match=r"space.hyperparms.gamma: unknown train config key.*hyperparms"
     ):
         check_trial_configs(bad)
+    with pytest.raises(ValueError, match=r"eval\.freq must be > 0"):
+        check_trial_configs(SweepConfig(overrides=("eval.freq=0",)))
     path = write_sweep(tmp_path / "bad.yaml", schedular="asha")
     assert main(["sweep", "--config", str(path)]) == 2
 

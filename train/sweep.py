@@ -385,6 +385,8 @@ def check_trial_configs(config: SweepConfig):
     """The base training config with the fixed overrides, after checking that it and each key of
     the space load (an unknown key raises naming it, before Ray starts)."""
     base = trial_config(config, {})
+    if base.eval.freq == 0:
+        raise ValueError("a sweep's trials report their evaluations: eval.freq must be > 0 (0: never)")
     for key, spec in config.space.items():
         try:
             trial_config(config, {key: _example(spec)})
