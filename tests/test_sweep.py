@@ -85,6 +85,12 @@ def test_unknown_keys_and_bad_spaces_are_named(tmp_path):
     assert main(["sweep", "--config", str(path)]) == 2
 
 
+def test_set_reaches_a_dotted_space_key():
+    config = load_sweep_config("sweep/ppo-hover", ["space.hyperparams.n_epochs={choice: [7]}"])
+    assert config.space["hyperparams.n_epochs"] == {"choice": [7]}
+    assert "hyperparams" not in config.space and "hyperparams.learning_rate" in config.space
+
+
 def test_trial_overrides_round_trip_through_the_training_config():
     config = SweepConfig(overrides=tuple(TINY), space=SPACE)
     overrides = trial_overrides(

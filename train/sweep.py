@@ -104,7 +104,7 @@ class SweepConfig:
         if not isinstance(overrides, (list, tuple)) or not all(isinstance(o, str) for o in overrides):
             raise ValueError(f"sweep overrides must be a list of key=value strings, got {overrides!r}")
         set_(self, "overrides", tuple(overrides))
-        space = check_mapping("sweep space", self.space)
+        space = flatten_space(check_mapping("sweep space", self.space))
         for key, spec in space.items():
             check_distribution(key, spec)
         set_(self, "space", space)
@@ -149,6 +149,21 @@ class SweepConfig:
     @property
     def folder(self) -> Path:
         return (Path(self.out) / self.sweep_name).resolve()
+
+
+def flatten_space(space: dict, prefix: str = "") -> dict:
+    """Nested keys as dotted ones: ``--set space.hyperparams.n_epochs={choice: [5, 10]}`` arrives
+    as ``{hyperparams: {n_epochs: {...}}}``. A mapping is nested keys where none of its keys is a
+    distribution and each value is a mapping."""
+    flat = {}
+    for key, value in space.items():
+        nested = (isinstance(value, dict) and value and all(isinstance(v, dict) for v in value.values())
+                  and not set(value) & {*DISTRIBUTIONS, "template"})  # fmt: skip
+        if nested:
+            flat.update(flatten_space(value, f"{prefix}{key}."))
+        else:
+            flat[f"{prefix}{key}"] = value
+    return flat
 
 
 def check_distribution(key: str, spec: Any) -> None:
