@@ -1,0 +1,111 @@
+"""Digests of what the envs return on fixed seeds: one line per configuration.
+
+A refactor of the kernel or of the tasks that must not change any number is checked by running
+this script on the old commit (built in a worktree) and on the new one and comparing the lines
+(``diff``). Each configuration runs a single env and a vector env with autoreset for a few hundred
+steps of seeded random actions, resetting where episodes end, and hashes every observation,
+reward, terminated and truncated flag, and the info entries (state, rotor speeds, reward terms,
+termination reasons, checkpoint index, success, wind force).
+
+    python benchmarks/digests.py > digests.txt
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import itertools
+
+import gymnasium as gym
+import numpy as np
+
+import quadenv  # noqa: F401  (registers the envs)
+
+MODES = ("thrust_torque", "rotor_speeds", "thrust_rates")
+DISTURBED = {
+    "wind_velocity": (1.0, -0.5, 0.2), "gust_std": 0.8, "gust_timescale": 0.5,
+    "observation_noise_std": 0.01, "motor_tau": 0.02, "mass_range": 0.2, "inertia_range": 0.2,
+    "k_range": 0.1, "b_range": 0.1,
+}  # fmt: skip
+RANDOMISED = {"mass_range": 0.2, "inertia_range": 0.2, "k_range": 0.1, "b_range": 0.1}
+# (name, env id, keyword arguments, reset options)
+CASES = (
+    ("hover", "quadenv/Hover-v0", {}, None),
+    ("hover-last-action", "quadenv/Hover-v0", {"include_last_action": True}, None),
+    ("hover-target", "quadenv/Hover-v0", {}, {"target": (0.5, -0.5, 1.5)}),
+    ("hover-randomised", "quadenv/Hover-v0", {"disturbances": RANDOMISED}, None),
+    ("hover-disturbed", "quadenv/Hover-v0", {"disturbances": DISTURBED}, None),
+    ("checkpoint-L", "quadenv/Checkpoint-v0", {}, None),
+    ("checkpoint-random", "quadenv/Checkpoint-v0", {"task": {"layout": "random"}}, None),
+    ("checkpoint-course", "quadenv/Checkpoint-v0", {}, {"checkpoints": [(0.5, 0, 1), (0.5, 0.5, 1)]}),
+    ("checkpoint-disturbed", "quadenv/Checkpoint-v0",
+     {"disturbances": DISTURBED, "task": {"layout": "random"}, "include_last_action": True}, None),
+)  # fmt: skip
+
+
+def _update(sha, *arrays) -> None:
+    for a in arrays:
+        sha.update(np.ascontiguousarray(a).tobytes())
+
+
+def _info(sha, info: dict) -> None:
+    for key in sorted(info):
+        value = info[key]
+        if isinstance(value, dict):
+            _update(sha, np.array([value[k] for k in sorted(value)], dtype=np.float64))
+        elif isinstance(value, np.ndarray) and value.dtype == object:
+            sha.update(repr(value.tolist()).encode())
+        else:
+            sha.update(key.encode())
+            sha.update(repr(np.asarray(value).tolist()).encode())
+
+
+def single(env_id: str, kwargs: dict, options, steps: int, seed: int) -> str:
+    sha = hashlib.sha256()
+    env = gym.make(env_id, max_episode_steps=150, **kwargs)
+    rng = np.random.default_rng(seed)
+    obs, info = env.reset(seed=seed, options=options)
+    _update(sha, obs)
+    _info(sha, info)
+    for _ in range(steps):
+        action = rng.uniform(-1.0, 1.0, 4).astype(np.float32) * 0.3
+        obs, reward, terminated, truncated, info = env.step(action)
+        _update(sha, obs, np.float64(reward), np.array([terminated, truncated]))
+        _info(sha, info)
+        if terminated or truncated:
+            obs, info = env.reset(options=options)
+            _update(sha, obs)
+            _info(sha, info)
+    return sha.hexdigest()[:16]
+
+
+def vector(env_id: str, kwargs: dict, options, steps: int, seed: int, n: int) -> str:
+    sha = hashlib.sha256()
+    env = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point",
+                       max_episode_steps=60, **kwargs)  # fmt: skip
+    rng = np.random.default_rng(seed)
+    obs, info = env.reset(seed=seed, options=options)
+    _update(sha, obs)
+    _info(sha, info)
+    for _ in range(steps):
+        action = (rng.uniform(-1.0, 1.0, (n, 4)) * 0.5).astype(np.float32)
+        obs, reward, terminated, truncated, info = env.step(action)
+        _update(sha, obs, reward, terminated, truncated)
+        _info(sha, info)
+    return sha.hexdigest()[:16]
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--steps", type=int, default=400)
+    parser.add_argument("--num-envs", type=int, default=40)
+    args = parser.parse_args()
+    for (name, env_id, kwargs, options), mode in itertools.product(CASES, MODES):
+        kw = {**kwargs, "action_mode": mode}
+        s = single(env_id, kw, options, args.steps, seed=7)
+        v = vector(env_id, kw, options, args.steps // 2, seed=11, n=args.num_envs)
+        print(f"{name:22s} {mode:14s} single {s}  vector {v}", flush=True)
+
+
+if __name__ == "__main__":
+    main()
