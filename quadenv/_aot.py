@@ -1,16 +1,17 @@
 """The env step compiled ahead of time: built when quadenv is installed, so that a fresh process
 steps a single env at once instead of compiling the kernel first.
 
-The fused kernel :func:`quadenv.envs.kernel.step_blocks` is compiled by numba's JIT on first use
-(cached on disk afterwards): in a fresh process with an empty cache the first step waits ~7 s for
-it. ``pip install`` (``setup.py``) also compiles it with ``numba.pycc`` into the extension module
-``quadenv._step_aot``, from the same source, for the generic CPU of the platform; that module
-needs neither numba nor a compiler at run time.
+The fused kernel of each task (``step_blocks`` of :func:`quadenv.envs.kernel.assemble`) is
+compiled by numba's JIT on first use (cached on disk afterwards): in a fresh process with an empty
+cache the first step waits several seconds for it. ``pip install`` (``setup.py``) also compiles
+the kernels of the tasks quadenv ships (:data:`TASKS`) with ``numba.pycc`` into the extension
+module ``quadenv._step_aot``, from the same source, for the generic CPU of the platform; that
+module needs neither numba nor a compiler at run time.
 
 Which compiled code steps which batch:
 
-* a batch of one env (the single env, a vector env of one) steps with the extension module where
-  it is built and up to date, else with the JIT;
+* a batch of one env (the single env, a vector env of one) of a shipped task steps with the
+  extension module where it is built and up to date, else with the JIT;
 * every larger batch steps with the JIT, which compiles for this machine's CPU: its vector
   instructions step 16 or more envs 1.3-1.5x faster than the generic build
   (docs/performance.md).
@@ -33,6 +34,8 @@ from collections.abc import Callable
 from pathlib import Path
 
 MODULE = "quadenv._step_aot"
+# the tasks whose kernels the module holds: (module, class), exported as step_blocks_<class>
+TASKS = (("quadenv.tasks.hover", "HoverTask"), ("quadenv.tasks.checkpoint", "CheckpointTask"))
 # step_blocks(first, last, fbuf, ibuf, action, fconf, iconf, goals, draws, obs, info, out, work):
 # the argument types QuadBatch binds (tests/test_aot.py checks them against a batch)
 SIGNATURE = (
@@ -69,35 +72,56 @@ def _load() -> tuple[Callable | None, str]:
         return None, "not built (the JIT steps every batch)"
     if module.source_digest() != source_digest():
         return None, "stale: the sources changed since it was built (the JIT steps every batch)"
-    return module.step_blocks, "in use for batches of one env"
+    return module, "in use for batches of one env"
 
 
-def kernel() -> Callable | None:
-    """The ahead-of-time compiled ``step_blocks``, or None where it is off, not built or stale."""
+def kernel(task: type) -> Callable | None:
+    """The ahead-of-time compiled ``step_blocks`` of a task class, or None where it is off, not
+    built, stale, or the task is not one quadenv ships."""
     global _loaded
     if _loaded is None:
         _loaded = _load()
-    return _loaded[0]
+    module = _loaded[0]
+    if module is None or (task.__module__, task.__name__) not in TASKS:
+        return None
+    return getattr(module, f"step_blocks_{task.__name__}", None)
 
 
 def status() -> str:
     """What :func:`kernel` found, in words (printed by the benchmarks)."""
-    kernel()
+    global _loaded
+    if _loaded is None:
+        _loaded = _load()
     return _loaded[1]
 
 
 def build(path: str) -> None:
-    """Compile ``step_blocks`` into the extension module file ``path`` (``setup.py`` calls this
-    while quadenv is installed; it needs numba and a C compiler)."""
+    """Compile the ``step_blocks`` of every task in :data:`TASKS` into the extension module file
+    ``path`` (``setup.py`` calls this while quadenv is installed; it needs numba and a C
+    compiler)."""
     import warnings
 
     with warnings.catch_warnings():  # numba.pycc warns of its pending deprecation on import
         warnings.simplefilter("ignore")
         from numba.pycc import CC
 
-    from quadenv.envs.kernel import step_blocks as jit_step_blocks
-
     digest = source_digest()
+
+    def digest_of_sources():
+        return digest
+
+    cc = CC(MODULE.rsplit(".", 1)[1], source_module=__name__)
+    cc.output_dir, cc.output_file = os.path.split(os.path.abspath(path))
+    for module, name in TASKS:
+        task = getattr(importlib.import_module(module), name)
+        cc.export(f"step_blocks_{name}", SIGNATURE)(_exported(task.kernels().step_blocks, name))
+    cc.export("source_digest", "int64()")(digest_of_sources)
+    cc.compile()
+
+
+def _exported(jit_step_blocks, name: str):
+    """A plain function calling a task's JIT ``step_blocks``, for pycc to export (named after
+    the task: each export compiles apart)."""
 
     def step_blocks(first, last, fbuf, ibuf, action, fconf, iconf, goals, draws, obs, info, out,
                     work):  # fmt: skip
@@ -105,11 +129,5 @@ def build(path: str) -> None:
         return jit_step_blocks(first, last, fbuf, ibuf, action, fconf, iconf, goals, draws, obs,
                                info, out, work)  # fmt: skip
 
-    def digest_of_sources():
-        return digest
-
-    cc = CC(MODULE.rsplit(".", 1)[1], source_module=__name__)
-    cc.output_dir, cc.output_file = os.path.split(os.path.abspath(path))
-    cc.export("step_blocks", SIGNATURE)(step_blocks)
-    cc.export("source_digest", "int64()")(digest_of_sources)
-    cc.compile()
+    step_blocks.__name__ = step_blocks.__qualname__ = f"step_blocks_{name}"
+    return step_blocks

@@ -12,7 +12,10 @@ numba loading the kernel compiled from the old code. quadenv's functions are the
 a freshness stamp that also holds the digest of all of quadenv's Python sources
 (:func:`quadenv._aot.source_digest`, the digest that guards the install-built kernel): after an
 edit anywhere in the package, every function compiles afresh once and is cached again, in the
-place numba would cache it (``__pycache__`` beside the source, or ``NUMBA_CACHE_DIR``).
+place numba would cache it (``__pycache__`` beside the source, or ``NUMBA_CACHE_DIR``). A function
+compiled from code outside the package (the kernel of a task a user wrote,
+:func:`quadenv.envs.kernel.assemble`) names those files (``sources=``), whose contents join the
+stamp.
 """
 
 from __future__ import annotations
@@ -54,6 +57,18 @@ def _stamped(locator: type) -> type:
     return type(f"Quadenv{locator.__name__}", (locator,), {"get_source_stamp": get_source_stamp})
 
 
+def files_digest(paths) -> str:
+    """A digest of the contents of the files ``paths``."""
+    import hashlib
+
+    sha = hashlib.sha256()
+    for path in paths:
+        with open(path, "rb") as file:
+            sha.update(file.read())
+        sha.update(b"\0")
+    return sha.hexdigest()[:16]
+
+
 if ENABLED:  # pragma: no cover - with numba
 
     class _Implementation(_caching.FunctionCache._impl_class):
@@ -64,6 +79,12 @@ if ENABLED:  # pragma: no cover - with numba
         """numba's per-function disk cache, fresh only for the same sources of all of quadenv."""
 
         _impl_class = _Implementation
+
+        def __init__(self, py_func, sources=()):
+            super().__init__(py_func)
+            if sources:  # their contents join the stamp: an edit of them reads as stale
+                stamp = (self._cache_file._source_stamp, files_digest(sources))
+                self._cache_file._source_stamp = stamp
 
 
 def njit(function=None, **options):
@@ -77,13 +98,15 @@ def njit(function=None, **options):
     """
     if not ENABLED:
         return function if function is not None else (lambda f: f)
+    # ``sources``: files outside quadenv whose edits must recompile the function (module docstring)
     options = {"error_model": "numpy", **options}
     cache = options.pop("cache", True)
+    sources = tuple(options.pop("sources", ()))
 
     def decorate(f):
         dispatcher = _numba.njit(**options)(f)
         if cache:  # what numba's cache=True does (Dispatcher.enable_caching), keyed on the sources
-            dispatcher._cache = SourcesCache(f)
+            dispatcher._cache = SourcesCache(f, sources)
         return dispatcher
 
     return decorate(function) if function is not None else decorate

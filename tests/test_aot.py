@@ -12,7 +12,8 @@ import pytest
 
 import quadenv  # noqa: F401  (registers the envs)
 from quadenv import _aot
-from quadenv.envs import kernel as kn
+from quadenv.tasks.checkpoint import CheckpointTask
+from quadenv.tasks.hover import HoverTask
 
 pytest.importorskip("numba")
 
@@ -37,7 +38,7 @@ def built():
 
     if not _jit.ENABLED:
         pytest.skip("interpreted run: nothing compiled")
-    kernel = _aot.kernel()
+    kernel = _aot.kernel(HoverTask)
     if kernel is None:
         if os.environ.get("CI", "").lower() == "true" and "QUADENV_DISABLE_AOT" not in os.environ:
             pytest.fail(f"CI installs quadenv with its ahead-of-time kernel, but it is {_aot.status()}")
@@ -70,9 +71,11 @@ def rollout(env_id, kwargs, expected_kernel):
 
 @pytest.mark.parametrize(("env_id", "kwargs"), CASES)
 def test_single_env_steps_alike_compiled_ahead_of_time_and_by_the_jit(built, reload, env_id, kwargs):
-    ahead = rollout(env_id, kwargs, built)
+    task = HoverTask if "Hover" in env_id else CheckpointTask
+    ahead = rollout(env_id, kwargs, _aot.kernel(task))
+    assert _aot.kernel(task) is not None
     _aot._loaded = (None, "off: this test")
-    jit = rollout(env_id, kwargs, kn.step_blocks)
+    jit = rollout(env_id, kwargs, task.kernels().step_blocks)
     np.testing.assert_allclose(ahead, jit, rtol=1e-12, atol=1e-12)
 
 
@@ -96,26 +99,31 @@ def serial_kernel(num_envs=None):
 def test_only_a_batch_of_one_steps_ahead_of_time(built):
     assert serial_kernel() is built
     assert serial_kernel(1) is built
-    assert serial_kernel(2) is kn.step_blocks
+    assert serial_kernel(2) is HoverTask.kernels().step_blocks
 
 
 def test_a_stale_build_is_not_used(reload, monkeypatch):
     fake = types.ModuleType("quadenv._step_aot")
-    fake.step_blocks = kn.step_blocks  # a stand-in: only its digest is read here
+    fake.step_blocks_HoverTask = HoverTask.kernels().step_blocks  # a stand-in: only its digest is read
     fake.source_digest = lambda: _aot.source_digest() ^ 1  # built from other sources
     monkeypatch.setitem(__import__("sys").modules, "quadenv._step_aot", fake)
     monkeypatch.delenv("QUADENV_DISABLE_AOT", raising=False)
-    assert _aot.kernel() is None
+    assert _aot.kernel(HoverTask) is None
     assert _aot.status().startswith("stale")
     _aot._loaded = None
     fake.source_digest = _aot.source_digest  # built from these sources
-    assert _aot.kernel() is fake.step_blocks
+    assert _aot.kernel(HoverTask) is fake.step_blocks_HoverTask
+
+    class Elsewhere(HoverTask):  # a task quadenv does not ship has no kernel built at install
+        pass
+
+    assert _aot.kernel(Elsewhere) is None
 
 
 def test_disabled_by_the_environment(built, reload, monkeypatch):
     monkeypatch.setenv("QUADENV_DISABLE_AOT", "1")
-    assert _aot.kernel() is None
-    assert serial_kernel() is kn.step_blocks
+    assert _aot.kernel(HoverTask) is None
+    assert serial_kernel() is HoverTask.kernels().step_blocks
     assert "QUADENV_DISABLE_AOT" in _aot.status()
 
 

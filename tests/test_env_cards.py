@@ -67,15 +67,17 @@ def test_observation_table_matches_space_and_layout(env_id, last_action):
     names = [r[1] for r in rows]
     for name, sl in env.observation_layout.items():
         assert names[sl] == [name] * (sl.stop - sl.start), name
-    stated = f"Box(-inf, inf, ({env.observation_space.shape[0] - 4 * last_action},), float32)"
+    stated = f"``Box`` of {env.observation_space.shape[0] - 4 * last_action} float32 entries"
     assert stated in CARDS[env_id].__doc__
-    assert np.all(env.observation_space.low == -np.inf) and np.all(env.observation_space.high == np.inf)
-    for row in rows:  # the stated bounds are the true bounds of each entry
-        low, high = bound(row[3]), bound(row[4])
-        if row[1] in ("last_action", "checkpoint_progress"):
-            assert (low, high) == ((-1.0, 1.0) if row[1] == "last_action" else (0.0, 1.0))
-        else:
-            assert (low, high) == (-np.inf, np.inf)
+    for k, row in enumerate(rows):  # the stated bounds are the space's bounds of each entry
+        assert (bound(row[3]), bound(row[4])) == (
+            env.observation_space.low[k],
+            env.observation_space.high[k],
+        )
+        if row[1] in ("last_action", "checkpoint_progress"):  # what the entries can be
+            assert (bound(row[3]), bound(row[4])) == (
+                (-1.0, 1.0) if row[1] == "last_action" else (0.0, 1.0)
+            )
 
 
 @pytest.mark.parametrize("env_id", CARDS)

@@ -423,8 +423,8 @@ def test_one_vehicle_for_all_envs_steps_as_per_env_vehicles():
 
     kwargs = {"num_envs": 70, "max_episode_steps": 30, "disturbances": {"motor_tau": 0.02}}
     shared, per_env = (gym.make_vec("quadenv/Hover-v0", **kwargs) for _ in range(2))
-    assert shared.unwrapped._batch.iconf[kn.I_VEHICLES] == 0
-    per_env.unwrapped._batch.iconf[kn.I_VEHICLES] = 1
+    assert shared.unwrapped._batch.iconf[kn.ICONF.vehicles] == 0
+    per_env.unwrapped._batch.iconf[kn.ICONF.vehicles] = 1
     shared.reset(seed=2)
     per_env.reset(seed=2)
     rng = np.random.default_rng(3)

@@ -36,19 +36,19 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices
 
 from quadenv.envs import kernel as kn
 from quadenv.envs.vector import QuadVectorEnv
-from quadenv.tasks.terms import REWARD_TERMS
 
 _PER_ENV_ATTRS = ("state", "vehicle_params", "np_random")  # what differs between the envs
 
 
-def _terms_dict_maker():
-    """``row -> {name: row[j]}`` over REWARD_TERMS, as one dict display: half the time of
-    ``dict(zip(REWARD_TERMS, row))``, on the adapter's hot path (one dict per env and step)."""
-    body = ", ".join(f"{name!r}: row[{j}]" for j, name in enumerate(REWARD_TERMS))
+def _terms_dict_maker(names: tuple[str, ...]):
+    """``row -> {name: row[j]}`` over a task's reward terms, as one dict display: half the time of
+    ``dict(zip(names, row))``, on the adapter's hot path (one dict per env and step)."""
+    if not all(name.isidentifier() for name in names):
+        return lambda row: dict(zip(names, row))
+    body = ", ".join(f"{name!r}: row[{j}]" for j, name in enumerate(names))
     return eval(f"lambda row: {{{body}}}")  # the source is built from the term names alone
 
 
-_terms_dict = _terms_dict_maker()
 _WRAPPER_METHODS = ("reset", "get_wrapper_attr", "set_wrapper_attr", "has_wrapper_attr")
 
 
@@ -69,6 +69,8 @@ class QuadSB3VecEnv(VecEnv):
         if env.autoreset_mode != AutoresetMode.SAME_STEP:
             raise ValueError("QuadSB3VecEnv needs a vector env with autoreset_mode=SAME_STEP")
         self.venv = env
+        self._term_names = tuple(env.task.reward_terms)
+        self._terms_dict = _terms_dict_maker(self._term_names)
         self.render_mode = None
         self._set: list[dict[str, Any]] = [{} for _ in range(env.num_envs)]  # set_attr's values
         super().__init__(env.num_envs, env.single_observation_space, env.single_action_space)
@@ -142,11 +144,13 @@ class QuadSB3VecEnv(VecEnv):
         index = slice(None) if mask is None else np.flatnonzero(mask)
         state = info["state"]
         rows = state.base  # the info rows in the kernel's layout, of which the entries are views
-        if isinstance(rows, np.ndarray) and rows.ndim == 2 and rows.shape[1] == kn.INFO_SIZE:
-            terms = rows[index, kn.INFO_TERMS :].tolist()
+        names = self._term_names
+        if (isinstance(rows, np.ndarray) and rows.ndim == 2
+                and rows.shape[1] == kn.INFO_LAYOUT.size + len(names)):  # fmt: skip
+            terms = rows[index, kn.INFO_LAYOUT.size :].tolist()
         else:
-            terms = np.column_stack([info["reward_terms"][k][index] for k in REWARD_TERMS]).tolist()
-        term_dicts = map(_terms_dict, terms)
+            terms = np.column_stack([info["reward_terms"][k][index] for k in names]).tolist()
+        term_dicts = map(self._terms_dict, terms)
         states, rotors = list(state[index]), list(info["rotor_speeds"][index])
         if time_limits is None:
             dicts = [

@@ -28,16 +28,13 @@ from quadenv.config import check_bool, check_config_value, check_count, check_nu
 from quadenv.disturbances import Disturbances
 from quadenv.envs import kernel as kn
 from quadenv.params import MODEL_FIELDS, QuadParams
-from quadenv.tasks.base import cos_deg
-from quadenv.tasks.checkpoint import CheckpointTask
-from quadenv.tasks.hover import HoverTask
-from quadenv.tasks.terms import REWARD_TERMS, TERMINATION_REASONS
+from quadenv.tasks.base import Task, cos_deg, option_array
+from quadenv.tasks.terms import TERMINATION_REASONS
 
 _IDX = {name: MODEL_FIELDS.index(name) for name in MODEL_FIELDS}
 _DRAG = [_IDX["Ax"], _IDX["Ay"], _IDX["Az"]]
-_INFO_STATE = slice(kn.INFO_STATE, kn.INFO_STATE + 12)
-_INFO_ROTOR = slice(kn.INFO_ROTOR, kn.INFO_ROTOR + 4)
-_INFO_TERMS = slice(kn.INFO_TERMS, kn.INFO_TERMS + len(REWARD_TERMS))
+_INFO_STATE = kn.INFO_LAYOUT.slice("state")
+_INFO_ROTOR = kn.INFO_LAYOUT.slice("rotor")
 # CPython with its global interpreter lock: a reference count is exact, and no other thread
 # takes a reference while the batch reads it (elsewhere every output array is new each call)
 _EXACT_REFCOUNTS = (
@@ -83,21 +80,9 @@ def _refcount_in_dict() -> int | None:
 _SPARE_FREE = _refcount_in_dict()  # the count of an array that only a dict entry refers to
 
 
-def observation_layout(task, include_last_action: bool) -> dict[str, slice]:
+def observation_layout(task: Task, include_last_action: bool) -> dict[str, slice]:
     """Name -> slice of the observation vector (documented in each env card)."""
-    names: list[tuple[str, int]]
-    if isinstance(task, HoverTask):
-        names = [("target_error", 3)]
-    else:
-        names = [("checkpoint_error", 3), ("next_checkpoint_error", 3), ("checkpoint_progress", 1)]
-    names += [("velocity", 3), ("rotation", 9), ("rates", 3)]
-    if include_last_action:
-        names.append(("last_action", 4))
-    layout, start = {}, 0
-    for name, size in names:
-        layout[name] = slice(start, start + size)
-        start += size
-    return layout
+    return task.observation_layout(include_last_action)
 
 
 def _params(params) -> QuadParams:
@@ -107,44 +92,6 @@ def _params(params) -> QuadParams:
         return params
     check_config_value("params", QuadParams, params)
     return QuadParams.from_dict(params)
-
-
-def _check_task(task) -> None:
-    """The task's geometry and weights within the limits that keep every observation and reward
-    finite (``ValueError`` naming the field)."""
-    start = task.start
-    for name, limit in (("velocity", kn.START_SPEED_LIMIT), ("rate", kn.START_RATE_LIMIT)):
-        check_number(f"start.{name}", getattr(start, name), high=limit)
-    if isinstance(task, CheckpointTask):
-        check_position("start_position", task.start_position)
-        check_number("arena_margin", task.arena_margin, high=kn.POSITION_LIMIT)
-        if task.checkpoints is not None:
-            check_position("checkpoints", task.checkpoints)
-        reach = abs(np.asarray(task.start_position)).max() + task.num_checkpoints * task.leg_length[1]
-        if task.layout == "random" and reach > kn.POSITION_LIMIT:
-            raise ValueError(
-                f"a random course of num_checkpoints={task.num_checkpoints} legs of up to "
-                f"leg_length={task.leg_length[1]} m reaches beyond {kn.POSITION_LIMIT:g} m"
-            )
-    else:
-        check_position("target", task.target)
-        check_number("arena_half_extent", task.arena_half_extent, high=kn.POSITION_LIMIT)
-    for name, weight in zip(REWARD_TERMS, task.reward.as_array().tolist()):
-        check_number(f"reward weight {name}", weight, high=kn.WEIGHT_LIMIT)
-
-
-def check_position(name: str, value) -> None:
-    """Coordinates [m] within ``kernel.POSITION_LIMIT`` (``ValueError`` naming ``name``)."""
-    array = np.asarray(value, dtype=np.float64)
-    if not np.all(np.abs(array) <= kn.POSITION_LIMIT):
-        raise ValueError(f"{name} must be within +-{kn.POSITION_LIMIT:g} m, got {value!r}")
-
-
-def _option_array(name: str, value) -> np.ndarray:
-    try:
-        return np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise ValueError(f"options[{name!r}] must be numbers, got {value!r}") from None
 
 
 # The keyword arguments of QuadBatch besides the task: every env takes them.
@@ -194,7 +141,7 @@ class QuadBatch:
     def __init__(
         self,
         num_envs: int,
-        task: HoverTask | CheckpointTask,
+        task: Task,
         *,
         params: QuadParams | dict | None = None,
         action_mode: str = "thrust_torque",
@@ -217,7 +164,9 @@ class QuadBatch:
         drag = check_bool("drag", drag)
         gyroscopic = check_bool("gyroscopic", gyroscopic)
         include_last_action = check_bool("include_last_action", include_last_action)
-        _check_task(task)
+        if not isinstance(task, Task):
+            raise ValueError(f"task must be a quadenv task (quadenv.tasks.base.Task), got {task!r}")
+        task.check_limits()
         self.task = task
         self.params = _params(params)
         self.action_mode = action_mode
@@ -231,13 +180,19 @@ class QuadBatch:
         self.rate_loop = from_mapping(act.RateLoop, rate_loop, "rate_loop")
         if mode == act.THRUST_RATES:
             act.check_rate_loop_stable(self.rate_loop, self.dt / self.substeps)
-        self.is_checkpoint = isinstance(task, CheckpointTask)
-        self.observation_layout = observation_layout(task, self.include_last_action)
+        self.observation_layout = task.observation_layout(self.include_last_action)
         self.obs_size = max(s.stop for s in self.observation_layout.values())
-        self._noise_mask = np.ones(self.obs_size, dtype=bool)
-        for name in ("checkpoint_progress", "last_action"):
-            if name in self.observation_layout:
-                self._noise_mask[self.observation_layout[name]] = False
+        entries = task.observation_entries(self.include_last_action)
+        # what the observation noise reaches (the measured entries) and the observation bounds
+        sizes = [e.size for e in entries]
+        self._noise_mask = np.repeat([e.noisy for e in entries], sizes)
+        self.observation_low = np.repeat([e.low for e in entries], sizes).astype(np.float32)
+        self.observation_high = np.repeat([e.high for e in entries], sizes).astype(np.float32)
+        if self.disturbances.observation_noise_std > 0.0:  # noise takes a measured entry anywhere
+            self.observation_low[self._noise_mask] = -np.inf
+            self.observation_high[self._noise_mask] = np.inf
+        self.num_terms = len(task.reward_terms)
+        self._info_terms = slice(kn.INFO_LAYOUT.size, kn.INFO_LAYOUT.size + self.num_terms)
 
         # The simulated vehicle: nominal parameters with the disturbances' motor lag.
         true = self.params
@@ -246,64 +201,59 @@ class QuadBatch:
         self.true_params = true
 
         self.action_hover = self._hover_action()
-        self._fixed_goals = None  # (goals, lo, hi, start centre) when every episode has the same
-        if not (self.is_checkpoint and task.checkpoints is None and task.layout == "random"):
-            goals = task.goals(None) if self.is_checkpoint else task.goals()
-            lo, hi = task.bounds(goals)
-            center = np.zeros(12)
-            center[0:3] = task.start_position if self.is_checkpoint else goals[0]
-            self._fixed_goals = (goals, lo, hi, center)
+        # (course, lo, hi, start centre) when every episode has the same
+        self._fixed_goals = task.fixed_episode()
         course = self._fixed_goals[0] if self._fixed_goals is not None else np.zeros((0, 3))
-        self.fconf = np.zeros(kn.F_COURSE + course.size)
-        self.fconf[kn.F_RATE_GAIN : kn.F_RATE_GAIN + 3] = self.rate_loop.gain
-        self.fconf[kn.F_RATE_MAX : kn.F_RATE_MAX + 3] = self.rate_loop.rate_max
-        self.fconf[kn.F_ACTION_HOVER : kn.F_ACTION_HOVER + 4] = self.action_hover
-        self.fconf[kn.F_WEIGHTS : kn.F_WEIGHTS + len(REWARD_TERMS)] = task.reward.as_array()
-        self.fconf[kn.F_H] = self.dt / self.substeps
-        self.fconf[kn.F_COS_TILT] = cos_deg(task.tilt_limit_deg)
-        self.fconf[kn.F_REACH] = task.reach_radius if self.is_checkpoint else 0.0
-        self.fconf[kn.F_PROXIMITY] = 1.0 / task.reward.proximity_scale**2
-        self.fconf[kn.F_NOMINAL : kn.F_NOMINAL + len(MODEL_FIELDS)] = self.params.as_array()
-        self.fconf[kn.F_TRUE : kn.F_TRUE + len(MODEL_FIELDS)] = true.as_array()
-        self.fconf[kn.F_HALF : kn.F_HALF + 12] = task.start.half_widths
-        self.fconf[kn.F_HOVER_OMEGA] = self.params.hover_omega
+        task_conf = task.config_fields
+        self.fconf = np.zeros(task_conf.size + course.size)
+        self.fconf[kn.CONF.rate_gain : kn.CONF.rate_gain + 3] = self.rate_loop.gain
+        self.fconf[kn.CONF.rate_max : kn.CONF.rate_max + 3] = self.rate_loop.rate_max
+        self.fconf[kn.CONF.action_hover : kn.CONF.action_hover + 4] = self.action_hover
+        self.fconf[kn.CONF.h] = self.dt / self.substeps
+        self.fconf[kn.CONF.cos_tilt] = cos_deg(task.tilt_limit_deg)
+        self.fconf[task_conf.start : task_conf.size] = task.config_values(self.dt)
+        self.fconf[kn.CONF.nominal : kn.CONF.nominal + len(MODEL_FIELDS)] = self.params.as_array()
+        self.fconf[kn.CONF.true : kn.CONF.true + len(MODEL_FIELDS)] = true.as_array()
+        self.fconf[kn.CONF.half : kn.CONF.half + 12] = task.start.half_widths
+        self.fconf[kn.CONF.hover_omega] = self.params.hover_omega
         d = self.disturbances
-        self.fconf[kn.F_RANGES : kn.F_RANGES + 4] = (d.mass_range, d.inertia_range, d.k_range,
+        self.fconf[kn.CONF.ranges : kn.CONF.ranges + 4] = (d.mass_range, d.inertia_range, d.k_range,
                                                      d.b_range)  # fmt: skip
         if self._fixed_goals is not None:
             _, lo, hi, center = self._fixed_goals
-            self.fconf[kn.F_CENTER : kn.F_CENTER + 12] = center
-            self.fconf[kn.F_LO : kn.F_LO + 3] = lo
-            self.fconf[kn.F_HI : kn.F_HI + 3] = hi
-            self.fconf[kn.F_COURSE :] = course.ravel()
-        self.iconf = np.zeros(kn.I_SIZE, dtype=np.int64)
-        self.iconf[kn.I_MODE] = mode
-        self.iconf[kn.I_SUBSTEPS] = self.substeps
-        self.iconf[kn.I_METHOD] = 0 if integrator == "rk4" else 1
-        self.iconf[kn.I_TASK] = kn.TASK_CHECKPOINT if self.is_checkpoint else kn.TASK_HOVER
-        self.iconf[kn.I_DRAG] = int(drag)
-        self.iconf[kn.I_GYRO] = int(gyroscopic)
-        self.iconf[kn.I_LAST_ACTION] = int(self.include_last_action)
-        self.iconf[kn.I_COURSE] = course.shape[0]
-        self.iconf[kn.I_VEHICLES] = int(self.disturbances.randomises)
+            self.fconf[kn.CONF.center : kn.CONF.center + 12] = center
+            self.fconf[kn.CONF.lo : kn.CONF.lo + 3] = lo
+            self.fconf[kn.CONF.hi : kn.CONF.hi + 3] = hi
+            self.fconf[task_conf.size :] = course.ravel()
+        self.iconf = np.zeros(kn.ICONF_LAYOUT.size, dtype=np.int64)
+        self.iconf[kn.ICONF.mode] = mode
+        self.iconf[kn.ICONF.substeps] = self.substeps
+        self.iconf[kn.ICONF.method] = 0 if integrator == "rk4" else 1
+        self.iconf[kn.ICONF.drag] = int(drag)
+        self.iconf[kn.ICONF.gyro] = int(gyroscopic)
+        self.iconf[kn.ICONF.last_action] = int(self.include_last_action)
+        self.iconf[kn.ICONF.course] = course.shape[0]
+        self.iconf[kn.ICONF.vehicles] = int(self.disturbances.randomises)
 
-        capacity = task.max_checkpoints if self.is_checkpoint else 1
+        capacity = task.capacity
         # One float row and one integer row per env (layouts in quadenv.envs.kernel); the named
         # arrays below are views into them.
-        self.fbuf = np.zeros((n, kn.FBUF_SIZE))
-        self.ibuf = np.zeros((n, kn.IBUF_SIZE), dtype=np.int64)
+        self.fbuf = np.zeros((n, task.float_fields.size))
+        self.ibuf = np.zeros((n, task.int_fields.size), dtype=np.int64)
         self._bind_views()
         self.model[:] = true.as_array()
         self.todo[:] = kn.TODO_STEP
         # each env's generator state (in_kernel) and its next start's uniforms (drawn)
-        self.draws = np.zeros((n, kn.DRAW_SIZE), dtype=np.uint64)
+        self.draws = np.zeros((n, kn.DRAW_LAYOUT.size), dtype=np.uint64)
         self.action = np.zeros((n, 4))  # the next step's actions
         self._action32 = np.zeros((n, 4), dtype=np.float32)  # no actions (run_starts)
         self._action0 = self.action[0]
         self.goals = np.zeros((n, capacity, 3))
         self.obs = np.zeros((n, self.obs_size), dtype=np.float32)
-        self.info_rows = np.zeros((n, kn.INFO_SIZE))  # the last step's info arrays (kernel layout)
-        self.out = np.zeros((kn.OUT_SIZE, n))  # the last step's rewards and flags (kernel.O_*)
+        self.info_rows = np.zeros(
+            (n, kn.INFO_LAYOUT.size + self.num_terms)
+        )  # the last step's info arrays (kernel layout)
+        self.out = np.zeros((kn.OUT_LAYOUT.size, n))  # the last step's rewards and flags (kernel.O_*)
         self._spares: dict[str, np.ndarray] = {}  # output arrays set aside (new_outputs)
         self.gust = np.zeros((n, 3))
         self.rngs: list[np.random.Generator | None] = [None] * n
@@ -319,31 +269,32 @@ class QuadBatch:
         # on its threads or on one, as measured (the default thread count), else on its threads
         self.thread_choice = ThreadChoice(adaptive=num_threads is None and self.threads > 1)
         # the kernel's scratch: a work block per thread (allocated once, not at each call)
-        self.scratch = np.zeros((self.threads, kn.K_SIZE * kn.BLOCK))
+        self.scratch = np.zeros((self.threads, kn.WORK_SIZE * kn.BLOCK))
+        self._counts = np.zeros(self.threads, dtype=np.int64)  # ended episodes per thread
         self._blocks = getattr(kn.num_blocks, "py_func", kn.num_blocks)(n)  # nothing to compile
+        self._kernels = type(task).kernels()  # the task's kernel (quadenv.envs.kernel.assemble)
         self._bind_args()  # the kernel's arguments, rebound whenever an array is replaced
 
-    _VIEWS = ("state", "rotor", "model", "force", "goal_index", "code", "todo", "drawn",
+    _VIEWS = ("state", "rotor", "model", "force", "code", "todo", "drawn",
               "in_kernel", "_action0", "_meta0", "_obs0", "_info0")  # fmt: skip
 
     def _bind_views(self) -> None:
-        self.state = self.fbuf[:, kn.B_STATE : kn.B_STATE + 12]
-        self.rotor = self.fbuf[:, kn.B_ROTOR : kn.B_ROTOR + 4]
-        self.model = self.fbuf[:, kn.B_MODEL : kn.B_MODEL + len(MODEL_FIELDS)]  # simulated vehicles
-        self.force = self.fbuf[:, kn.B_FORCE : kn.B_FORCE + 3]  # wind force [N]
+        self.state = self.fbuf[:, kn.ROW.state : kn.ROW.state + 12]
+        self.rotor = self.fbuf[:, kn.ROW.rotor : kn.ROW.rotor + 4]
+        self.model = self.fbuf[:, kn.ROW.model : kn.ROW.model + len(MODEL_FIELDS)]  # simulated vehicles
+        self.force = self.fbuf[:, kn.ROW.force : kn.ROW.force + 3]  # wind force [N]
         self._meta0 = self.ibuf[0]  # the single env's integer row
-        self.goal_index = self.ibuf[:, kn.J_GOAL]
-        self.code = self.ibuf[:, kn.J_CODE]
-        self.todo = self.ibuf[:, kn.J_TODO]  # what the next kernel call does (kernel.TODO_*)
-        self.drawn = self.ibuf[:, kn.J_DRAWN]  # 1: the env's draws hold its next start
-        self.in_kernel = self.ibuf[:, kn.J_RNG]  # 1: its generator's state is in its draws row
+        self.code = self.ibuf[:, kn.IROW.code]
+        self.todo = self.ibuf[:, kn.IROW.todo]  # what the next kernel call does (kernel.TODO_*)
+        self.drawn = self.ibuf[:, kn.IROW.drawn]  # 1: the env's draws hold its next start
+        self.in_kernel = self.ibuf[:, kn.IROW.rng]  # 1: its generator's state is in its draws row
 
     def __getstate__(self) -> dict:
         # pickle would turn the views into copies; they are rebuilt on load
         state = {k: v for k, v in self.__dict__.items() if k not in self._VIEWS}
         # the generators go as they are: where one's state is in the kernel's rows, the rows and
         # in_kernel go with it
-        for name in ("_args", "_parallel_args", "_serial", "_parallel"):
+        for name in ("_args", "_parallel_args", "_serial", "_parallel", "_kernels"):
             del state[name]
         state["_spares"] = {}
         return state
@@ -352,6 +303,7 @@ class QuadBatch:
         self.__dict__.update(state)
         self._bind_views()
         self._action0 = self.action[0]
+        self._kernels = type(self.task).kernels()
         self._bind_args()
 
     # ------------------------------------------------------------------------------------------
@@ -364,7 +316,7 @@ class QuadBatch:
 
     def _draw_model(self, i: int, rng: np.random.Generator) -> None:
         d = self.disturbances
-        row = self.fconf[kn.F_TRUE : kn.F_TRUE + len(MODEL_FIELDS)].copy()  # the true vehicle
+        row = self.fconf[kn.CONF.true : kn.CONF.true + len(MODEL_FIELDS)].copy()  # the true vehicle
         if d.randomises:
             factors = rng.uniform(-1.0, 1.0, 4) * [d.mass_range, d.inertia_range, d.k_range, d.b_range]
             row[_IDX["m"]] *= 1.0 + factors[0]
@@ -397,25 +349,13 @@ class QuadBatch:
         try:
             options = dict(options or {})
             state = options.pop("state", None)
-            if self.is_checkpoint:
-                course = options.pop("checkpoints", None)
-                if course is not None:
-                    course = _option_array("checkpoints", course)
-                    check_position("options['checkpoints']", course)
-                goals = self.task.goals(rng, course)
-            else:
-                target = options.pop("target", None)
-                if target is not None:
-                    target = _option_array("target", target)
-                    check_position("options['target']", target)
-                goals = self.task.goals(target)
+            goals, lo, hi = self.task.plan(rng, options)  # pops the task's options
             if options:
                 raise ValueError(f"unknown reset option(s) {sorted(options)}")
-            lo, hi = self.task.bounds(goals)
             if state is None:
                 start = self.task.sample_start(rng, goals)
             else:
-                start = self._check_start(_option_array("state", state), state, lo, hi)
+                start = self._check_start(option_array("state", state), state, lo, hi)
         except BaseException:
             self._restore(rng, saved)
             raise
@@ -437,7 +377,7 @@ class QuadBatch:
             raise ValueError(f"{where} has |theta| >= 90 degrees, where W_eta is singular")
         if np.any(np.abs(start[3:6]) > np.pi):
             raise ValueError(f"{where} Euler angles must be within +-pi, got {start[3:6].tolist()}")
-        if np.cos(start[3]) * np.cos(start[4]) < self.fconf[kn.F_COS_TILT]:
+        if np.cos(start[3]) * np.cos(start[4]) < self.fconf[kn.CONF.cos_tilt]:
             raise ValueError(
                 f"{where} tilts past tilt_limit_deg = {self.task.tilt_limit_deg} (the episode "
                 "would end before it begins)"
@@ -495,10 +435,10 @@ class QuadBatch:
             self.goals = grown
             self._bind_args()
         self.state[i] = start
-        self.fbuf[i, kn.B_LO : kn.B_LO + 3] = lo
-        self.fbuf[i, kn.B_HI : kn.B_HI + 3] = hi
+        self.fbuf[i, kn.ROW.lo : kn.ROW.lo + 3] = lo
+        self.fbuf[i, kn.ROW.hi : kn.ROW.hi + 3] = hi
         self.goals[i, : goals.shape[0]] = goals
-        self.ibuf[i, kn.J_GOALS] = goals.shape[0]
+        self.ibuf[i, kn.IROW.count] = goals.shape[0]
         self._draw_episode(i, rng)
         self.todo[i] = kn.TODO_BEGIN
         if self._kernel_draws:  # the next starts are the kernel's again
@@ -534,7 +474,7 @@ class QuadBatch:
         """The draws of an episode start on the fixed course: the start state's uniforms (into
         env i's draws, which the kernel then uses), vehicle parameters, gusts."""
         # as the integers k of the values k * 2^-53, which PCG64's doubles are (exact)
-        self.draws[i, kn.D_UNIFORMS :] = rng.random(12) * pcg64.DOUBLES
+        self.draws[i, kn.DRAW.uniforms :] = rng.random(12) * pcg64.DOUBLES
         self.drawn[i] = 1
         self._draw_episode(i, rng)
 
@@ -625,12 +565,13 @@ class QuadBatch:
                   self.draws, self.obs, self.info_rows, self.out)  # fmt: skip
         self._args = (0, self._blocks, *arrays, self.scratch[0])  # step_blocks
         # a batch of one steps with the kernel compiled at install, where it is built (quadenv._aot)
-        aot = _aot.kernel() if self.num_envs == 1 else None
-        self._serial = _kernel(kn.step_blocks if aot is None else aot)
-        self._parallel = _kernel(kn.step_blocks_parallel)
+        aot = _aot.kernel(type(self.task)) if self.num_envs == 1 else None
+        kernels = self._kernels
+        self._serial = _kernel(kernels.step_blocks if aot is None else aot)
+        self._parallel = _kernel(kernels.step_blocks_parallel)
         self._serial_is_aot = aot is not None
         self._no_action = self.action if aot is not None else self._action32  # run_starts
-        self._parallel_args = (self.threads, *arrays, self.scratch)  # step_blocks_parallel
+        self._parallel_args = (self.threads, *arrays, self.scratch, self._counts)  # step_blocks_parallel
         self._obs0, self._info0 = self.obs[0], self.info_rows[0]  # the single env's rows
         del arrays
         # the output arrays' reference counts with nobody else holding them (new_outputs)
@@ -683,19 +624,19 @@ class QuadBatch:
     @property
     def rewards(self) -> np.ndarray:
         """The last kernel call's rewards (N,), a view of its outputs."""
-        return self.out[kn.O_REWARD]
+        return self.out[kn.OUT.reward]
 
     def flags(self) -> tuple[np.ndarray, np.ndarray]:
         """The last kernel call's terminated and truncated flags: bool arrays (N,), views of its
         outputs."""
-        flags, n = self.out[kn.O_FLAGS].view(np.bool_), self.num_envs
+        flags, n = self.out[kn.OUT.flags].view(np.bool_), self.num_envs
         return flags[:n], flags[n : 2 * n]
 
     def ended(self, count: int) -> tuple[np.ndarray, np.ndarray]:
         """The envs whose episode the last kernel call ended (terminated or truncated), first to
         last, and their termination codes (``TERMINATION_REASONS`` indices, 0 where truncated):
         integer arrays (count,) (``count``: what :meth:`run` returned)."""
-        lists = self.out[kn.O_ENDED : kn.O_ENDED_CODE + 1, :count].astype(np.intp)
+        lists = self.out[kn.OUT.ended : kn.OUT.ended_code + 1, :count].astype(np.intp)
         return lists[0], lists[1]
 
     def step(self, actions=None, fresh: bool = False) -> int:
@@ -728,19 +669,19 @@ class QuadBatch:
         whether the kernel marks an ended episode for its autoreset at the next call (a vector env
         in NEXT_STEP mode): to start from its generator's draws in the kernel
         (:meth:`draw_in_kernel`, called first), or else from Python's (:meth:`start_ended`)."""
-        self.iconf[kn.I_MAX_STEPS] = max_episode_steps or 0
+        self.iconf[kn.ICONF.max_steps] = max_episode_steps or 0
         if not enabled:
-            self.iconf[kn.I_AUTORESET] = kn.AUTORESET_NONE
+            self.iconf[kn.ICONF.autoreset] = kn.AUTORESET_NONE
         elif self._kernel_draws:
-            self.iconf[kn.I_AUTORESET] = kn.AUTORESET_KERNEL
+            self.iconf[kn.ICONF.autoreset] = kn.AUTORESET_KERNEL
         else:
-            self.iconf[kn.I_AUTORESET] = kn.AUTORESET_PYTHON
+            self.iconf[kn.ICONF.autoreset] = kn.AUTORESET_PYTHON
 
     def start_ended(self, count: int) -> None:
         """Where Python draws the autoresets' starts (``AUTORESET_PYTHON``), draw those of the
         envs whose episode the last kernel call ended (``count``: what :meth:`run` returned),
         each from its own generator; elsewhere the kernel draws them at the next call."""
-        if count and self.iconf[kn.I_AUTORESET] == kn.AUTORESET_PYTHON:
+        if count and self.iconf[kn.ICONF.autoreset] == kn.AUTORESET_PYTHON:
             self.start_episodes(self.ended(count)[0])
 
     def vehicle_params(self, i: int) -> QuadParams:
@@ -755,15 +696,13 @@ class QuadBatch:
         info = {
             "state": row[_INFO_STATE],
             "rotor_speeds": row[_INFO_ROTOR],
-            "reward_terms": dict(zip(REWARD_TERMS, row[_INFO_TERMS].tolist())),
+            "reward_terms": dict(zip(self.task.reward_terms, row[self._info_terms].tolist())),
         }
         meta = self._meta0
-        code = meta.item(kn.J_CODE)
+        code = meta.item(kn.IROW.code)
         if code:
             info["termination_reason"] = TERMINATION_REASONS[code]
-        if self.is_checkpoint:
-            info["checkpoint_index"] = meta.item(kn.J_GOAL)
-            info["is_success"] = code == kn.SUCCESS
+        info.update(self.task.info(meta, code))
         if self._has_wind:
             info["wind_force"] = self.force[0].copy()
         return info

@@ -12,8 +12,9 @@ from gymnasium.error import ResetNeeded
 from gymnasium.utils import seeding
 
 from quadenv.envs.batch import BatchConfig, QuadBatch
-from quadenv.envs.kernel import INVALID_ACTION, J_GOALS, O_REWARD
+from quadenv.envs.kernel import INVALID_ACTION, IROW, OUT
 from quadenv.envs.window import Window, check_window
+from quadenv.tasks.base import fill_card
 from quadenv.tasks.checkpoint import CheckpointTask
 from quadenv.tasks.hover import HoverTask
 
@@ -102,7 +103,7 @@ class QuadEnv(BatchConfig, gym.Env):
         self.render_mode = render_mode
         self.metadata = {**self.metadata, "render_fps": round(1.0 / b.dt)}
         self.action_space = spaces.Box(-1.0, 1.0, (4,), np.float32)
-        self.observation_space = spaces.Box(-np.inf, np.inf, (b.obs_size,), np.float32)
+        self.observation_space = spaces.Box(b.observation_low, b.observation_high, dtype=np.float32)
         self._renderer = None
         self._window = None  # the "human" mode's window
         self._trail: deque = deque(maxlen=TRAIL_LENGTH)
@@ -158,7 +159,7 @@ class QuadEnv(BatchConfig, gym.Env):
             self._trail.append(b.state[0, 0:3].copy())
             if self.render_mode == "human":
                 self.render()
-        return b._obs0.copy(), b.out.item(O_REWARD, 0), terminated, False, info
+        return b._obs0.copy(), b.out.item(OUT.reward, 0), terminated, False, info
 
     def render(self):
         if self.render_mode is None:
@@ -180,15 +181,11 @@ class QuadEnv(BatchConfig, gym.Env):
         if self._renderer is None:
             self._renderer = Renderer()
         b = self._batch
-        goals = b.goals[0, : b.ibuf[0, J_GOALS]]
-        if b.is_checkpoint:
-            return self._renderer.draw(
-                b.state[0], checkpoints=goals, current_checkpoint=int(b.goal_index[0]),
-                trail=np.array(self._trail), wind=b.force[0] if b.disturbances.has_wind else None,
-            )  # fmt: skip
+        course = b.goals[0, : b.ibuf[0, IROW.count]]
         return self._renderer.draw(
-            b.state[0], target=goals[0], trail=np.array(self._trail),
+            b.state[0], trail=np.array(self._trail),
             wind=b.force[0] if b.disturbances.has_wind else None,
+            **b.task.render_targets(course, b.ibuf[0], b.ibuf[0, IROW.elapsed] * b.dt),
         )  # fmt: skip
 
     def close(self) -> None:
@@ -235,34 +232,11 @@ class HoverEnv(QuadEnv):
 
     ## Observation Space
 
-    ``Box(-inf, inf, (18,), float32)``, 22 entries with ``include_last_action=True``. The attitude is
+    {observation_space} The attitude is
     the rotation matrix, which has no discontinuity; Euler angles follow from it exactly.
     Names and slices: ``env.unwrapped.observation_layout``.
 
-    | Num | Name | Observation | Min | Max | Unit |
-    |-----|------|-------------|-----|-----|------|
-    | 0 | target_error | x_target - x | -Inf | Inf | m |
-    | 1 | target_error | y_target - y | -Inf | Inf | m |
-    | 2 | target_error | z_target - z | -Inf | Inf | m |
-    | 3 | velocity | vx (inertial) | -Inf | Inf | m/s |
-    | 4 | velocity | vy (inertial) | -Inf | Inf | m/s |
-    | 5 | velocity | vz (inertial) | -Inf | Inf | m/s |
-    | 6 | rotation | R_IB[0, 0] | -Inf | Inf | - |
-    | 7 | rotation | R_IB[0, 1] | -Inf | Inf | - |
-    | 8 | rotation | R_IB[0, 2] | -Inf | Inf | - |
-    | 9 | rotation | R_IB[1, 0] | -Inf | Inf | - |
-    | 10 | rotation | R_IB[1, 1] | -Inf | Inf | - |
-    | 11 | rotation | R_IB[1, 2] | -Inf | Inf | - |
-    | 12 | rotation | R_IB[2, 0] | -Inf | Inf | - |
-    | 13 | rotation | R_IB[2, 1] | -Inf | Inf | - |
-    | 14 | rotation | R_IB[2, 2] | -Inf | Inf | - |
-    | 15 | rates | body roll rate p | -Inf | Inf | rad/s |
-    | 16 | rates | body pitch rate q | -Inf | Inf | rad/s |
-    | 17 | rates | body yaw rate r | -Inf | Inf | rad/s |
-    | 18 | last_action | previous action a_0 (optional) | -1 | 1 | - |
-    | 19 | last_action | previous action a_1 (optional) | -1 | 1 | - |
-    | 20 | last_action | previous action a_2 (optional) | -1 | 1 | - |
-    | 21 | last_action | previous action a_3 (optional) | -1 | 1 | - |
+    {observation_table}
 
     R_IB maps body to inertial vectors (Eq. 3). ``info`` holds ``state`` (the full 12-state,
     float64), ``reward_terms`` and, where the episode ended, ``termination_reason``.
@@ -374,37 +348,10 @@ class CheckpointEnv(QuadEnv):
 
     ## Observation Space
 
-    ``Box(-inf, inf, (22,), float32)``, 26 entries with ``include_last_action=True``. Names and
+    {observation_space} Names and
     slices: ``env.unwrapped.observation_layout``.
 
-    | Num | Name | Observation | Min | Max | Unit |
-    |-----|------|-------------|-----|-----|------|
-    | 0 | checkpoint_error | x_c - x (current checkpoint) | -Inf | Inf | m |
-    | 1 | checkpoint_error | y_c - y | -Inf | Inf | m |
-    | 2 | checkpoint_error | z_c - z | -Inf | Inf | m |
-    | 3 | next_checkpoint_error | x_n - x (the one after; the current at the last) | -Inf | Inf | m |
-    | 4 | next_checkpoint_error | y_n - y | -Inf | Inf | m |
-    | 5 | next_checkpoint_error | z_n - z | -Inf | Inf | m |
-    | 6 | checkpoint_progress | index of the current checkpoint / number of checkpoints | 0 | 1 | - |
-    | 7 | velocity | vx (inertial) | -Inf | Inf | m/s |
-    | 8 | velocity | vy (inertial) | -Inf | Inf | m/s |
-    | 9 | velocity | vz (inertial) | -Inf | Inf | m/s |
-    | 10 | rotation | R_IB[0, 0] | -Inf | Inf | - |
-    | 11 | rotation | R_IB[0, 1] | -Inf | Inf | - |
-    | 12 | rotation | R_IB[0, 2] | -Inf | Inf | - |
-    | 13 | rotation | R_IB[1, 0] | -Inf | Inf | - |
-    | 14 | rotation | R_IB[1, 1] | -Inf | Inf | - |
-    | 15 | rotation | R_IB[1, 2] | -Inf | Inf | - |
-    | 16 | rotation | R_IB[2, 0] | -Inf | Inf | - |
-    | 17 | rotation | R_IB[2, 1] | -Inf | Inf | - |
-    | 18 | rotation | R_IB[2, 2] | -Inf | Inf | - |
-    | 19 | rates | body roll rate p | -Inf | Inf | rad/s |
-    | 20 | rates | body pitch rate q | -Inf | Inf | rad/s |
-    | 21 | rates | body yaw rate r | -Inf | Inf | rad/s |
-    | 22 | last_action | previous action a_0 (optional) | -1 | 1 | - |
-    | 23 | last_action | previous action a_1 (optional) | -1 | 1 | - |
-    | 24 | last_action | previous action a_2 (optional) | -1 | 1 | - |
-    | 25 | last_action | previous action a_3 (optional) | -1 | 1 | - |
+    {observation_table}
 
     ``info`` holds ``state``, ``reward_terms``, ``checkpoint_index``, ``is_success`` and, where the
     episode ended, ``termination_reason``.
@@ -465,3 +412,7 @@ class CheckpointEnv(QuadEnv):
     """
 
     TASK = CheckpointTask
+
+
+for _env in (HoverEnv, CheckpointEnv):  # the env cards' observation tables, from the tasks
+    _env.__doc__ = fill_card(_env.__doc__, _env.TASK)

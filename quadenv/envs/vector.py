@@ -26,10 +26,9 @@ from quadenv.envs.batch import ACTION_DTYPES, CONFIG_KEYS, BatchConfig, QuadBatc
 from quadenv.envs.single import CheckpointEnv, HoverEnv, check_action, make_task
 from quadenv.tasks.checkpoint import CheckpointTask
 from quadenv.tasks.hover import HoverTask
-from quadenv.tasks.terms import REWARD_TERMS, TERMINATION_REASONS
+from quadenv.tasks.terms import TERMINATION_REASONS
 
 _REASONS = np.array(TERMINATION_REASONS, dtype=object)
-_TERM_MASKS = tuple(f"_{name}" for name in REWARD_TERMS)
 
 
 def _is_seed(seed) -> bool:
@@ -84,7 +83,8 @@ class QuadVectorEnv(BatchConfig, VectorEnv):
             "render_fps": round(1.0 / b.dt),
         }
         self.single_action_space = spaces.Box(-1.0, 1.0, (4,), np.float32)
-        self.single_observation_space = spaces.Box(-np.inf, np.inf, (b.obs_size,), np.float32)
+        self.single_observation_space = spaces.Box(b.observation_low, b.observation_high,
+                                                   dtype=np.float32)  # fmt: skip
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         # the kernel draws the starts where it can, counts the steps, truncates, and in NEXT_STEP
@@ -95,7 +95,8 @@ class QuadVectorEnv(BatchConfig, VectorEnv):
         self._action_shape = (self.num_envs, 4)
         self._all_true = np.ones(self.num_envs, dtype=np.bool_)
         self._all_true.flags.writeable = False
-        self._all_term_masks = dict.fromkeys(_TERM_MASKS, self._all_true)
+        self._term_masks = tuple(f"_{name}" for name in task.reward_terms)
+        self._all_term_masks = dict.fromkeys(self._term_masks, self._all_true)
         self._reasons: np.ndarray | None = None  # the last termination reasons handed out
         self._started = np.zeros(self.num_envs, dtype=np.bool_)  # envs reset at least once
         self._ready = False  # every env has been reset: step() may run
@@ -252,13 +253,13 @@ class QuadVectorEnv(BatchConfig, VectorEnv):
             mask = np.zeros(n, dtype=np.bool_)
             mask[index] = True
             mask.flags.writeable = False  # one mask serves every key
-            masks = dict.fromkeys(_TERM_MASKS, mask)
-        terms = dict(zip(REWARD_TERMS, rows[:, kn.INFO_TERMS :].T))
+            masks = dict.fromkeys(self._term_masks, mask)
+        terms = dict(zip(b.task.reward_terms, rows[:, kn.INFO_LAYOUT.size :].T))
         terms.update(masks)
         infos = {
-            "state": rows[:, kn.INFO_STATE : kn.INFO_STATE + 12],
+            "state": rows[:, kn.INFO.state : kn.INFO.state + 12],
             "_state": mask,
-            "rotor_speeds": rows[:, kn.INFO_ROTOR : kn.INFO_ROTOR + 4],
+            "rotor_speeds": rows[:, kn.INFO.rotor : kn.INFO.rotor + 4],
             "_rotor_speeds": mask,
             "reward_terms": terms,
             "_reward_terms": mask,
@@ -270,11 +271,9 @@ class QuadVectorEnv(BatchConfig, VectorEnv):
         if np.count_nonzero(ended[1]):  # some terminated (the truncated have code 0)
             infos["termination_reason"] = self._termination_reasons(*ended)
             infos["_termination_reason"] = terminated
-        if b.is_checkpoint:
-            infos["checkpoint_index"] = b.goal_index.copy()
-            infos["_checkpoint_index"] = mask
-            infos["is_success"] = b.code == kn.SUCCESS
-            infos["_is_success"] = mask
+        for key, value in b.task.info(b.ibuf, b.code).items():
+            infos[key] = value
+            infos[f"_{key}"] = mask
         if b.disturbances.has_wind:
             infos["wind_force"] = b.force.copy()
             infos["_wind_force"] = mask

@@ -1,14 +1,38 @@
-"""What the tasks share: reward weights, the start distribution, the flight limits."""
+"""The task interface, and what the tasks share: reward weights and terms, the start
+distribution, the flight limits, the observation entries every task ends with.
+
+A task is one module of :mod:`quadenv.tasks` (or of a user's package) that declares, in one place:
+
+* its configuration: a frozen dataclass that also derives from :class:`Task`;
+* its observation entries (:class:`ObservationEntry`: name, size, bounds, unit, description),
+  from which the observation layout, the observation space's bounds, what the observation noise
+  reaches and the env card's table follow;
+* its named reward terms and the termination reasons it can end an episode with;
+* its own per-env and configuration fields (:class:`quadenv.layout.Layout`, after the kernel's);
+* its goal logic, termination, reward terms and start, the per-env parts as compiled functions
+  (:class:`TaskKernel`), around which :func:`quadenv.envs.kernel.assemble` builds its kernel.
+
+docs/tasks.md walks through writing one.
+"""
 
 from __future__ import annotations
 
+import inspect
 import math
+from collections import namedtuple
 from dataclasses import dataclass
+from typing import ClassVar, NamedTuple
 
 import numpy as np
 
+from quadenv._jit import njit
 from quadenv.config import check_number
+from quadenv.envs import kernel as kn
+from quadenv.layout import Layout
 from quadenv.tasks.terms import REWARD_TERMS
+
+(T_ALIVE, T_POSITION, T_PROGRESS, T_REACH, T_ATTITUDE, T_RATES, T_EFFORT, T_CRASH,
+ T_PROXIMITY, T_VELOCITY, T_APPROACH) = range(len(REWARD_TERMS))  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -101,3 +125,246 @@ def check_tilt_limit(tilt_limit_deg: float) -> float:
 
 def cos_deg(angle_deg: float) -> float:
     return math.cos(math.radians(angle_deg))
+
+
+# ------------------------------------------------------------------------------------------------
+# The task interface
+
+
+class ObservationEntry(NamedTuple):
+    """One entry of a task's observation vector."""
+
+    name: str
+    size: int
+    unit: str
+    description: str
+    low: float = -np.inf
+    high: float = np.inf
+    noisy: bool = True  # the observation noise reaches it (a measured quantity)
+    labels: tuple[str, ...] = ()  # what each component is, for the env card (default: description)
+
+
+def observation_table(entries) -> str:
+    """The env card's table of observation entries (Markdown), as the entries declare them."""
+
+    def number(x: float) -> str:
+        return ("-Inf" if x < 0 else "Inf") if np.isinf(x) else f"{x:g}"
+
+    rows = ["| Num | Name | Observation | Min | Max | Unit |",
+            "|-----|------|-------------|-----|-----|------|"]  # fmt: skip
+    k = 0
+    for e in entries:
+        optional = " (optional)" if e.name == LAST_ACTION.name else ""
+        for j in range(e.size):
+            label = (
+                e.labels[j] if e.labels else (e.description if e.size == 1 else f"{e.description} [{j}]")
+            )
+            unit = "-" if e.unit == "1" else e.unit
+            rows.append(
+                f"| {k} | {e.name} | {label}{optional} | {number(e.low)} | {number(e.high)} | {unit} |"
+            )
+            k += 1
+    return "\n".join(rows)
+
+
+def fill_card(doc: str, task: type, indent: str = "    ") -> str:
+    """An env card with its observation space and table filled in from a task's declared entries
+    (the ``{observation_space}`` and ``{observation_table}`` marks of its docstring)."""
+    entries = task.observation_entries(True)
+    n = sum(e.size for e in task.observation)
+    bounded = [e.name for e in entries if np.isfinite(e.low) or np.isfinite(e.high)]
+    space = (f"``Box`` of {n} float32 entries, {n + LAST_ACTION.size} with "
+             f"``include_last_action=True``; bounded: {', '.join(bounded)} (as below), the rest "
+             "unbounded (every observation is finite).")  # fmt: skip
+    table = observation_table(entries).replace("\n", "\n" + indent)
+    return doc.replace("{observation_space}", space).replace("{observation_table}", table)
+
+
+# The entries every task's observation ends with (written by kernel.observe_body), and the last
+# action that follows where the env is made with include_last_action=True.
+BODY_ENTRIES = (
+    ObservationEntry("velocity", 3, "m/s", "xi_dot, inertial",
+                     labels=("vx (inertial)", "vy (inertial)", "vz (inertial)")),
+    ObservationEntry("rotation", 9, "1", "R_IB (Eq. 3), row-major",
+                     labels=tuple(f"R_IB[{r}, {c}]" for r in range(3) for c in range(3))),
+    ObservationEntry("rates", 3, "rad/s", "body rates nu = (p, q, r)",
+                     labels=("body roll rate p", "body pitch rate q", "body yaw rate r")),
+)  # fmt: skip
+LAST_ACTION = ObservationEntry("last_action", 4, "1", "the last action applied (after clipping)",
+                               -1.0, 1.0, noisy=False,
+                               labels=tuple(f"previous action a_{j}" for j in range(4)))  # fmt: skip
+
+# A task's compiled functions, each ``@njit(inline="always")``, with these signatures:
+#   course(i, fbuf, ibuf, goals, fconf, draws, course_at, count): env i's episode data at a start
+#       in the kernel (TODO_RESET), before its start state is drawn: its course into goals[i] and
+#       ibuf[i, IROW.count], its flight volume into fbuf[i, ROW.lo / ROW.hi]; the fixed course
+#       (kernel.fixed_course: ``count`` points in fconf from ``course_at``) or one drawn from the
+#       env's generator state in ``draws`` (quadenv.pcg64).
+#   begin(i, fbuf, ibuf, goals, fconf): the task's own fields at the start of an episode, whose
+#       state is in fbuf[i, ROW.state] (a start drawn in the kernel or written by Python).
+#   evaluate(i, s, R, a, a_hover, code, elapsed, fbuf, ibuf, goals, fconf) -> (code, terms): after
+#       a step to state s (12-tuple; R: R_IB, a 9-tuple; a: the clipped action; elapsed: steps of
+#       the episode so far, this one included), given the flight-safety code (RUNNING,
+#       OUT_OF_BOUNDS, TILT or NON_FINITE): the step's termination code and its weighted reward
+#       terms (a tuple of floats, in ``reward_terms`` order); updates the task's fields.
+#   observe(obs, i, s, R, elapsed, fbuf, ibuf, goals, fconf) -> n: writes the task's observation
+#       entries into obs[i, 0:n] in ``observation`` order (kernel.observe_body writes the
+#       BODY_ENTRIES) and returns n; the kernel appends the last action.
+TaskKernel = namedtuple("TaskKernel", "course begin evaluate observe")
+
+
+class Task:
+    """What every task declares (its configuration dataclass derives from this class).
+
+    Class attributes: ``observation`` (its entries, BODY_ENTRIES last), ``reward_terms``,
+    ``termination_reasons`` (besides RUNNING: a subset of TERMINATION_REASONS), the layouts of its
+    own fields (``float_fields``: per env, after kernel.ROW_LAYOUT; ``int_fields``: after
+    kernel.IROW_LAYOUT; ``config_fields``: after kernel.CONF_LAYOUT) and ``kernel`` (a
+    :class:`TaskKernel`). Methods: what Python does for the task at construction and at a reset
+    (below). ``tilt_limit_deg``, ``start`` and ``reward`` are fields of every task's dataclass.
+    """
+
+    observation: ClassVar[tuple[ObservationEntry, ...]]
+    reward_terms: ClassVar[tuple[str, ...]]
+    termination_reasons: ClassVar[tuple[str, ...]] = ("out_of_bounds", "tilt", "non_finite")
+    float_fields: ClassVar[Layout] = Layout("fbuf", (), start=kn.ROW_LAYOUT.size)
+    int_fields: ClassVar[Layout] = Layout("ibuf", (), start=kn.IROW_LAYOUT.size)
+    config_fields: ClassVar[Layout] = Layout("fconf", (), start=kn.CONF_LAYOUT.size)
+    kernel: ClassVar[TaskKernel]
+    reset_options: ClassVar[tuple[str, ...]] = ()  # the reset options it takes besides "state"
+
+    # -- construction --------------------------------------------------------------------------
+    @classmethod
+    def observation_layout(cls, include_last_action: bool) -> dict[str, slice]:
+        """Name -> slice of the observation vector."""
+        layout = Layout("obs", [(e.name, e.size, e.description) for e in
+                                cls.observation_entries(include_last_action)])  # fmt: skip
+        return {name: layout.slice(name) for name in layout.names()}
+
+    @classmethod
+    def observation_entries(cls, include_last_action: bool) -> tuple[ObservationEntry, ...]:
+        return cls.observation + ((LAST_ACTION,) if include_last_action else ())
+
+    @classmethod
+    def kernels(cls) -> kn.TaskKernels:
+        """The task's compiled kernel (:func:`quadenv.envs.kernel.assemble`)."""
+        module = inspect.getmodule(cls)
+        inside = module is not None and module.__name__.startswith("quadenv.")
+        sources = () if inside or module is None else (inspect.getfile(module),)
+        tag = cls.__name__ if inside else f"{cls.__module__.replace('.', '_')}_{cls.__name__}"
+        return kn.assemble(cls.kernel, tag, len(cls.reward_terms), cls.config_fields.size, sources)
+
+    def check_limits(self) -> None:
+        """Refuse (``ValueError`` naming the field) what would take an observation or a reward
+        beyond the kernel's finite limits: positions, start speeds, weights."""
+        for name, limit in (("velocity", kn.START_SPEED_LIMIT), ("rate", kn.START_RATE_LIMIT)):
+            check_number(f"start.{name}", getattr(self.start, name), high=limit)
+        weights = self.reward.as_array().tolist()
+        for name, weight in zip(self.reward_terms, weights):
+            check_number(f"reward weight {name}", weight, high=kn.WEIGHT_LIMIT)
+
+    def config_values(self, dt: float) -> np.ndarray:
+        """The task's configuration fields (``config_fields`` order), for a control period dt."""
+        return np.zeros(self.config_fields.size - self.config_fields.start)
+
+    @property
+    def capacity(self) -> int:
+        """Rows of the per-env course array the task needs (its longest course)."""
+        return 1
+
+    def fixed_episode(self):
+        """(course, lo, hi, start centre) where every episode has the same, else None (the course
+        is drawn per episode, by Python or by the task's ``course`` function)."""
+        raise NotImplementedError
+
+    def plan(self, rng: np.random.Generator, options: dict):
+        """An episode's course and flight volume (course, lo, hi) from the reset options the task
+        takes (``reset_options``, popped from ``options``; ``ValueError`` if bad) and ``rng``."""
+        raise NotImplementedError
+
+    def sample_start(self, rng: np.random.Generator, course: np.ndarray) -> np.ndarray:
+        raise NotImplementedError
+
+    def info(self, ints: np.ndarray, code) -> dict:
+        """The task's entries of the info dict: from an env's integer row (ibuf[i]) and
+        termination code, Python scalars; from all rows (ibuf) and codes, arrays over the envs
+        (a vector env's, masked by the caller)."""
+        return {}
+
+    def render_targets(self, course: np.ndarray, ints: np.ndarray, t: float) -> dict:
+        """What the renderer draws of the task (keywords of ``quadenv.render.Renderer.draw``),
+        from env 0's course, integer row and time into the episode [s]."""
+        return {}
+
+
+def check_position(name: str, value) -> None:
+    """Coordinates [m] within ``kernel.POSITION_LIMIT`` (``ValueError`` naming ``name``)."""
+    array = np.asarray(value, dtype=np.float64)
+    if not np.all(np.abs(array) <= kn.POSITION_LIMIT):
+        raise ValueError(f"{name} must be within +-{kn.POSITION_LIMIT:g} m, got {value!r}")
+
+
+def option_array(name: str, value) -> np.ndarray:
+    try:
+        return np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(f"options[{name!r}] must be numbers, got {value!r}") from None
+
+
+# ------------------------------------------------------------------------------------------------
+# Compiled parts the goal-seeking tasks (hover, checkpoint) share
+
+
+@njit(inline="always")
+def proximity(dist, inv_scale2):
+    """1 / (1 + (d / proximity_scale)^2)."""
+    return 1.0 / (1.0 + (dist * dist) * inv_scale2)
+
+
+@njit(inline="always")
+def goal_terms(fconf, w, inv_scale2, dist, progress, approach, reached, R, s, a, a_hover, crashed):
+    """The weighted terms of RewardWeights (a tuple in REWARD_TERMS order), the weights in
+    fconf from ``w`` on."""
+    effort = 0.0
+    for j in range(4):
+        d = a[j] - a_hover[j]
+        effort += d * d
+    return (
+        fconf[w + T_ALIVE],
+        -fconf[w + T_POSITION] * dist,
+        fconf[w + T_PROGRESS] * progress,
+        fconf[w + T_REACH] * (1.0 if reached else 0.0),
+        -fconf[w + T_ATTITUDE] * 0.5 * (3.0 - (R[0] + R[4] + R[8])),  # 1 - cos(rotation angle)
+        -fconf[w + T_RATES] * math.sqrt(s[9] * s[9] + s[10] * s[10] + s[11] * s[11]),
+        -fconf[w + T_EFFORT] * effort,
+        -fconf[w + T_CRASH] if crashed else 0.0,
+        fconf[w + T_PROXIMITY] * proximity(dist, inv_scale2),
+        -fconf[w + T_VELOCITY] * math.sqrt(s[6] * s[6] + s[7] * s[7] + s[8] * s[8]),
+        fconf[w + T_APPROACH] * approach,
+    )
+
+
+@njit(inline="always")
+def goal_step(s, R, a, a_hover, code, goals, i, g, count, prev_dist, reach, fconf, w, inv_scale2):
+    """A step towards goal g of env i's course (``count`` goals): the termination code (SUCCESS
+    where the last goal is reached within ``reach``, 0: never), the goal index after the step
+    (the next one where goal g was reached), the distance to it and the weighted reward terms."""
+    dist = kn.distance_to(kn.goal_point(goals, i, g), s)
+    progress = prev_dist - dist
+    reached = code == kn.RUNNING and reach > 0.0 and dist <= reach
+    if reached and g + 1 >= count:
+        code = kn.SUCCESS
+    # to the goal of the step's start, as progress
+    approach = proximity(dist, inv_scale2) - proximity(prev_dist, inv_scale2)
+    if reached and code == kn.RUNNING:  # on to the next checkpoint
+        g += 1
+        dist = kn.distance_to(kn.goal_point(goals, i, g), s)
+    crashed = code == kn.OUT_OF_BOUNDS or code == kn.TILT or code == kn.NON_FINITE
+    terms = goal_terms(fconf, w, inv_scale2, dist, progress, approach, reached, R, s, a, a_hover,
+                       crashed)  # fmt: skip
+    return code, g, dist, terms
+
+
+def goal_config(task) -> list[float]:
+    """The configuration values of a goal-seeking task: its weights, then 1 / proximity_scale^2."""
+    return [*task.reward.as_array().tolist(), 1.0 / task.reward.proximity_scale**2]

@@ -6,14 +6,82 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from quadenv._jit import njit
 from quadenv.config import check_number, check_vector, from_mapping
-from quadenv.tasks.base import RewardWeights, StartDistribution, check_tilt_limit
+from quadenv.envs import kernel as kn
+from quadenv.layout import Layout
+from quadenv.tasks.base import (
+    BODY_ENTRIES,
+    ObservationEntry,
+    RewardWeights,
+    StartDistribution,
+    Task,
+    TaskKernel,
+    check_position,
+    check_tilt_limit,
+    goal_config,
+    goal_step,
+    option_array,
+)
+from quadenv.tasks.terms import REWARD_TERMS
 
 LAYOUTS = ("L", "random")
 
 # The default course: an L in the horizontal plane at 1 m altitude, like Figure 14's (which has no
 # numbers): two 1.5 m legs along x, then two along y.
 L_COURSE = ((1.5, 0.0, 1.0), (3.0, 0.0, 1.0), (3.0, 1.5, 1.0), (3.0, 3.0, 1.0))
+
+
+OBSERVATION = (
+    ObservationEntry("checkpoint_error", 3, "m", "current checkpoint minus position, inertial",
+                     labels=("x_c - x (current checkpoint)", "y_c - y", "z_c - z")),
+    ObservationEntry("next_checkpoint_error", 3, "m",
+                     "the checkpoint after it (the last one on the last leg) minus position",
+                     labels=("x_n - x (the one after; the current at the last)", "y_n - y",
+                             "z_n - z")),
+    ObservationEntry("checkpoint_progress", 1, "1",
+                     "index of the current checkpoint / number of checkpoints", 0.0, 1.0,
+                     noisy=False),
+    *BODY_ENTRIES,
+)  # fmt: skip
+OBS = Layout("obs", [(e.name, e.size, e.description) for e in OBSERVATION]).at
+FLOATS = Layout("fbuf", (("prev_dist", 1, "distance to the current checkpoint after the step [m]"),),
+                start=kn.ROW_LAYOUT.size)  # fmt: skip
+INTS = Layout("ibuf", (("goal", 1, "index of the current checkpoint"),), start=kn.IROW_LAYOUT.size)
+CONFIG = Layout("fconf", (
+    ("weights", len(REWARD_TERMS), "the reward weights (REWARD_TERMS order)"),
+    ("inv_scale2", 1, "1 / proximity_scale^2 [1/m^2]"),
+    ("reach", 1, "reach radius [m]"),
+), start=kn.CONF_LAYOUT.size)  # fmt: skip
+_F, _I, _C = FLOATS.at, INTS.at, CONFIG.at
+
+
+@njit(inline="always")
+def _begin(i, fbuf, ibuf, goals, fconf):
+    s = (fbuf[i, kn.ROW.state], fbuf[i, kn.ROW.state + 1], fbuf[i, kn.ROW.state + 2])
+    fbuf[i, _F.prev_dist] = kn.distance_to(kn.goal_point(goals, i, 0), s)
+    ibuf[i, _I.goal] = 0
+
+
+@njit(inline="always")
+def _evaluate(i, s, R, a, a_hover, code, elapsed, fbuf, ibuf, goals, fconf):
+    code, g, dist, terms = goal_step(s, R, a, a_hover, code, goals, i, ibuf[i, _I.goal],
+                                     ibuf[i, kn.IROW.count], fbuf[i, _F.prev_dist], fconf[_C.reach],
+                                     fconf, _C.weights, fconf[_C.inv_scale2])  # fmt: skip
+    ibuf[i, _I.goal] = g
+    fbuf[i, _F.prev_dist] = dist
+    return code, terms
+
+
+@njit(inline="always")
+def _observe(obs, i, s, R, elapsed, fbuf, ibuf, goals, fconf):
+    g, count = ibuf[i, _I.goal], ibuf[i, kn.IROW.count]
+    nxt = min(g + 1, count - 1)
+    for j in range(3):
+        obs[i, OBS.checkpoint_error + j] = goals[i, g, j] - s[j]
+        obs[i, OBS.next_checkpoint_error + j] = goals[i, nxt, j] - s[j]
+    obs[i, OBS.checkpoint_progress] = g / count
+    return kn.observe_body(obs, i, OBS.velocity, s, R)
 
 
 def _checkpoint_weights() -> RewardWeights:
@@ -36,7 +104,7 @@ def check_checkpoints(name: str, checkpoints) -> np.ndarray:
 
 
 @dataclass(frozen=True)
-class CheckpointTask:
+class CheckpointTask(Task):
     """Configuration of the checkpoint task.
 
     start_position: nominal start [m] (at rest, level); start: its perturbation (small by default:
@@ -62,6 +130,15 @@ class CheckpointTask:
     arena_margin: float = 2.0
     tilt_limit_deg: float = 75.0
     reward: RewardWeights = field(default_factory=_checkpoint_weights)
+
+    observation = OBSERVATION
+    reward_terms = REWARD_TERMS
+    termination_reasons = ("success", *Task.termination_reasons)
+    float_fields = FLOATS
+    int_fields = INTS
+    config_fields = CONFIG
+    kernel = TaskKernel(kn.fixed_course, _begin, _evaluate, _observe)
+    reset_options = ("checkpoints",)
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
@@ -89,6 +166,52 @@ class CheckpointTask:
     @classmethod
     def from_dict(cls, values) -> CheckpointTask:
         return from_mapping(cls, values, "checkpoint task")
+
+    def check_limits(self) -> None:
+        super().check_limits()
+        check_position("start_position", self.start_position)
+        check_number("arena_margin", self.arena_margin, high=kn.POSITION_LIMIT)
+        if self.checkpoints is not None:
+            check_position("checkpoints", self.checkpoints)
+        reach = abs(np.asarray(self.start_position)).max() + self.num_checkpoints * self.leg_length[1]
+        if self.layout == "random" and reach > kn.POSITION_LIMIT:
+            raise ValueError(
+                f"a random course of num_checkpoints={self.num_checkpoints} legs of up to "
+                f"leg_length={self.leg_length[1]} m reaches beyond {kn.POSITION_LIMIT:g} m"
+            )
+
+    def config_values(self, dt: float) -> np.ndarray:
+        return np.array([*goal_config(self), self.reach_radius])
+
+    @property
+    def capacity(self) -> int:
+        return self.max_checkpoints
+
+    def fixed_episode(self):
+        if self.checkpoints is None and self.layout == "random":
+            return None
+        goals = self.goals(None)
+        lo, hi = self.bounds(goals)
+        center = np.zeros(12)
+        center[0:3] = self.start_position
+        return goals, lo, hi, center
+
+    def plan(self, rng: np.random.Generator, options: dict):
+        course = options.pop("checkpoints", None)
+        if course is not None:
+            course = option_array("checkpoints", course)
+            check_position("options['checkpoints']", course)
+        goals = self.goals(rng, course)
+        return (goals, *self.bounds(goals))
+
+    def info(self, ints: np.ndarray, code) -> dict:
+        index, success = ints[..., _I.goal], code == kn.SUCCESS
+        if np.ndim(index) == 0:
+            return {"checkpoint_index": int(index), "is_success": bool(success)}
+        return {"checkpoint_index": index.copy(), "is_success": success}
+
+    def render_targets(self, course: np.ndarray, ints: np.ndarray, t: float) -> dict:
+        return {"checkpoints": course, "current_checkpoint": int(ints[_I.goal])}
 
     @property
     def max_checkpoints(self) -> int:
