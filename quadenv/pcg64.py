@@ -8,7 +8,13 @@ numbers that ``numpy.random.Generator.random`` gives from that state, in the sam
 XSL-RR 128/64 (O'Neill 2014) as numpy implements it. The state first advances by the 128-bit
 linear congruential step ``state = state * MULTIPLIER + inc`` (mod 2^128); the output is then the
 64-bit XOR of its halves rotated right by its top 6 bits, and a double takes its top 53 bits.
-:func:`load` and :func:`store` move a state between a generator and a row.
+:func:`next_uint64` gives that raw 64-bit output (``BitGenerator.random_raw``), and
+:func:`standard_normal` numpy's ``Generator.standard_normal``: numpy's 256-layer ziggurat
+(``random_standard_normal`` of numpy's ``distributions.c``) over numpy's own tables. numpy keeps
+those tables in C; numba ships an exact copy (``numba.np.random._constants``, from numpy's
+``ziggurat_constants.h``), which is what this module reads (an interpreted run imports numba for
+it, a third of a second); without numba there is no normal draw. :func:`load` and :func:`store`
+move a state between a generator and a row.
 
 The 128-bit arithmetic is written with 64-bit halves (numba has no 128-bit integers). Interpreted
 (``QUADENV_DISABLE_JIT``), numpy warns of the intended wrap-around of ``uint64`` products and sums;
@@ -17,9 +23,20 @@ the callers then run it under ``numpy.errstate(over="ignore")`` (:data:`WRAP`).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from quadenv._jit import njit
+
+try:  # numpy's ziggurat for doubles, as numba copies it from numpy's ziggurat_constants.h
+    from numba.np.random._constants import fi_double as _FI
+    from numba.np.random._constants import ki_double as _KI
+    from numba.np.random._constants import wi_double as _WI
+    from numba.np.random._constants import ziggurat_nor_inv_r as _NOR_INV_R
+    from numba.np.random._constants import ziggurat_nor_r as _NOR_R
+except ImportError:  # pragma: no cover - without numba
+    _FI = _KI = _WI = None
 
 STATE_HI, STATE_LO, INC_HI, INC_LO = range(4)
 ROW = 4  # uint64 per generator
@@ -28,7 +45,8 @@ _U = np.uint64
 MULTIPLIER_HI, MULTIPLIER_LO = _U(0x2360ED051FC65DA4), _U(0x4385DF649FCCF645)
 _MASK64 = (1 << 64) - 1
 _LOW32 = _U(0xFFFFFFFF)
-_S32, _S58, _S11, _S64, _S63 = _U(32), _U(58), _U(11), _U(64), _U(63)
+_S32, _S58, _S11, _S64, _S63, _S8 = _U(32), _U(58), _U(11), _U(64), _U(63), _U(8)
+_LOW8, _MANTISSA = _U(0xFF), _U(0x000FFFFFFFFFFFFF)  # a ziggurat layer, the 52 bits of |x|
 _ZERO, _ONE = _U(0), _U(1)
 DOUBLES = 9007199254740992.0  # 2^53: a double of [0, 1) is k / DOUBLES for an integer k
 UNIT = 1.0 / DOUBLES
@@ -47,9 +65,9 @@ def _mul_hi(a, b):
 
 
 @njit(inline="always")
-def next_double(rows, i):
-    """The next double in [0, 1) of the generator in ``rows[i]``, whose state it advances: what
-    ``Generator.random()`` returns from that state."""
+def next_uint64(rows, i):
+    """The next 64-bit output of the generator in ``rows[i]``, whose state it advances: what
+    ``Generator.bit_generator.random_raw()`` returns from that state."""
     state_hi, state_lo = rows[i, STATE_HI], rows[i, STATE_LO]
     inc_hi, inc_lo = rows[i, INC_HI], rows[i, INC_LO]
     low = state_lo * MULTIPLIER_LO + inc_lo  # mod 2^64
@@ -60,8 +78,53 @@ def next_double(rows, i):
     )  # fmt: skip
     rows[i, STATE_HI], rows[i, STATE_LO] = high, low
     x, rot = high ^ low, high >> _S58
-    out = (x >> rot) | (x << ((_S64 - rot) & _S63))
-    return float(out >> _S11) * UNIT
+    return (x >> rot) | (x << ((_S64 - rot) & _S63))
+
+
+@njit(inline="always")
+def next_double(rows, i):
+    """The next double in [0, 1) of the generator in ``rows[i]``, whose state it advances: what
+    ``Generator.random()`` returns from that state (the top 53 bits of :func:`next_uint64`)."""
+    return float(next_uint64(rows, i) >> _S11) * UNIT
+
+
+@njit(inline="always")
+def standard_normal(rows, i):
+    """The next standard normal of the generator in ``rows[i]``, whose state it advances: what
+    ``Generator.standard_normal()`` returns from that state.
+
+    numpy's ziggurat: one 64-bit output gives the layer (low 8 bits), the sign (the next bit) and
+    |x| (the 52 above); inside the layer's rectangle (99 % of draws) that is the number. Else layer
+    0 draws from the tail beyond ``_NOR_R`` (Marsaglia's exponential method, with the sign from bit
+    8 of |x|'s bits), and any other layer accepts x under the density's wedge or starts again. The
+    logarithms of ``1 - u`` and the exponential are libm's, as numpy's.
+    """
+    while True:
+        r = next_uint64(rows, i)
+        idx = int(r & _LOW8)
+        r >>= _S8
+        rabs = (r >> _ONE) & _MANTISSA
+        x = float(rabs) * _WI[idx]
+        if r & _ONE:
+            x = -x
+        if rabs < _KI[idx]:
+            return x
+        if idx == 0:
+            while True:
+                xx = -_NOR_INV_R * math.log1p(-next_double(rows, i))
+                yy = -math.log1p(-next_double(rows, i))
+                if yy + yy > xx * xx:
+                    return -(_NOR_R + xx) if (rabs >> _S8) & _ONE else _NOR_R + xx
+        elif (_FI[idx - 1] - _FI[idx]) * next_double(rows, i) + _FI[idx] < math.exp(-0.5 * x * x):
+            return x
+
+
+if _KI is None:  # pragma: no cover - without numba
+
+    def standard_normal(rows, i):
+        raise ModuleNotFoundError(
+            "standard_normal reads numpy's ziggurat tables from numba (numba.np.random._constants)"
+        )
 
 
 def _pcg64_state(generator: np.random.Generator) -> dict:

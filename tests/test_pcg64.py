@@ -1,10 +1,17 @@
 """The kernel's PCG64 (quadenv.pcg64) gives numpy's numbers and leaves numpy's state.
 
-Facts from numpy itself: ``Generator.random`` of a PCG64 generator, and its ``bit_generator.state``
-after those draws; the 128-bit product against Python's exact integers.
+Facts from numpy itself: ``Generator.random``, ``Generator.standard_normal`` and
+``bit_generator.random_raw`` of a PCG64 generator, alone and interleaved, and its
+``bit_generator.state`` after those draws; the 128-bit product against Python's exact integers.
+The interpreted run of the normal draws happens in a subprocess with ``QUADENV_DISABLE_JIT=1``.
 """
 
 from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import textwrap
 
 import numpy as np
 import pytest
@@ -25,6 +32,50 @@ def run_draw(rows, i, count):
     with np.errstate(**pcg64.WRAP):  # interpreted, numpy would warn of the wrap-around
         draw(rows, i, out)
     return out
+
+
+RAW, DOUBLE, NORMAL = range(3)  # the draws of draw_mixed
+
+
+@_jit.njit
+def draw_mixed(rows, i, kinds, out):
+    """Draw ``kinds[k]`` into ``out[k]``: ``out`` is uint64, a double or normal as its bits."""
+    numbers = out.view(np.float64)
+    for k in range(kinds.size):
+        if kinds[k] == RAW:
+            out[k] = pcg64.next_uint64(rows, i)
+        elif kinds[k] == DOUBLE:
+            numbers[k] = pcg64.next_double(rows, i)
+        else:
+            numbers[k] = pcg64.standard_normal(rows, i)
+
+
+def run_mixed(seed, kinds):
+    rows = np.zeros((1, pcg64.ROW), dtype=np.uint64)
+    pcg64.load(np.random.default_rng(seed), rows, 0)
+    out = np.empty(len(kinds), dtype=np.uint64)
+    with np.errstate(**pcg64.WRAP):
+        draw_mixed(rows, 0, np.asarray(kinds, dtype=np.int64), out)
+    return out, rows
+
+
+def numpy_mixed(rng, kinds):
+    """numpy's numbers for ``kinds``, one call each, in draw_mixed's uint64 form."""
+    draws = {
+        RAW: lambda: rng.bit_generator.random_raw(),
+        DOUBLE: lambda: np.float64(rng.random()).view(np.uint64),
+        NORMAL: lambda: np.float64(rng.standard_normal()).view(np.uint64),
+    }
+    return np.array([draws[kind]() for kind in kinds], dtype=np.uint64)
+
+
+def normals(seed, count):
+    out, rows = run_mixed(seed, [NORMAL] * count)
+    return out.view(np.float64), rows
+
+
+def mixed_kinds(seed, count):
+    return np.random.default_rng(seed + 7).integers(0, 3, count)
 
 
 @pytest.mark.parametrize("seed", SEEDS)
@@ -68,3 +119,117 @@ def test_a_generator_other_than_pcg64_is_refused():
     rows = np.zeros((1, pcg64.ROW), dtype=np.uint64)
     with pytest.raises(ValueError, match="PCG64"):
         pcg64.load(np.random.Generator(np.random.MT19937(0)), rows, 0)
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+def test_next_uint64_gives_the_raw_outputs_of_the_bit_generator(seed):
+    count = 2000 if _jit.ENABLED else 200
+    out, rows = run_mixed(seed, [RAW] * count)
+    rng = np.random.default_rng(seed)
+    np.testing.assert_array_equal(out, rng.bit_generator.random_raw(count))
+    other = np.random.default_rng(seed + 1)
+    pcg64.store(rows, 0, other)
+    assert other.bit_generator.state == rng.bit_generator.state
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+def test_standard_normal_gives_the_numbers_of_generator_standard_normal(seed):
+    count = 10**6 if _jit.ENABLED else 2000
+    out, rows = normals(seed, count)
+    rng = np.random.Generator(np.random.PCG64(seed))
+    np.testing.assert_array_equal(out.view(np.uint64), rng.standard_normal(count).view(np.uint64))
+    other = np.random.default_rng(seed + 1)
+    pcg64.store(rows, 0, other)
+    assert other.bit_generator.state == rng.bit_generator.state
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+def test_interleaved_draws_give_numpys_interleaved_numbers(seed):
+    kinds = mixed_kinds(seed, 20000 if _jit.ENABLED else 1000)
+    out, rows = run_mixed(seed, kinds)
+    rng = np.random.default_rng(seed)
+    np.testing.assert_array_equal(out, numpy_mixed(rng, kinds))
+    other = np.random.default_rng(seed + 1)
+    pcg64.store(rows, 0, other)
+    assert other.bit_generator.state == rng.bit_generator.state
+
+
+@_jit.njit
+def draw_counting_outputs(rows, i, out, outputs):
+    """Normals into ``out``, and how many 64-bit outputs each took into ``outputs``."""
+    probe = np.empty((1, pcg64.ROW), dtype=np.uint64)
+    for k in range(out.size):
+        probe[0, :] = rows[i, :]
+        out[k] = pcg64.standard_normal(rows, i)
+        taken = 0
+        while probe[0, 0] != rows[i, 0] or probe[0, 1] != rows[i, 1]:
+            pcg64.next_uint64(probe, 0)
+            taken += 1
+        outputs[k] = taken
+
+
+def counted_normals(seed, count):
+    rows = np.zeros((1, pcg64.ROW), dtype=np.uint64)
+    pcg64.load(np.random.default_rng(seed), rows, 0)
+    out, outputs = np.empty(count), np.empty(count, dtype=np.int64)
+    with np.errstate(**pcg64.WRAP):
+        draw_counting_outputs(rows, 0, out, outputs)
+    return out, outputs
+
+
+def branches(out, outputs):
+    """Which draws came from the tail, and which the wedge test accepted at once.
+
+    A draw inside a layer's rectangle takes one 64-bit output; the wedge test one double more (two
+    outputs in all when it accepts at once); the tail (layer 0) at least two doubles, and lies
+    beyond R."""
+    tail = np.abs(out) > pcg64._NOR_R
+    wedge = outputs == 2
+    assert np.all(outputs[tail] >= 3)
+    assert np.all(np.abs(out[wedge]) < pcg64._NOR_R)
+    return tail, wedge
+
+
+@pytest.mark.skipif(not _jit.ENABLED, reason="a million draws want compiled code")
+def test_the_tail_and_the_wedges_are_drawn_and_give_numpys_numbers():
+    count = 10**6
+    out, outputs = counted_normals(11, count)
+    np.testing.assert_array_equal(out, np.random.default_rng(11).standard_normal(count))
+    tail, wedge = branches(out, outputs)
+    assert 100 < tail.sum() < 500  # about 2.6e-4 of the draws
+    assert 3000 < wedge.sum() < 15000  # most of the 0.8 % of draws outside the rectangles
+    assert (outputs[~tail & ~wedge] > 1).any()  # a wedge rejects and the draw starts again
+
+
+INTERPRETED = textwrap.dedent(
+    """
+    import sys
+    import numpy as np
+    from quadenv import _jit
+    from tests.test_pcg64 import counted_normals, mixed_kinds, run_mixed
+
+    assert not _jit.ENABLED, "QUADENV_DISABLE_JIT=1 did not disable numba"
+    seed = int(sys.argv[1])
+    out, outputs = counted_normals(seed, 20000)
+    np.savez(sys.argv[2], normals=out, mixed=run_mixed(seed, mixed_kinds(seed, 1000))[0])
+    """
+)
+
+
+@pytest.mark.skipif(not _jit.ENABLED, reason="numba is disabled in this process")
+@pytest.mark.parametrize("seed", [3, 2**63 + 5])
+def test_interpreted_draws_equal_the_compiled_ones(seed, tmp_path):
+    assert hasattr(pcg64.standard_normal, "py_func")  # really compiled here
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    env = {**os.environ, "QUADENV_DISABLE_JIT": "1"}
+    out = tmp_path / "out.npz"
+    subprocess.run(
+        [sys.executable, "-c", INTERPRETED, str(seed), str(out)],
+        env=env, cwd=root, check=True, timeout=120,
+    )  # fmt: skip
+    interpreted = np.load(out)
+    compiled, outputs = counted_normals(seed, 20000)
+    tail, wedge = branches(compiled, outputs)
+    assert tail.any() and wedge.any()  # the interpreted run took both branches too
+    np.testing.assert_array_equal(interpreted["normals"].view(np.uint64), compiled.view(np.uint64))
+    np.testing.assert_array_equal(interpreted["mixed"], run_mixed(seed, mixed_kinds(seed, 1000))[0])
