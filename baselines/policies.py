@@ -7,7 +7,9 @@ and baselines alike (SB3's ``evaluate_policy`` included). Each policy is built f
 the configuration a flight controller knows: the nominal ``params``, ``action_mode``,
 ``rate_loop``, ``dt`` and ``observation_layout``. Every decision uses the observation alone:
 
-* position relative to the goal: ``-target_error`` (Hover) or ``-checkpoint_error`` (Checkpoint);
+* position relative to the goal: ``-target_error`` (Hover), ``-checkpoint_error`` (Checkpoint) or
+  ``-position_error`` (Track, relative to the reference's present point, whose velocity
+  ``velocity_error + velocity`` and acceleration ``reference_acceleration`` are observed too);
 * Euler angles from ``rotation`` exactly (Z-Y-X); Euler rates ``W_eta^-1 nu`` from ``rates``;
 * the present acceleration (Eq. 29) as the difference quotient of the observed velocity.
 
@@ -37,12 +39,15 @@ from quadenv.baselines.controllers import (
     StabiliserGains,
     pd_stabiliser,
 )
-from quadenv.baselines.inversion import check_phi_formula
+from quadenv.baselines.inversion import check_phi_formula, drag_compensated
 from quadenv.baselines.trajectory import TrajectorySample, leg_reference
 from quadenv.lagrange import W_eta_inv
 from quadenv.params import QuadParams
 
 SPEC_NAMES = ("params", "action_mode", "rate_loop", "dt", "observation_layout")
+# The entry that gives the position relative to the goal, per task (Hover, Checkpoint, Track).
+GOAL_ENTRIES = ("target_error", "checkpoint_error", "position_error")
+TRACK_ENTRIES = ("position_error", "velocity_error", "reference_acceleration")
 
 
 def env_spec(env) -> dict:
@@ -83,11 +88,13 @@ class Estimate:
     eta_dot: np.ndarray  # Euler-angle rates [rad/s]
     rates: np.ndarray  # body rates nu [rad/s]
     progress: np.ndarray | None  # checkpoint_progress (N,), None on Hover
+    reference_velocity: np.ndarray | None = None  # v_ref [m/s] (Track only)
+    reference_acceleration: np.ndarray | None = None  # a_ref [m/s^2] (Track only)
 
 
 def estimate(observation: np.ndarray, layout: dict) -> Estimate:
     """The :class:`Estimate` of a batch of observations (N, obs_dim)."""
-    goal = "target_error" if "target_error" in layout else "checkpoint_error"
+    goal = next((name for name in GOAL_ENTRIES if name in layout), GOAL_ENTRIES[1])
     for name in (goal, "velocity", "rotation", "rates"):
         if name not in layout:
             raise ValueError(f"observation_layout has no {name!r} entry: {sorted(layout)}")
@@ -95,13 +102,23 @@ def estimate(observation: np.ndarray, layout: dict) -> Estimate:
     eta = euler_from_rotation(obs[:, layout["rotation"]])
     rates = obs[:, layout["rates"]]
     progress = obs[:, layout["checkpoint_progress"]][:, 0] if "checkpoint_progress" in layout else None
+    velocity = obs[:, layout["velocity"]]
+    reference_velocity = reference_acceleration = None
+    if goal == "position_error":
+        for name in TRACK_ENTRIES:
+            if name not in layout:
+                raise ValueError(f"observation_layout has no {name!r} entry: {sorted(layout)}")
+        reference_velocity = obs[:, layout["velocity_error"]] + velocity
+        reference_acceleration = obs[:, layout["reference_acceleration"]]
     return Estimate(
         position=-obs[:, layout[goal]],
-        velocity=obs[:, layout["velocity"]],
+        velocity=velocity,
         eta=eta,
         eta_dot=np.einsum("nij,nj->ni", W_eta_inv(eta), rates),
         rates=rates,
         progress=progress,
+        reference_velocity=reference_velocity,
+        reference_acceleration=reference_acceleration,
     )
 
 
@@ -269,4 +286,43 @@ class CheckpointTrackerPolicy(_IntegratedPDPolicy):
         goal = np.zeros_like(self._leg_start)
         reference = leg_reference(self._leg_start, goal, self._leg_time, self.b, self._leg_coast)
         self._leg_time += self.dt
+        return self.controller(est.position, est.velocity, est.eta, est.eta_dot, reference)
+
+
+class TrackPolicy(_IntegratedPDPolicy):
+    """Reference tracking on Track: the integrated PD of Section 5.2 (Eqs. 29-30) fed the
+    observed reference, with the feed-forward of Eqs. 25-27.
+
+    The observation gives the reference's present point relative to the vehicle
+    (``position_error``), its velocity (``velocity_error + velocity``) and acceleration
+    (``reference_acceleration``). Eq. 29 acts on the errors; the feed-forward adds the demand that
+    flies the reference itself, Eq. 27's ``d_ref = a_ref + A v_ref / m``, so that the closed loop's
+    error obeys ``(1 + K_DD) e'' + (K_D + A / m) e' + K_P e = 0`` whatever the reference does.
+    Eq. 29 is linear in the reference position, so the feed-forward enters as the offset
+    ``d_ref / K_P`` of the position the controller tracks (``feedforward=False``: Eq. 29 alone,
+    where the reference acceleration enters through ``K_DD`` only). Gains
+    :data:`~quadenv.baselines.controllers.SHIPPED`, corrected phi formula (E8) by default; the
+    look-ahead entries are not used.
+    """
+
+    def __init__(self, env=None, *, gains: IntegratedPDGains = SHIPPED, phi_formula: str = "corrected",
+                 feedforward: bool = True, **spec) -> None:  # fmt: skip
+        super().__init__(env, gains=gains, phi_formula=phi_formula, **spec)
+        missing = [name for name in TRACK_ENTRIES if name not in self.observation_layout]
+        if missing:
+            raise ValueError(f"TrackPolicy needs a Track observation; the layout lacks {missing}")
+        if not isinstance(feedforward, (bool, np.bool_)):
+            raise ValueError(f"feedforward must be True or False, got {feedforward!r}")
+        self.feedforward = bool(feedforward)
+        self._k_p = np.asarray(self.gains.position_p)
+        if self.feedforward and np.any(self._k_p <= 0.0):
+            raise ValueError(f"the feed-forward needs gains.position_p > 0, got {self.gains.position_p}")
+
+    def _wrench(self, est: Estimate) -> np.ndarray:
+        zero = np.zeros_like(est.position)
+        v_ref, a_ref = est.reference_velocity, est.reference_acceleration
+        offset = zero
+        if self.feedforward:
+            offset = drag_compensated(a_ref, v_ref, self.params) / self._k_p  # Eq. 27
+        reference = TrajectorySample(offset, v_ref, a_ref, zero, zero)
         return self.controller(est.position, est.velocity, est.eta, est.eta_dot, reference)

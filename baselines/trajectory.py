@@ -19,6 +19,9 @@ the vehicle holds its position. Closed forms (exact for this profile):
 Every piece's jounce is ``A sin(w tau)`` on its own clock tau, so position, velocity, acceleration
 and jerk are closed-form polynomials plus sines; the values at the start of each piece are the
 closed-form values at the end of the one before. Nothing is integrated numerically.
+
+The profile itself is computed by :mod:`quadenv.trajectory` (the one implementation, compiled for
+the Track env's kernel); this module gives it the dataclass and numpy interface of the baselines.
 """
 
 from __future__ import annotations
@@ -28,56 +31,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-# The seven pieces of a profile of unit amplitude as (sign of jounce, lobe frequency times b,
-# start time in units (b, c), length in units (b, c)); the coast is the piece with sign 0.
-_PIECES = (
-    (1.0, math.pi, (0.0, 0.0), (1.0, 0.0)),
-    (-1.0, 0.5 * math.pi, (1.0, 0.0), (2.0, 0.0)),
-    (1.0, math.pi, (3.0, 0.0), (1.0, 0.0)),
-    (0.0, math.pi, (4.0, 0.0), (0.0, 1.0)),
-    (-1.0, math.pi, (4.0, 1.0), (1.0, 0.0)),
-    (1.0, 0.5 * math.pi, (5.0, 1.0), (2.0, 0.0)),
-    (-1.0, math.pi, (7.0, 1.0), (1.0, 0.0)),
-)
+from quadenv import trajectory as _reference
 
-
-def _piece(tau, amplitude, w, p0, v0, a0, j0):
-    """Position ... jounce at time tau into a piece of jounce ``amplitude sin(w tau)``."""
-    s, c = np.sin(w * tau), np.cos(w * tau)
-    k = amplitude / w
-    jounce = amplitude * s
-    jerk = j0 + k * (1.0 - c)
-    acc = a0 + j0 * tau + k * (tau - s / w)
-    vel = v0 + a0 * tau + 0.5 * j0 * tau**2 + k * (0.5 * tau**2 - (1.0 - c) / w**2)
-    pos = (
-        p0 + v0 * tau + 0.5 * a0 * tau**2 + j0 * tau**3 / 6.0 + k * (tau**3 / 6.0 - (tau - s / w) / w**2)
-    )
-    return pos, vel, acc, jerk, jounce
-
-
-def unit_profile(t, b, c) -> np.ndarray:
-    """The profile of amplitude a = 1 at times t: array (5, ...) of position, velocity,
-    acceleration, jerk and jounce. t, b, c broadcast; before t = 0 the vehicle is at rest at 0.
-    """
-    t, b, c = np.broadcast_arrays(*(np.asarray(v, dtype=np.float64) for v in (t, b, c)))
-    out = np.zeros((5, *t.shape))
-    p0 = v0 = a0 = j0 = np.zeros(t.shape)
-    for sign, wb, (start_b, start_c), (len_b, len_c) in _PIECES:
-        start = start_b * b + start_c * c
-        length = len_b * b + len_c * c
-        w = wb / b
-        tau = t - start
-        inside = (tau >= 0.0) & (tau < length)
-        values = _piece(np.clip(tau, 0.0, length), sign, w, p0, v0, a0, j0)
-        for i in range(5):
-            out[i] = np.where(inside, values[i], out[i])
-        p0, v0, a0, j0 = _piece(length, sign, w, p0, v0, a0, j0)[:4]
-    # Holding after the end: the closed form leaves exact zeros of velocity and acceleration up to
-    # rounding; the hold is set to exactly zero so that a hovering reference is exactly still.
-    after = t >= 8.0 * b + c
-    out[0] = np.where(after, p0, out[0])
-    out[1:] = np.where(after, 0.0, out[1:])
-    return out
+# The maths lives in quadenv.trajectory, compiled for the env kernel; these are its numpy views.
+# _piece is the plain-Python form of the same function, which also takes arrays.
+_piece = getattr(_reference.piece, "py_func", _reference.piece)
+_amplitude = getattr(_reference.amplitude_for_distance, "py_func", _reference.amplitude_for_distance)
+unit_profile = _reference.unit_profile
 
 
 def _positive(name: str, value) -> float:
@@ -128,7 +88,7 @@ class JounceProfile:
         if not math.isfinite(distance):
             raise ValueError(f"distance must be finite, got {distance!r}")
         b = _positive("b", b)
-        return cls(a=distance * math.pi**3 / (3.0 * b**3 * (math.pi**2 + 4.0) * (4.0 * b + c)), b=b, c=c)
+        return cls(a=_amplitude(distance, b, float(c)), b=b, c=c)
 
     @property
     def duration(self) -> float:
@@ -226,10 +186,7 @@ def leg_amplitude(distance, b, c) -> np.ndarray:
 
     Broadcasts; the array form of :meth:`JounceProfile.for_distance`.
     """
-    b = np.asarray(b, dtype=np.float64)
-    return (
-        np.asarray(distance) * math.pi**3 / (3.0 * b**3 * (math.pi**2 + 4.0) * (4.0 * b + np.asarray(c)))
-    )
+    return _amplitude(np.asarray(distance), np.asarray(b, dtype=np.float64), np.asarray(c))
 
 
 def leg_reference(start, end, t, b, c) -> TrajectorySample:
