@@ -27,6 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from quadenv.dynamics import rotation_from_sincos_array
 from quadenv.lagrange import body_torque
 from quadenv.params import QuadParams
 
@@ -57,12 +58,10 @@ def attitude_and_thrust(d, psi, params: QuadParams, phi_formula: str = "correcte
     denominator = np.sqrt(norm2) if phi_formula == "corrected" else norm2  # E8
     phi = np.arcsin(np.clip((dx * s_psi - dy * c_psi) / denominator, -1.0, 1.0))
     theta = np.arctan2(dx * c_psi + dy * s_psi, dz_g)
-    s_phi, c_phi, s_the, c_the = np.sin(phi), np.cos(phi), np.sin(theta), np.cos(theta)
-    thrust = params.m * (
-        dx * (s_the * c_psi * c_phi + s_psi * s_phi)
-        + dy * (s_the * s_psi * c_phi - c_psi * s_phi)
-        + dz_g * c_the * c_phi
-    )
+    R = rotation_from_sincos_array(phi, theta, psi)  # Eq. 3; T = m D . R e_3
+    # R_33 = cos(theta) cos(phi), multiplied as (d_z + g) cos(theta) cos(phi) from the left, the
+    # order this feed-forward has always rounded in (dz_g * R[8] differs in the last bit)
+    thrust = params.m * (dx * R[2] + dy * R[5] + dz_g * np.cos(theta) * np.cos(phi))
     return phi, theta, thrust
 
 

@@ -20,16 +20,45 @@ import numpy as np
 
 from quadenv.baselines.controllers import IntegratedPD, IntegratedPDGains
 from quadenv.baselines.trajectory import TrajectorySample
+from quadenv.conventions import (
+    ETA,
+    PHI,
+    POS,
+    PSI,
+    RATES,
+    ROTOR_YAW_SIGN,
+    THETA,
+    VEL,
+    VX,
+    VY,
+    VZ,
+    P,
+    Q,
+    R,
+    X,
+    Y,
+    Z,
+)
 from quadenv.dynamics import step
 from quadenv.lagrange import W_eta_inv
 from quadenv.params import QuadParams
-from quadenv.rotors import mix
+from quadenv.rotors import lag_factors, mix, rotor_inertia_yaw_torque, rotor_lag
 
 # Indices of each block in the loop state [s (12), v_prev (3), eta_c_prev (2), rotor combinations].
-_BLOCKS = {"x": [0, 6, 4, 10, 12, 16], "y": [1, 7, 3, 9, 13, 15], "z": [2, 8, 14], "psi": [5, 11]}
+_BLOCKS = {
+    "x": [X, VX, THETA, Q, 12, 16],
+    "y": [Y, VY, PHI, P, 13, 15],
+    "z": [Z, VZ, 14],
+    "psi": [PSI, R],
+}
 # Rotor speed deviations as the combinations that drive each block (collective, roll, pitch, yaw).
-_ROTOR_COMBINATIONS = np.array([[1, 1, 1, 1], [0, -1, 0, 1], [-1, 0, 1, 0], [-1, 1, -1, 1]], float)
+_ROTOR_COMBINATIONS = np.array([[1, 1, 1, 1], [0, -1, 0, 1], [-1, 0, 1, 0], ROTOR_YAW_SIGN], float)
 _ROTOR_BLOCK = {"z": 17, "y": 18, "x": 19, "psi": 20}
+
+
+def _python(function):
+    """The Python source of a compiled per-env function, to run it on numpy arrays."""
+    return getattr(function, "py_func", function)
 
 
 def plant_variants(params: QuadParams | None = None) -> dict[str, QuadParams]:
@@ -58,22 +87,27 @@ def closed_loop_step(controller, state, rotor, reference, plant: QuadParams, sub
     state (N, 12), rotor (N, 4) [rad/s]: the rotor speeds (used with a motor lag). Returns the new
     state, the new rotor speeds and where the mixer saturated (N,).
     """
-    eta = state[:, 3:6]
-    eta_dot = np.einsum("nij,nj->ni", W_eta_inv(eta), state[:, 9:12])
-    wrench = controller(state[:, 0:3], state[:, 6:9], eta, eta_dot, reference)
+    eta = state[:, ETA]
+    eta_dot = np.einsum("nij,nj->ni", W_eta_inv(eta), state[:, RATES])
+    wrench = controller(state[:, POS], state[:, VEL], eta, eta_dot, reference)
     command, saturated = mix(wrench, controller.params, return_saturated=True)
     h = controller.dt / substeps
     if plant.motor_tau <= 0.0:
         return step(state, command, controller.dt, plant, substeps=substeps), command, saturated
     rigid = plant.replace(motor_tau=0.0)  # step() holds rotor speeds; the lag is applied here
-    for _ in range(substeps):  # the env's motor lag: exact over the step, mid-step speed held
-        half = np.exp(-0.5 * h / plant.motor_tau)
-        mid = command + (rotor - command) * half
-        rotor_dot = (command - mid) / plant.motor_tau
-        yaw = plant.I_M * (rotor_dot @ np.array([-1.0, 1.0, -1.0, 1.0]))
+    # The env's motor lag (quadenv.rotors.lag_factors, rotor_lag, rotor_inertia_yaw_torque, run
+    # here on columns of arrays), discretised differently on purpose: step() holds the rotor
+    # speeds, so each substep holds the lag's mid-step speeds and reaction torque, and the rotors
+    # then move on exactly to the end of the substep.
+    _, e_half, e_end, inv_tau = _python(lag_factors)(plant.motor_tau, h)
+    prm = plant.as_tuple()
+    cmd = tuple(command.T)
+    for _ in range(substeps):
+        mid, rotor_dot = _python(rotor_lag)(tuple(rotor.T), cmd, e_half, inv_tau)
+        yaw = _python(rotor_inertia_yaw_torque)(rotor_dot, prm)
         torque = np.stack([np.zeros_like(yaw), np.zeros_like(yaw), yaw], axis=-1)
-        state = step(state, mid, h, rigid, torque=torque)
-        rotor = command + (rotor - command) * half * half
+        state = step(state, np.stack(mid, axis=-1), h, rigid, torque=torque)
+        rotor = np.stack(_python(rotor_lag)(tuple(rotor.T), cmd, e_end, inv_tau)[0], axis=-1)
     return state, rotor, saturated
 
 
@@ -142,14 +176,14 @@ def step_test(gains: IntegratedPDGains, params: QuadParams | None = None, *, dt:
     params = params or QuadParams()
     controller = IntegratedPD(params, gains, dt=dt)
     state = np.zeros((1, 12))
-    state[0, 0:3] = 1.0
-    state[0, 3:6] = np.radians([10.0, 10.0, 30.0])
+    state[0, POS] = 1.0
+    state[0, ETA] = np.radians([10.0, 10.0, 30.0])
     rotor = np.full((1, 4), params.hover_omega)
     for _ in range(round(duration / dt)):
         state, rotor, saturated = closed_loop_step(controller, state, rotor, _hold(1), params)
         if saturated[0] or not np.all(np.isfinite(state)) or np.abs(state).max() > 100.0:
             return False
-    return bool(np.abs(state[0, 0:3]).max() < 0.05)
+    return bool(np.abs(state[0, POS]).max() < 0.05)
 
 
 SEARCH_NAMES = ("k_p", "k_d", "k_dd", "att_p", "att_d", "z_p", "z_d", "z_dd", "yaw_p", "yaw_d")

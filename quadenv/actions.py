@@ -27,6 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from quadenv import params as _params
 from quadenv.params import QuadParams
 
 ACTION_MODES = ("rotor_speeds", "thrust_torque", "thrust_rates")
@@ -74,12 +75,16 @@ def check_mode(action_mode: str) -> int:
     return ACTION_MODES.index(action_mode)
 
 
+# The limits come from their one home in quadenv.params, which the env kernel's decoding also
+# calls (compiled, as quadenv.rotors.thrust_range and torque_spans).
 def thrust_range(params: QuadParams) -> tuple[float, float]:
-    return params.min_thrust, params.max_thrust
+    """(min_thrust, max_thrust) [N] of ``params``."""
+    return _params.thrust_range(params.as_tuple())
 
 
 def torque_max(params: QuadParams) -> np.ndarray:
-    return np.array([params.max_roll_torque, params.max_pitch_torque, params.max_yaw_torque])
+    """(max_roll_torque, max_pitch_torque, max_yaw_torque) [N m] of ``params``, shape (3,)."""
+    return np.array(_params.torque_spans(params.as_tuple()))
 
 
 def _thrust_to_unit(thrust, params: QuadParams):

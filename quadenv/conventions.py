@@ -34,11 +34,14 @@ STATE_SIZE = 12
 STATE_NAMES = ("x", "y", "z", "phi", "theta", "psi", "vx", "vy", "vz", "p", "q", "r")
 STATE_UNITS = ("m", "m", "m", "rad", "rad", "rad", "m/s", "m/s", "m/s", "rad/s", "rad/s", "rad/s")
 
+# Where each 3-vector of the state starts: integer constants, which compiled code reads as such.
+POS_START, ETA_START, VEL_START, RATES_START = 0, 3, 6, 9
+
 # Slices of the state vector.
-POS = slice(0, 3)  # xi, inertial position [m]
-ETA = slice(3, 6)  # eta = (phi, theta, psi), Z-Y-X Euler angles [rad]
-VEL = slice(6, 9)  # xi_dot, inertial velocity [m/s]
-RATES = slice(9, 12)  # nu = (p, q, r), body angular rates [rad/s]
+POS = slice(POS_START, POS_START + 3)  # xi, inertial position [m]
+ETA = slice(ETA_START, ETA_START + 3)  # eta = (phi, theta, psi), Z-Y-X Euler angles [rad]
+VEL = slice(VEL_START, VEL_START + 3)  # xi_dot, inertial velocity [m/s]
+RATES = slice(RATES_START, RATES_START + 3)  # nu = (p, q, r), body angular rates [rad/s]
 
 # Indices of single components, for code that works one env at a time.
 X, Y, Z, PHI, THETA, PSI, VX, VY, VZ, P, Q, R = range(STATE_SIZE)

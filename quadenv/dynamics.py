@@ -29,17 +29,21 @@ import numpy as np
 
 from quadenv._jit import njit, prange
 from quadenv.config import check_count, check_number
+from quadenv.conventions import ETA_START, POS, PSI, RATES_START, STATE_SIZE, VEL_START
 from quadenv.params import AX, AY, AZ, I_M, IXX, IYY, IZZ, MODEL_SIZE, MOTOR_TAU, G, M, QuadParams
 from quadenv.rotors import (
     as_batch,
     as_model,
     check_omega,
     lag_factors,
-    load_params,
+    model_row,
+    model_strided,
     rotor_inertia_yaw_torque,
     rotor_lag,
     wrench_from_omega,
 )
+from quadenv.rotors import load_params as load_params  # re-exported: the kernel's helpers
+from quadenv.rotors import model_tuple as model_tuple
 
 INTEGRATORS = ("rk4", "euler")
 RK4, EULER = 0, 1
@@ -88,10 +92,32 @@ def sincos(x):
 @njit(inline="always")
 def sincos_angles(s):
     """(sin phi, cos phi, sin theta, cos theta, sin psi, cos psi) of a state."""
-    s_phi, c_phi = sincos(s[3])
-    s_the, c_the = sincos(s[4])
-    s_psi, c_psi = sincos(s[5])
+    s_phi, c_phi = sincos(s[ETA_START])
+    s_the, c_the = sincos(s[ETA_START + 1])
+    s_psi, c_psi = sincos(s[ETA_START + 2])
     return s_phi, c_phi, s_the, c_the, s_psi, c_psi
+
+
+@njit(inline="always")
+def rotation_from_sincos(sc):
+    """R_IB of Eq. 3 (body to inertial, Z-Y-X), row-major as a 9-tuple, from the 6-tuple
+    ``(s_phi, c_phi, s_the, c_the, s_psi, c_psi)`` of :func:`sincos_angles`.
+
+    The one home of Eq. 3: :func:`derivative`, :func:`rotation_matrix` (numpy arrays in the tuple)
+    and the baselines' inversion evaluate these expressions, in this order.
+    """
+    s_phi, c_phi, s_the, c_the, s_psi, c_psi = sc
+    return (
+        c_psi * c_the,
+        c_psi * s_the * s_phi - s_psi * c_phi,
+        c_psi * s_the * c_phi + s_psi * s_phi,
+        s_psi * c_the,
+        s_psi * s_the * s_phi + c_psi * c_phi,
+        s_psi * s_the * c_phi - c_psi * s_phi,
+        -s_the,
+        c_the * s_phi,
+        c_the * c_phi,
+    )
 
 
 @njit(inline="always")
@@ -107,9 +133,10 @@ def derivative(s, w, w_dot, prm, force, torque, drag, gyroscopic):
     m = prm[M]
     thrust, tau_phi, tau_theta, tau_psi = wrench_from_omega(w, prm)
     tau_psi += rotor_inertia_yaw_torque(w_dot, prm)
-    s_phi, c_phi, s_the, c_the, s_psi, c_psi = sincos_angles(s)
-    vx, vy, vz = s[6], s[7], s[8]
-    p, q, r = s[9], s[10], s[11]
+    sc = sincos_angles(s)
+    s_phi, c_phi, s_the, c_the, _, _ = sc
+    vx, vy, vz = s[VEL_START], s[VEL_START + 1], s[VEL_START + 2]
+    p, q, r = s[RATES_START], s[RATES_START + 1], s[RATES_START + 2]
     # Eq. 4: eta_dot = W_eta^-1 nu
     t_the = s_the / c_the
     yaw_part = s_phi * q + c_phi * r
@@ -118,9 +145,10 @@ def derivative(s, w, w_dot, prm, force, torque, drag, gyroscopic):
     psi_dot = yaw_part / c_the
     # Eq. 10 with Eq. 21: thrust along the third column of R (Eq. 3), gravity, drag
     thrust_m = thrust / m
-    ax = thrust_m * (c_psi * s_the * c_phi + s_psi * s_phi) + force[0] / m
-    ay = thrust_m * (s_psi * s_the * c_phi - c_psi * s_phi) + force[1] / m
-    az = thrust_m * (c_the * c_phi) - prm[G] + force[2] / m
+    R = rotation_from_sincos(sc)
+    ax = thrust_m * R[2] + force[0] / m
+    ay = thrust_m * R[5] + force[1] / m
+    az = thrust_m * R[8] - prm[G] + force[2] / m
     # the switches as factors 0 or 1 (exact), not branches: one basic block compiles fast
     on_drag = 1.0 if drag else 0.0
     ax -= on_drag * (prm[AX] * vx / m)
@@ -228,12 +256,7 @@ def _work_inputs(work, c):
     """Column c's held inputs of a step, as tuples: command, parameters, force, torque."""
     n = BLOCK
     cmd = row4(work, W_CMD, c)
-    b = W_PARAMS * n + c
-    prm = (
-        work[b], work[b + n], work[b + 2 * n], work[b + 3 * n], work[b + 4 * n], work[b + 5 * n],
-        work[b + 6 * n], work[b + 7 * n], work[b + 8 * n], work[b + 9 * n], work[b + 10 * n],
-        work[b + 11 * n], work[b + 12 * n], work[b + 13 * n], work[b + 14 * n],
-    )  # fmt: skip
+    prm = model_strided(work, W_PARAMS * n + c, n)
     b = W_FORCE * n + c
     force = (work[b], work[b + n], work[b + 2 * n])
     b = W_TORQUE * n + c
@@ -350,7 +373,7 @@ def _derivative_batch_py(state, omega, model, force, torque, drag, gyroscopic, o
             load_state(state, i),
             (omega[i, 0], omega[i, 1], omega[i, 2], omega[i, 3]),
             (0.0, 0.0, 0.0, 0.0),
-            load_params(model, i if model.shape[0] > 1 else 0),
+            model_row(model, i if model.shape[0] > 1 else 0, 0),
             (force[fi, 0], force[fi, 1], force[fi, 2]),
             (torque[ti, 0], torque[ti, 1], torque[ti, 2]),
             drag,
@@ -515,21 +538,19 @@ def step(
 def rotation_matrix(eta) -> np.ndarray:
     """R_IB of Eq. 3 (body to inertial, Z-Y-X Euler angles), shape (3, 3) or (N, 3, 3)."""
     eta = np.asarray(eta, dtype=np.float64)
-    phi, theta, psi = eta[..., 0], eta[..., 1], eta[..., 2]
-    sf, cf, st, ct, ss, cs = (
-        np.sin(phi), np.cos(phi), np.sin(theta), np.cos(theta), np.sin(psi), np.cos(psi)
-    )  # fmt: skip
-    rows = [
-        [cs * ct, cs * st * sf - ss * cf, cs * st * cf + ss * sf],
-        [ss * ct, ss * st * sf + cs * cf, ss * st * cf - cs * sf],
-        [-st, ct * sf, ct * cf],
-    ]
-    return np.stack([np.stack(row, axis=-1) for row in rows], axis=-2)
+    R = rotation_from_sincos_array(eta[..., 0], eta[..., 1], eta[..., 2])
+    return np.stack(R, axis=-1).reshape((*eta.shape[:-1], 3, 3))
+
+
+def rotation_from_sincos_array(phi, theta, psi) -> tuple[np.ndarray, ...]:
+    """The nine entries of R_IB (:func:`rotation_from_sincos`, row-major) for arrays of angles."""
+    sc = (np.sin(phi), np.cos(phi), np.sin(theta), np.cos(theta), np.sin(psi), np.cos(psi))
+    return getattr(rotation_from_sincos, "py_func", rotation_from_sincos)(sc)
 
 
 def hover_state(position=(0.0, 0.0, 0.0), yaw: float = 0.0) -> np.ndarray:
     """A state at rest, level, at ``position`` with heading ``yaw``: shape (12,)."""
-    s = np.zeros(12)
-    s[0:3] = position
-    s[5] = yaw
+    s = np.zeros(STATE_SIZE)
+    s[POS] = position
+    s[PSI] = yaw
     return s

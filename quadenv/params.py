@@ -22,6 +22,35 @@ G, M, L, K, B, I_M, IXX, IYY, IZZ, AX, AY, AZ, OMEGA_MIN, OMEGA_MAX, MOTOR_TAU =
 MODEL_SIZE = len(MODEL_FIELDS)
 
 
+# The limits of the actuators, on parameters ``nom`` indexable in MODEL_FIELDS order (a tuple in the
+# compiled kernels, :meth:`QuadParams.as_tuple` here). Their one home: QuadParams' properties, the
+# action encoders and (compiled, as quadenv.rotors.thrust_range and torque_spans) the env kernel
+# call these. Plain Python, so that importing params imports no numba; squares as products, which
+# numba vectorises and which are correctly rounded (``x**2`` goes through the C library's pow).
+def squared_speed_span(nom):
+    """``omega_max^2 - omega_min^2`` [rad^2/s^2], the range of a rotor's squared speed."""
+    return nom[OMEGA_MAX] * nom[OMEGA_MAX] - nom[OMEGA_MIN] * nom[OMEGA_MIN]
+
+
+def thrust_range(nom):
+    """(T_min, T_max) [N]: collective thrust with all four rotors at omega_min, at omega_max."""
+    t_min = 4.0 * nom[K] * (nom[OMEGA_MIN] * nom[OMEGA_MIN])
+    t_max = 4.0 * nom[K] * (nom[OMEGA_MAX] * nom[OMEGA_MAX])
+    return t_min, t_max
+
+
+def torque_spans_of(nom, span):
+    """Largest (|tau_phi|, |tau_theta|, |tau_psi|) [N m] for ``span = squared_speed_span(nom)``:
+    one rotor (roll, pitch) or one spin pair (yaw) at omega_max, the opposite at omega_min.
+    (These functions call none of each other, so that numba can compile each one alone.)"""
+    return nom[L] * nom[K] * span, nom[L] * nom[K] * span, 2.0 * nom[B] * span
+
+
+def torque_spans(nom):
+    """:func:`torque_spans_of` the parameters ``nom``."""
+    return torque_spans_of(nom, squared_speed_span(nom))
+
+
 @dataclass(frozen=True)
 class QuadParams:
     """The quadcopter's physical parameters.
@@ -122,12 +151,12 @@ class QuadParams:
     @property
     def max_thrust(self) -> float:
         """Collective thrust with every rotor at omega_max [N]."""
-        return 4.0 * self.k * self.omega_max**2
+        return thrust_range(self.as_tuple())[1]
 
     @property
     def min_thrust(self) -> float:
         """Collective thrust with every rotor at omega_min [N]."""
-        return 4.0 * self.k * self.omega_min**2
+        return thrust_range(self.as_tuple())[0]
 
     @property
     def thrust_to_weight(self) -> float:
@@ -137,7 +166,7 @@ class QuadParams:
     @property
     def max_roll_torque(self) -> float:
         """Largest |tau_phi| (rotor 4 at omega_max, rotor 2 at omega_min) [N m]; equal for pitch."""
-        return self.l * self.k * (self.omega_max**2 - self.omega_min**2)
+        return torque_spans(self.as_tuple())[0]
 
     @property
     def max_pitch_torque(self) -> float:
@@ -147,7 +176,7 @@ class QuadParams:
     @property
     def max_yaw_torque(self) -> float:
         """Largest |tau_psi| (one spin pair at omega_max, the other at omega_min) [N m]."""
-        return 2.0 * self.b * (self.omega_max**2 - self.omega_min**2)
+        return torque_spans(self.as_tuple())[2]
 
     @property
     def inertia(self) -> np.ndarray:
@@ -174,6 +203,10 @@ class QuadParams:
         if unknown:
             raise ValueError(f"unknown QuadParams key(s) {sorted(unknown)}; known: {sorted(names)}")
         return cls(**values)
+
+    def as_tuple(self) -> tuple[float, ...]:
+        """The parameters in ``MODEL_FIELDS`` order, as the compiled per-env functions take them."""
+        return tuple(getattr(self, name) for name in MODEL_FIELDS)
 
     def as_array(self) -> np.ndarray:
         """The parameters packed in ``MODEL_FIELDS`` order, shape (MODEL_SIZE,), float64."""

@@ -28,24 +28,80 @@ import math
 
 import numpy as np
 
+from quadenv import params as _params
 from quadenv._jit import njit
 from quadenv.params import I_M, MODEL_SIZE, OMEGA_MAX, OMEGA_MIN, B, K, L, QuadParams
 
 SATURATION_POLICY = "attitude_first"
 
 
+# The parameters of one env as a tuple in MODEL_FIELDS order: the per-env functions take their
+# parameters as a tuple, since passing values rather than an array keeps reference counting out of
+# the compiled hot loop. These two are the only places that spell the 15 entries out (written out:
+# a loop over a tuple's index would stop the vectoriser); quadenv.dynamics re-exports them.
+@njit(inline="always")
+def model_strided(a, p, n):
+    """The parameters held in a 1-D array at ``a[p], a[p + n], ..., a[p + 14 n]``."""
+    return (
+        a[p], a[p + n], a[p + 2 * n], a[p + 3 * n], a[p + 4 * n], a[p + 5 * n], a[p + 6 * n],
+        a[p + 7 * n], a[p + 8 * n], a[p + 9 * n], a[p + 10 * n], a[p + 11 * n], a[p + 12 * n],
+        a[p + 13 * n], a[p + 14 * n],
+    )  # fmt: skip
+
+
+@njit(inline="always")
+def model_tuple(a, p):
+    """The parameters held contiguously in a 1-D array, ``a[p : p + MODEL_SIZE]``."""
+    return model_strided(a, p, 1)
+
+
+@njit(inline="always")
+def model_row(model, row, p):
+    """The parameters held in row ``row`` of a 2-D array, ``model[row, p : p + MODEL_SIZE]``."""
+    return (
+        model[row, p], model[row, p + 1], model[row, p + 2], model[row, p + 3], model[row, p + 4],
+        model[row, p + 5], model[row, p + 6], model[row, p + 7], model[row, p + 8],
+        model[row, p + 9], model[row, p + 10], model[row, p + 11], model[row, p + 12],
+        model[row, p + 13], model[row, p + 14],
+    )  # fmt: skip
+
+
 @njit(inline="always")
 def load_params(model, row):
-    """Row ``row`` of packed parameters (rows, MODEL_SIZE) as a tuple, in ``MODEL_FIELDS`` order.
+    """Row ``row`` of packed parameters (rows, MODEL_SIZE) as a tuple, in ``MODEL_FIELDS`` order."""
+    return model_row(model, row, 0)
 
-    The per-env functions take their parameters as a tuple: passing values rather than an array
-    keeps reference counting out of the compiled hot loop.
+
+# The actuator limits of quadenv.params (their one home), compiled for the per-env code.
+squared_speed_span = njit(inline="always")(_params.squared_speed_span)
+thrust_range = njit(inline="always")(_params.thrust_range)
+_torque_spans_of = njit(inline="always")(_params.torque_spans_of)
+
+
+@njit(inline="always")
+def torque_spans(nom):
+    """Largest (|tau_phi|, |tau_theta|, |tau_psi|) [N m] of the parameters ``nom``
+    (:func:`quadenv.params.torque_spans`, compiled)."""
+    return _torque_spans_of(nom, squared_speed_span(nom))
+
+
+@njit(inline="always")
+def thrust_from_unit(a0, nom):
+    """Collective thrust [N] of a normalised action entry a0 in [-1, 1] (quadenv.actions)."""
+    t_min, t_max = thrust_range(nom)
+    return t_min + 0.5 * (a0 + 1.0) * (t_max - t_min)
+
+
+@njit(inline="always")
+def torques_from_unit(a1, a2, a3, nom):
+    """Body torques [N m] of normalised action entries in [-1, 1] (``"thrust_torque"``).
+
+    ``a_i * tau_max_i`` with tau_max of :func:`torque_spans`, multiplied left to right as the env
+    kernel has always done (``a l k span``, not ``a (l k span)``), which rounds differently.
     """
-    return (
-        model[row, 0], model[row, 1], model[row, 2], model[row, 3], model[row, 4],
-        model[row, 5], model[row, 6], model[row, 7], model[row, 8], model[row, 9],
-        model[row, 10], model[row, 11], model[row, 12], model[row, 13], model[row, 14],
-    )  # fmt: skip
+    k, l, b = nom[K], nom[L], nom[B]
+    span = squared_speed_span(nom)
+    return a1 * l * k * span, a2 * l * k * span, a3 * 2.0 * b * span
 
 
 @njit(inline="always")
@@ -65,6 +121,24 @@ def wrench_from_omega(w, prm):
 
 
 @njit(inline="always")
+def mixer_coefficients(thrust, tau_phi, tau_theta, tau_psi, prm):
+    """Eq. 24's collective, pitch, roll and yaw parts (c, a, r, y) of a wrench, in squared speeds:
+    ``c = T / 4k``, ``a = tau_theta / 2kl``, ``r = tau_phi / 2kl``, ``y = tau_psi / 4b``."""
+    k, l, b = prm[K], prm[L], prm[B]
+    c = thrust / (4.0 * k)
+    a = tau_theta / (2.0 * k * l)
+    r = tau_phi / (2.0 * k * l)
+    y = tau_psi / (4.0 * b)
+    return c, a, r, y
+
+
+@njit(inline="always")
+def squared_speeds(c, a, r, y):
+    """Eq. 24: the squared rotor speeds ``(u1, u2, u3, u4)`` of the parts (c, a, r, y)."""
+    return c - a - y, c - r + y, c + a - y, c + r + y
+
+
+@njit(inline="always")
 def mix_one(thrust, tau_phi, tau_theta, tau_psi, prm):
     """Rotor speeds (4-tuple) for one wrench, and whether saturation acted.
 
@@ -76,14 +150,10 @@ def mix_one(thrust, tau_phi, tau_theta, tau_psi, prm):
     Every case is computed and the right one selected (conditional expressions, no branches), so
     that a loop over a batch compiles to vector instructions.
     """
-    k, l, b = prm[K], prm[L], prm[B]
     u_min = prm[OMEGA_MIN] * prm[OMEGA_MIN]
     u_max = prm[OMEGA_MAX] * prm[OMEGA_MAX]
     span = u_max - u_min
-    c = thrust / (4.0 * k)
-    a = tau_theta / (2.0 * k * l)
-    r = tau_phi / (2.0 * k * l)
-    y = tau_psi / (4.0 * b)
+    c, a, r, y = mixer_coefficients(thrust, tau_phi, tau_theta, tau_psi, prm)
     # 1. roll and pitch: each opposite pair needs a spread of 2|a| (resp. 2|r|) within the span.
     tilt = max(abs(a), abs(r))
     tilted = 2.0 * tilt > span
@@ -106,11 +176,12 @@ def mix_one(thrust, tau_phi, tau_theta, tau_psi, prm):
     c = c_lo if low else (c_hi if high else c)
     saturated = tilted or yaw_high or yaw_low or low or high
     # Eq. 24; the clip only removes rounding at the limits.
+    u1, u2, u3, u4 = squared_speeds(c, a, r, y)
     w = (
-        math.sqrt(min(max(c - a - y, u_min), u_max)),
-        math.sqrt(min(max(c - r + y, u_min), u_max)),
-        math.sqrt(min(max(c + a - y, u_min), u_max)),
-        math.sqrt(min(max(c + r + y, u_min), u_max)),
+        math.sqrt(min(max(u1, u_min), u_max)),
+        math.sqrt(min(max(u2, u_min), u_max)),
+        math.sqrt(min(max(u3, u_min), u_max)),
+        math.sqrt(min(max(u4, u_min), u_max)),
     )
     return w, saturated
 
@@ -173,7 +244,15 @@ def _mix_batch_py(wrench, model, out, saturated):
         out[i, 0], out[i, 1], out[i, 2], out[i, 3] = w
 
 
+def _mixer_inverse_batch_py(wrench, model, out):
+    for i in range(wrench.shape[0]):
+        prm = load_params(model, i if model.shape[0] > 1 else 0)
+        c, a, r, y = mixer_coefficients(wrench[i, 0], wrench[i, 1], wrench[i, 2], wrench[i, 3], prm)
+        out[i, 0], out[i, 1], out[i, 2], out[i, 3] = squared_speeds(c, a, r, y)
+
+
 _wrench_batch = njit(_wrench_batch_py)
+_mixer_inverse_batch = njit(_mixer_inverse_batch_py)
 _mix_batch = njit(_mix_batch_py)
 
 
@@ -250,10 +329,8 @@ def mixer_inverse(wrench, params: QuadParams | None = None) -> np.ndarray:
     """
     wrench, single = as_batch("wrench", wrench, 4)
     model = as_model(params, wrench.shape[0])
-    k, l, b = model[:, K], model[:, L], model[:, B]
-    thrust, tau_phi, tau_theta, tau_psi = wrench.T
-    c, a, r, y = thrust / (4 * k), tau_theta / (2 * k * l), tau_phi / (2 * k * l), tau_psi / (4 * b)
-    u = np.stack([c - a - y, c - r + y, c + a - y, c + r + y], axis=-1)  # Eq. 24
+    u = np.empty((wrench.shape[0], 4))
+    _mixer_inverse_batch(wrench, model, u)  # Eq. 24
     return u[0] if single else u
 
 
