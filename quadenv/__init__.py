@@ -39,6 +39,7 @@ __all__ = ["ENV_IDS", "QuadParams", "__version__", "conventions", "register_envs
 _ENVS = {
     "quadenv/Hover-v0": ("Hover", 1000),
     "quadenv/Checkpoint-v0": ("Checkpoint", 2000),
+    "quadenv/Track-v0": ("Track", 2500),
 }
 ENV_IDS = tuple(_ENVS)
 

@@ -35,7 +35,11 @@ from pathlib import Path
 
 MODULE = "quadenv._step_aot"
 # the tasks whose kernels the module holds: (module, class), exported as step_blocks_<class>
-TASKS = (("quadenv.tasks.hover", "HoverTask"), ("quadenv.tasks.checkpoint", "CheckpointTask"))
+TASKS = (
+    ("quadenv.tasks.hover", "HoverTask"),
+    ("quadenv.tasks.checkpoint", "CheckpointTask"),
+    ("quadenv.tasks.track", "TrackTask"),
+)
 # step_blocks(first, last, fbuf, ibuf, action, fconf, iconf, goals, draws, obs, info, out, work):
 # the argument types QuadBatch binds (tests/test_aot.py checks them against a batch)
 SIGNATURE = (

@@ -9,8 +9,14 @@ import numpy as np
 import pytest
 
 import quadenv
-from quadenv.envs import CheckpointEnv, CheckpointVectorEnv, HoverEnv, HoverVectorEnv
-from quadenv.tasks.terms import REWARD_TERMS
+from quadenv.envs import (
+    CheckpointEnv,
+    CheckpointVectorEnv,
+    HoverEnv,
+    HoverVectorEnv,
+    TrackEnv,
+    TrackVectorEnv,
+)
 
 SECTIONS = (
     "## Description",
@@ -24,7 +30,11 @@ SECTIONS = (
     "## Arguments",
     "## Version History",
 )
-CARDS = {"quadenv/Hover-v0": HoverEnv, "quadenv/Checkpoint-v0": CheckpointEnv}
+CARDS = {
+    "quadenv/Hover-v0": HoverEnv,
+    "quadenv/Checkpoint-v0": CheckpointEnv,
+    "quadenv/Track-v0": TrackEnv,
+}
 
 
 def table_after(doc: str, heading: str, first_column: str) -> list[list[str]]:
@@ -98,9 +108,9 @@ def test_reward_table_matches_default_weights(env_id):
     for row in rows:
         for name in re.split(r",\s*", row[0]):
             stated[name] = float(row[2])
-    assert set(stated) == set(REWARD_TERMS)
+    assert set(stated) == set(env.task.reward_terms)
     weights = env.task.reward
-    for name in REWARD_TERMS:
+    for name in env.task.reward_terms:
         assert getattr(weights, name) == stated[name], name
 
 
@@ -130,3 +140,4 @@ def test_stated_action_scales_are_the_code_ones():
 def test_vector_envs_carry_the_same_card():
     assert HoverEnv.__doc__ in HoverVectorEnv.__doc__
     assert CheckpointEnv.__doc__ in CheckpointVectorEnv.__doc__
+    assert TrackEnv.__doc__ in TrackVectorEnv.__doc__

@@ -57,6 +57,7 @@ from quadenv.dynamics import (
     W_TORQUE,
     advance_work,
     fill_vehicle,
+    rotation_from_sincos,
     row4,
     sincos_angles,
     store4,
@@ -68,9 +69,8 @@ from quadenv.layout import Layout
 from quadenv.params import IXX, IYY, IZZ, MODEL_SIZE, OMEGA_MAX, OMEGA_MIN
 from quadenv.params import B as P_B
 from quadenv.params import K as P_K
-from quadenv.params import L as P_L
 from quadenv.params import M as P_M
-from quadenv.rotors import mix_one
+from quadenv.rotors import mix_one, model_tuple, thrust_from_unit, torques_from_unit
 from quadenv.tasks.terms import TERMINATION_REASONS
 
 RUNNING, SUCCESS, OUT_OF_BOUNDS, TILT, NON_FINITE = range(len(TERMINATION_REASONS))
@@ -209,21 +209,7 @@ TODO_SKIP, TODO_STEP, TODO_RESET, TODO_BEGIN, TODO_DRAW = range(5)
 @njit(inline="always")
 def nominal_params(fconf):
     """The nominal parameters in fconf, as a tuple in MODEL_FIELDS order."""
-    p = CONF.nominal
-    return (
-        fconf[p], fconf[p + 1], fconf[p + 2], fconf[p + 3], fconf[p + 4], fconf[p + 5],
-        fconf[p + 6], fconf[p + 7], fconf[p + 8], fconf[p + 9], fconf[p + 10], fconf[p + 11],
-        fconf[p + 12], fconf[p + 13], fconf[p + 14],
-    )  # fmt: skip
-
-
-@njit(inline="always")
-def _thrust(a0, nom):
-    """Collective thrust of a normalised action a_0 (quadenv.actions)."""
-    # squares written as products: numba compiles ``x ** 2`` to a call it cannot vectorise
-    t_min = 4.0 * nom[P_K] * (nom[OMEGA_MIN] * nom[OMEGA_MIN])
-    t_max = 4.0 * nom[P_K] * (nom[OMEGA_MAX] * nom[OMEGA_MAX])
-    return t_min + 0.5 * (a0 + 1.0) * (t_max - t_min)
+    return model_tuple(fconf, CONF.nominal)
 
 
 @njit(inline="always")
@@ -234,7 +220,7 @@ def _rate_loop_wrench(a, s, nom, gain, rate_max):
     tx = ixx * gain[0] * (a[1] * rate_max[0] - p) + (izz - iyy) * q * r
     ty = iyy * gain[1] * (a[2] * rate_max[1] - q) + (ixx - izz) * p * r
     tz = izz * gain[2] * (a[3] * rate_max[2] - r) + (iyy - ixx) * p * q
-    return _thrust(a[0], nom), tx, ty, tz
+    return thrust_from_unit(a[0], nom), tx, ty, tz
 
 
 @njit(inline="always")
@@ -252,27 +238,8 @@ def _rotor_speeds_command(a, nom):
 @njit(inline="always")
 def _thrust_torque_wrench(a, nom):
     """Thrust and torques of the ``thrust_torque`` mapping (quadenv.actions)."""
-    lo, hi = nom[OMEGA_MIN], nom[OMEGA_MAX]
-    k, l, b = nom[P_K], nom[P_L], nom[P_B]
-    span = hi * hi - lo * lo
-    return _thrust(a[0], nom), a[1] * l * k * span, a[2] * l * k * span, a[3] * 2.0 * b * span
-
-
-@njit(inline="always")
-def _attitude(sc):
-    """R_IB of Eq. 3 (a 9-tuple, row-major) from the sines and cosines of the Euler angles."""
-    s_phi, c_phi, s_the, c_the, s_psi, c_psi = sc
-    return (
-        c_psi * c_the,
-        c_psi * s_the * s_phi - s_psi * c_phi,
-        c_psi * s_the * c_phi + s_psi * s_phi,
-        s_psi * c_the,
-        s_psi * s_the * s_phi + c_psi * c_phi,
-        s_psi * s_the * c_phi - c_psi * s_phi,
-        -s_the,
-        c_the * s_phi,
-        c_the * c_phi,
-    )
+    tx, ty, tz = torques_from_unit(a[1], a[2], a[3], nom)
+    return thrust_from_unit(a[0], nom), tx, ty, tz
 
 
 @njit(inline="always")
@@ -365,7 +332,7 @@ def _attitudes(work, m):
     vectorised pass (the sines and cosines are branch-free)."""
     n = BLOCK
     for c in range(m):
-        R = _attitude(sincos_angles(work_state(work, c)))
+        R = rotation_from_sincos(sincos_angles(work_state(work, c)))
         # the stores written out: a loop over a tuple's index would stop the vectoriser
         b = WORK.attitude * n + c
         work[b], work[b + n], work[b + 2 * n] = R[0], R[1], R[2]

@@ -17,6 +17,7 @@ from quadenv.envs.window import Window, check_window
 from quadenv.tasks.base import fill_card
 from quadenv.tasks.checkpoint import CheckpointTask
 from quadenv.tasks.hover import HoverTask
+from quadenv.tasks.track import TrackTask
 
 TRAIL_LENGTH = 200  # positions kept for the rendered trail (2 s at 100 Hz)
 
@@ -414,5 +415,103 @@ class CheckpointEnv(QuadEnv):
     TASK = CheckpointTask
 
 
-for _env in (HoverEnv, CheckpointEnv):  # the env cards' observation tables, from the tasks
-    _env.__doc__ = fill_card(_env.__doc__, _env.TASK)
+class TrackEnv(QuadEnv):
+    """
+    ## Description
+
+    Follow a time-parameterised reference trajectory: the paper's Section 5 as a task. The
+    default reference flies jounce legs (Eq. 28 with erratum E9, Section 5.1) from (0, 0, 1)
+    through the checkpoint task's L course, (1.5, 0, 1), (3, 0, 1), (3, 1.5, 1), (3, 3, 1), each
+    leg from rest to rest in 8 b + c = 6 s (b = 0.5 s, c = 2 s), then holds the last point for
+    ``final_hold`` = 1 s. ``trajectory="figure_eight"`` or ``"helix"`` follow a periodic shape
+    from rest; ``"random"`` draws a course per episode from ``np_random`` as the checkpoint task's
+    ``layout="random"`` does. The reference's time is the episode's steps times ``dt``. Physics,
+    control period and action modes as in :class:`HoverEnv`.
+
+    ## Action Space
+
+    ``Box(-1, 1, (4,), float32)`` in every ``action_mode``; out-of-range actions are clipped; NaN or
+    inf actions, bool, complex or string actions and wrong shapes raise ``ValueError`` and leave
+    the env unchanged. ``step()`` before ``reset()`` raises ``ResetNeeded``.
+
+    | Num | rotor_speeds | thrust_torque | thrust_rates | Min | Max |
+    |-----|--------------|---------------|--------------|-----|-----|
+    | 0 | rotor 1 speed | collective thrust T | collective thrust T | -1 | 1 |
+    | 1 | rotor 2 speed | roll torque tau_phi | roll rate set-point p_c | -1 | 1 |
+    | 2 | rotor 3 speed | pitch torque tau_theta | pitch rate set-point q_c | -1 | 1 |
+    | 3 | rotor 4 speed | yaw torque tau_psi | yaw rate set-point r_c | -1 | 1 |
+
+    The mappings are those of :class:`HoverEnv` (:mod:`quadenv.actions`).
+
+    ## Observation Space
+
+    {observation_space} The reference's present
+    point, velocity and acceleration, and its points at the look-ahead times ``lookahead`` =
+    (0.25, 0.5, 1) s (three entries each), relative to the vehicle. Names and slices:
+    ``env.unwrapped.observation_layout``.
+
+    {observation_table}
+
+    ``info`` holds ``state``, ``rotor_speeds``, ``reward_terms`` and, where the episode ended,
+    ``termination_reason``.
+
+    ## Rewards
+
+    Weighted named terms (:class:`quadenv.tasks.track.TrackRewardWeights`), logged weighted in
+    ``info["reward_terms"]``, with e = |r_ref(t) - r|:
+
+    | Term | Per step | Weight |
+    |------|----------|--------|
+    | alive | 1 | 0.5 |
+    | tracking | -e [m] | 0.5 |
+    | proximity | 1 / (1 + (e / proximity_scale)^2), scale 0.2 m | 1.0 |
+    | velocity_error | -norm of v_ref(t) - v [m/s] | 0.1 |
+    | attitude | -(1 - cos of the rotation angle from level, yaw 0) | 0.2 |
+    | rates | -norm of the body rates [rad/s] | 0.01 |
+    | effort | -squared distance of the action from the hover action | 0.02 |
+    | crash | -1 on a crash termination | 10.0 |
+
+    The baseline ``TrackPolicy`` (the paper's integrated PD, Eqs. 29-30, fed the reference with
+    the feed-forward of Eqs. 25-27) follows the default reference with an RMS error of a few
+    millimetres (tests/test_track_env.py states the bound).
+
+    ## Starting State
+
+    At rest and level at the reference's start, perturbed within 0.1 m per axis, 5 degrees per
+    Euler angle, 0.1 m/s and 0.1 rad/s per component. ``reset(options={"state": s})`` starts from
+    a given 12-state (within the limits of :class:`HoverEnv`'s).
+
+    ## Episode End
+
+    ### Termination
+    1. ``out_of_bounds``: the vehicle leaves the box around the whole reference (look-ahead
+       included) grown by ``arena_margin`` = 2 m;
+    2. ``tilt``: the tilt exceeds ``tilt_limit_deg`` = 75 degrees (below 90, where W_eta is
+       singular, erratum E1);
+    3. ``non_finite``: the integration produced a non-finite or diverging state (the last one is
+       kept).
+
+    ### Truncation
+    The time limit: 2500 steps (25 s: the default course's 24 s and its final hold).
+
+    ## Arguments
+
+    ``gymnasium.make("quadenv/Track-v0", action_mode="thrust_torque", ..., **task)`` with the
+    arguments of :class:`HoverEnv` and the task keywords of :class:`quadenv.tasks.track.TrackTask`:
+    ``trajectory``, ``checkpoints``, ``num_checkpoints``, ``leg_length``, ``max_climb``,
+    ``jounce_b``, ``jounce_c``, ``max_speed``, ``final_hold``, ``figure_eight_size``,
+    ``helix_radius``, ``helix_climb``, ``period``, ``ramp``, ``duration``, ``start_position``,
+    ``start``, ``lookahead``, ``arena_margin``, ``tilt_limit_deg``, ``reward``; or
+    ``task=TrackTask(...)``. A reference other than the default usually wants its own
+    ``max_episode_steps`` (``TrackTask.episode_duration`` / dt).
+
+    ## Version History
+
+    * v0: initial release.
+    """
+
+    TASK = TrackTask
+
+
+for _env in (HoverEnv, CheckpointEnv, TrackEnv):  # the env cards' observation tables, from the tasks
+    _env.__doc__ = fill_card(_env.__doc__, _env.TASK())

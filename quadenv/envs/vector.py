@@ -23,10 +23,11 @@ from gymnasium.vector.utils import batch_space
 
 from quadenv.envs import kernel as kn
 from quadenv.envs.batch import ACTION_DTYPES, CONFIG_KEYS, BatchConfig, QuadBatch, refcount
-from quadenv.envs.single import CheckpointEnv, HoverEnv, check_action, make_task
+from quadenv.envs.single import CheckpointEnv, HoverEnv, TrackEnv, check_action, make_task
 from quadenv.tasks.checkpoint import CheckpointTask
 from quadenv.tasks.hover import HoverTask
 from quadenv.tasks.terms import TERMINATION_REASONS
+from quadenv.tasks.track import TrackTask
 
 _REASONS = np.array(TERMINATION_REASONS, dtype=object)
 
@@ -311,3 +312,10 @@ class CheckpointVectorEnv(QuadVectorEnv):
         CheckpointEnv.__doc__ or ""
     )
     TASK = CheckpointTask
+
+
+class TrackVectorEnv(QuadVectorEnv):
+    __doc__ = "Vector version of :class:`quadenv.envs.TrackEnv` (same card).\n" + (
+        TrackEnv.__doc__ or ""
+    )
+    TASK = TrackTask

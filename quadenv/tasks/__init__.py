@@ -15,6 +15,7 @@ _NAMES = {
     "L_COURSE": "quadenv.tasks.checkpoint",
     "CheckpointTask": "quadenv.tasks.checkpoint",
     "HoverTask": "quadenv.tasks.hover",
+    "TrackTask": "quadenv.tasks.track",
 }
 
 __all__ = sorted(_NAMES)

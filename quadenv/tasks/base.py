@@ -167,9 +167,10 @@ def observation_table(entries) -> str:
     return "\n".join(rows)
 
 
-def fill_card(doc: str, task: type, indent: str = "    ") -> str:
+def fill_card(doc: str, task: Task, indent: str = "    ") -> str:
     """An env card with its observation space and table filled in from a task's declared entries
-    (the ``{observation_space}`` and ``{observation_table}`` marks of its docstring)."""
+    (the ``{observation_space}`` and ``{observation_table}`` marks of its docstring; ``task``: the
+    default configuration)."""
     entries = task.observation_entries(True)
     n = sum(e.size for e in task.observation)
     bounded = [e.name for e in entries if np.isfinite(e.low) or np.isfinite(e.high)]
@@ -234,16 +235,15 @@ class Task:
     reset_options: ClassVar[tuple[str, ...]] = ()  # the reset options it takes besides "state"
 
     # -- construction --------------------------------------------------------------------------
-    @classmethod
-    def observation_layout(cls, include_last_action: bool) -> dict[str, slice]:
+    def observation_layout(self, include_last_action: bool) -> dict[str, slice]:
         """Name -> slice of the observation vector."""
         layout = Layout("obs", [(e.name, e.size, e.description) for e in
-                                cls.observation_entries(include_last_action)])  # fmt: skip
+                                self.observation_entries(include_last_action)])  # fmt: skip
         return {name: layout.slice(name) for name in layout.names()}
 
-    @classmethod
-    def observation_entries(cls, include_last_action: bool) -> tuple[ObservationEntry, ...]:
-        return cls.observation + ((LAST_ACTION,) if include_last_action else ())
+    def observation_entries(self, include_last_action: bool) -> tuple[ObservationEntry, ...]:
+        """The observation's entries, in order (``observation``, then the last action)."""
+        return tuple(self.observation) + ((LAST_ACTION,) if include_last_action else ())
 
     @classmethod
     def kernels(cls) -> kn.TaskKernels:

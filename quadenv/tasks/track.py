@@ -13,19 +13,34 @@ the entries every task ends with (``velocity``, ``rotation``, ``rates``, optiona
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from quadenv._jit import njit
 from quadenv.config import check_number, check_vector, from_mapping
-from quadenv.tasks.base import StartDistribution, check_tilt_limit
+from quadenv.envs import kernel as kn
+from quadenv.layout import Layout
+from quadenv.tasks.base import (
+    BODY_ENTRIES,
+    ObservationEntry,
+    StartDistribution,
+    Task,
+    TaskKernel,
+    check_position,
+    check_tilt_limit,
+    proximity,
+)
 from quadenv.tasks.checkpoint import L_COURSE, CheckpointTask, check_checkpoints
 from quadenv.trajectory import (
+    TCONF_SIZE,
     TRAJECTORY_KINDS,
     duration,
     kind_index,
     pack_parameters,
     phase_warp,
+    reference_state,
     reference_states,
 )
 
@@ -33,12 +48,87 @@ TRACK_REWARD_TERMS = (
     "alive", "tracking", "proximity", "velocity_error", "attitude", "rates", "effort", "crash",
 )  # fmt: skip
 
-# The task's own observation entries (name, size per look-ahead time or fixed), in order.
-TRACK_OBSERVATION = (("position_error", 3), ("velocity_error", 3), ("reference_acceleration", 3))
-COMMON_OBSERVATION = (("velocity", 3), ("rotation", 9), ("rates", 3))
 
 _PERIODIC = ("figure_eight", "helix")
 _MAX_LOOKAHEAD = 10.0  # [s]
+MAX_LOOKAHEAD_TIMES = 8
+
+_ENTRIES = (
+    ObservationEntry("position_error", 3, "m", "r_ref(t) - r, inertial",
+                     labels=("x_ref(t) - x", "y_ref(t) - y", "z_ref(t) - z")),
+    ObservationEntry("velocity_error", 3, "m/s", "v_ref(t) - v, inertial",
+                     labels=("vx_ref(t) - vx", "vy_ref(t) - vy", "vz_ref(t) - vz")),
+    ObservationEntry("reference_acceleration", 3, "m/s^2", "a_ref(t), inertial (the feed-forward)",
+                     labels=("ax_ref(t)", "ay_ref(t)", "az_ref(t)")),
+)  # fmt: skip
+
+# The task's configuration in fconf, after the kernel's.
+CONFIG = Layout("fconf", (
+    ("weights", len(TRACK_REWARD_TERMS), "the reward weights (TRACK_REWARD_TERMS order)"),
+    ("inv_scale2", 1, "1 / proximity_scale^2 [1/m^2]"),
+    ("dt", 1, "the control period [s]: the reference's time is the episode's steps times dt"),
+    ("kind", 1, "the trajectory kind, an index of TRAJECTORY_KINDS (as a float)"),
+    ("lookaheads", 1, "look-ahead times in use (as a float)"),
+    ("lookahead", MAX_LOOKAHEAD_TIMES, "the look-ahead times [s]"),
+    ("trajectory", TCONF_SIZE, "the trajectory's parameters (quadenv.trajectory.TCONF_FIELDS)"),
+), start=kn.CONF_LAYOUT.size)  # fmt: skip
+_C = CONFIG.at
+(_W_ALIVE, _W_TRACKING, _W_PROXIMITY, _W_VELOCITY, _W_ATTITUDE, _W_RATES, _W_EFFORT,
+ _W_CRASH) = (_C.weights + k for k in range(len(TRACK_REWARD_TERMS)))  # fmt: skip
+
+
+@njit(inline="always")
+def _reference(t, i, ibuf, goals, fconf):
+    """Env i's reference at time t: position, velocity, acceleration (a 9-tuple)."""
+    return reference_state(t, goals[i], ibuf[i, kn.IROW.count], int(fconf[_C.kind]), fconf,
+                           _C.trajectory)  # fmt: skip
+
+
+@njit(inline="always")
+def _begin(i, fbuf, ibuf, goals, fconf):
+    """Nothing of its own to set: the reference's clock is the episode's step count."""
+
+
+@njit(inline="always")
+def _evaluate(i, s, R, a, a_hover, code, elapsed, fbuf, ibuf, goals, fconf):
+    r = _reference(elapsed * fconf[_C.dt], i, ibuf, goals, fconf)
+    ex, ey, ez = r[0] - s[0], r[1] - s[1], r[2] - s[2]
+    e_p = math.sqrt(ex * ex + ey * ey + ez * ez)
+    ux, uy, uz = r[3] - s[6], r[4] - s[7], r[5] - s[8]
+    e_v = math.sqrt(ux * ux + uy * uy + uz * uz)
+    effort = 0.0
+    for j in range(4):
+        d = a[j] - a_hover[j]
+        effort += d * d
+    crashed = code == kn.OUT_OF_BOUNDS or code == kn.TILT or code == kn.NON_FINITE
+    terms = (
+        fconf[_W_ALIVE],
+        -fconf[_W_TRACKING] * e_p,
+        fconf[_W_PROXIMITY] * proximity(e_p, fconf[_C.inv_scale2]),
+        -fconf[_W_VELOCITY] * e_v,
+        -fconf[_W_ATTITUDE] * 0.5 * (3.0 - (R[0] + R[4] + R[8])),
+        -fconf[_W_RATES] * math.sqrt(s[9] * s[9] + s[10] * s[10] + s[11] * s[11]),
+        -fconf[_W_EFFORT] * effort,
+        -fconf[_W_CRASH] if crashed else 0.0,
+    )
+    return code, terms
+
+
+@njit(inline="always")
+def _observe(obs, i, s, R, elapsed, fbuf, ibuf, goals, fconf):
+    t = elapsed * fconf[_C.dt]
+    r = _reference(t, i, ibuf, goals, fconf)
+    for j in range(3):
+        obs[i, j] = r[j] - s[j]  # position_error
+        obs[i, 3 + j] = r[3 + j] - s[6 + j]  # velocity_error
+        obs[i, 6 + j] = r[6 + j]  # reference_acceleration
+    n = 9
+    for k in range(int(fconf[_C.lookaheads])):  # lookahead_error
+        q = _reference(t + fconf[_C.lookahead + k], i, ibuf, goals, fconf)
+        for j in range(3):
+            obs[i, n + j] = q[j] - s[j]
+        n += 3
+    return kn.observe_body(obs, i, n, s, R)
 
 
 @dataclass(frozen=True)
@@ -81,7 +171,7 @@ def _positive(name: str, value) -> float:
 
 
 @dataclass(frozen=True)
-class TrackTask:
+class TrackTask(Task):
     """Configuration of the track task.
 
     trajectory: ``"course"`` (jounce legs from ``start_position`` through ``checkpoints``, default
@@ -124,6 +214,10 @@ class TrackTask:
     tilt_limit_deg: float = 75.0
     reward: TrackRewardWeights = field(default_factory=TrackRewardWeights)
 
+    reward_terms = TRACK_REWARD_TERMS
+    config_fields = CONFIG
+    kernel = TaskKernel(kn.fixed_course, _begin, _evaluate, _observe)
+
     def __post_init__(self) -> None:
         set_ = object.__setattr__
         if self.trajectory not in TRAJECTORY_KINDS:
@@ -151,6 +245,8 @@ class TrackTask:
             raise ValueError(f"lookahead must be a sequence of times [s], got {lookahead!r}")
         times = [check_number(f"lookahead[{k}]", tau, low=0.0, high=_MAX_LOOKAHEAD)
                  for k, tau in enumerate(lookahead)]  # fmt: skip
+        if len(times) > MAX_LOOKAHEAD_TIMES:
+            raise ValueError(f"lookahead holds at most {MAX_LOOKAHEAD_TIMES} times, got {len(times)}")
         set_(self, "lookahead", tuple(times))
         set_(self, "tilt_limit_deg", check_tilt_limit(self.tilt_limit_deg))
 
@@ -242,19 +338,56 @@ class TrackTask:
         """The 12-state of an episode's start: the perturbation around the reference's start."""
         return self.start.sample(rng, points[0])
 
-    # The observation -----------------------------------------------------------------------
-    def observation_entries(self) -> tuple[tuple[str, int], ...]:
-        """The task's own observation entries (name, size) in order, before the common ones."""
-        return (*TRACK_OBSERVATION, ("lookahead_error", 3 * len(self.lookahead)))
+    # The task interface (quadenv.tasks.base.Task) ------------------------------------------
+    @property
+    def observation(self) -> tuple[ObservationEntry, ...]:
+        """The entries: the reference now, then ``lookahead_error`` (3 per look-ahead time)."""
+        labels = tuple(f"{axis}_ref(t + {tau:g} s) - {axis}" for tau in self.lookahead
+                       for axis in "xyz")  # fmt: skip
+        ahead = ObservationEntry("lookahead_error", 3 * len(self.lookahead), "m",
+                                 "r_ref(t + tau_k) - r per look-ahead time tau_k", labels=labels)  # fmt: skip
+        return (*_ENTRIES, ahead, *BODY_ENTRIES)
+
+    def check_limits(self) -> None:
+        super().check_limits()
+        check_position("start_position", self.start_position)
+        check_number("arena_margin", self.arena_margin, high=kn.POSITION_LIMIT)
+        if self.checkpoints is not None:
+            check_position("checkpoints", self.checkpoints)
+        if self.trajectory == "random":
+            self._random_course_task().check_limits()
+        else:
+            check_position("the reference's flight volume", self.bounds(self.points()))
+
+    def config_values(self, dt: float) -> np.ndarray:
+        lookahead = np.zeros(MAX_LOOKAHEAD_TIMES)
+        lookahead[: len(self.lookahead)] = self.lookahead
+        return np.concatenate([
+            self.reward.as_array(), [1.0 / self.reward.proximity_scale**2, dt, self.kind,
+                                     len(self.lookahead)], lookahead, self.parameters(),
+        ])  # fmt: skip
+
+    @property
+    def capacity(self) -> int:
+        return self.max_points
+
+    def fixed_episode(self):
+        if self.trajectory == "random":
+            return None
+        points = self.points()
+        lo, hi = self.bounds(points)
+        center = np.zeros(12)
+        center[0:3] = points[0]
+        return points, lo, hi, center
+
+    def plan(self, rng: np.random.Generator, options: dict):
+        points = self.points(rng)
+        return (points, *self.bounds(points))
+
+    def render_targets(self, course: np.ndarray, ints: np.ndarray, t: float) -> dict:
+        return {"target": self.reference(t, course)[0:3]}
 
 
 def observation_layout(task: TrackTask, include_last_action: bool) -> dict[str, slice]:
-    """Name -> slice of the Track observation vector (the task's entries, then the common ones)."""
-    names = [*task.observation_entries(), *COMMON_OBSERVATION]
-    if include_last_action:
-        names.append(("last_action", 4))
-    layout, start = {}, 0
-    for name, size in names:
-        layout[name] = slice(start, start + size)
-        start += size
-    return layout
+    """Name -> slice of the Track observation vector (``task.observation_layout``)."""
+    return task.observation_layout(include_last_action)
