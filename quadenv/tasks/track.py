@@ -345,7 +345,8 @@ class TrackTask(Task):
         labels = tuple(f"{axis}_ref(t + {tau:g} s) - {axis}" for tau in self.lookahead
                        for axis in "xyz")  # fmt: skip
         ahead = ObservationEntry("lookahead_error", 3 * len(self.lookahead), "m",
-                                 "r_ref(t + tau_k) - r per look-ahead time tau_k", labels=labels)  # fmt: skip
+                                 "r_ref(t + tau_k) - r per look-ahead time tau_k",
+                                 labels=labels)  # fmt: skip
         return (*_ENTRIES, ahead, *BODY_ENTRIES)
 
     def check_limits(self) -> None:
