@@ -127,7 +127,7 @@ def test_reset_options_and_configuration():
     assert np.all(np.abs(pad_error - (0.0, 0.0, -1.5)) <= 0.2 + 1e-6)
     with pytest.raises(ValueError, match="unknown reset option"):
         env.reset(options={"target": (0, 0, 1)})
-    with pytest.raises(ValueError, match="unknown land task key"):
+    with pytest.raises(ValueError, match="unknown LandTask key"):
         gym.make(ENV_ID, target=(0, 0, 1))
 
 

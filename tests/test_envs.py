@@ -39,7 +39,7 @@ def rollout(env, seed, steps=200, action_seed=0):
 
 
 def test_registered_ids():
-    assert set(quadenv.ENV_IDS) == {"quadenv/Hover-v0", "quadenv/Checkpoint-v0"}
+    assert set(quadenv.ENV_IDS) == {"quadenv/Hover-v0", "quadenv/Checkpoint-v0", "quadenv/Track-v0"}
     assert gym.spec("quadenv/Hover-v0").max_episode_steps == 1000
     assert gym.spec("quadenv/Checkpoint-v0").max_episode_steps == 2000
 

@@ -36,7 +36,12 @@ def test_rotation_from_sincos_is_the_kernels_attitude_and_rotation_matrix():
         s = np.zeros(12)
         s[cv.ETA] = rng.uniform(-3.0, 3.0, 3)
         sc = sincos_angles(tuple(s))
-        assert rotation_from_sincos(sc) == kn._attitude(sc)
+        R = rotation_from_sincos(sc)  # against Eq. 3 evaluated by numpy's matrix product
+        rz = np.array([[sc[5], -sc[4], 0.0], [sc[4], sc[5], 0.0], [0.0, 0.0, 1.0]])
+        ry = np.array([[sc[3], 0.0, sc[2]], [0.0, 1.0, 0.0], [-sc[2], 0.0, sc[3]]])
+        rx = np.array([[1.0, 0.0, 0.0], [0.0, sc[1], -sc[0]], [0.0, sc[0], sc[1]]])
+        np.testing.assert_allclose(np.reshape(R, (3, 3)), rz @ ry @ rx, atol=1e-15)
+    assert kn.rotation_from_sincos is rotation_from_sincos  # the kernel's R_IB is this one
     eta = rng.uniform(-3.0, 3.0, (50, 3))
     R = rotation_matrix(eta)
     for i in range(50):
@@ -55,7 +60,7 @@ def test_actuator_limits_have_one_home(params):
     assert spans == (params.max_roll_torque, params.max_pitch_torque, params.max_yaw_torque)
     assert np.array_equal(torque_max(params), spans)
     for a in (-1.0, -0.3, 0.0, 0.77, 1.0):
-        assert thrust_from_unit(a, nom) == kn._thrust(a, nom)
+        assert thrust_from_unit(a, nom) == t_min + 0.5 * (a + 1.0) * (t_max - t_min)
         action = (a, a, -0.5 * a, 0.25 * a)
         assert (thrust_from_unit(a, nom), *torques_from_unit(*action[1:], nom)) == (
             kn._thrust_torque_wrench(action, nom)
@@ -69,9 +74,9 @@ def test_model_tuples_read_every_field_in_order():
     assert model_tuple(rows.ravel(), MODEL_SIZE + 2 + 2) == expected
     assert load_params(rows[:, 2:].copy(), 1) == expected
     assert model_strided(rows.T.ravel(), 2 * 3 + 1, 3) == expected
-    fconf = np.zeros(kn.F_NOMINAL + MODEL_SIZE)
-    fconf[kn.F_NOMINAL :] = PARAMS[1].as_array()
-    assert model_tuple(fconf, kn.F_NOMINAL) == kn._nominal(fconf) == PARAMS[1].as_tuple()
+    fconf = np.zeros(kn.CONF_LAYOUT.size)
+    fconf[kn.CONF_LAYOUT.slice("nominal")] = PARAMS[1].as_array()
+    assert kn.nominal_params(fconf) == PARAMS[1].as_tuple()
 
 
 def test_mixer_inverse_inverts_the_wrench():

@@ -100,3 +100,23 @@ def test_baseline_follows_the_default_reference():
     assert len(errors) == 2500
     assert np.sqrt(np.mean(errors**2)) < 0.03
     assert np.sqrt(np.mean(errors[200:] ** 2)) < 0.005
+
+
+def test_reference_table_gives_the_computed_reference_bit_for_bit():
+    """A batch that flies one reference reads it from a table built at construction; without the
+    table (as for a course drawn per episode) the kernel computes it: the same numbers."""
+    from quadenv.tasks.track import CONFIG
+
+    tabled, computed = gym.make(ENV_ID), gym.make(ENV_ID)
+    computed.unwrapped._batch.fconf[CONFIG.at.table_rows] = 0.0
+    assert tabled.unwrapped._batch.fconf[CONFIG.at.table_rows] > 2500
+    a, _ = tabled.reset(seed=5)
+    b, _ = computed.reset(seed=5)
+    np.testing.assert_array_equal(a, b)
+    rng = np.random.default_rng(2)
+    for _ in range(300):
+        action = rng.uniform(-0.1, 0.1, 4).astype(np.float32)
+        a, ra, *_ = tabled.step(action)
+        b, rb, *_ = computed.step(action)
+        np.testing.assert_array_equal(a, b)
+        assert ra == rb

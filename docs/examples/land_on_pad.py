@@ -11,14 +11,13 @@ than ``landing_speed``. docs/tasks.md walks through this file.
 from __future__ import annotations
 
 import math
-import os
 from dataclasses import dataclass, field
+from typing import ClassVar
 
 import gymnasium as gym
-import numba
 import numpy as np
 
-from quadenv.config import check_number, check_vector, from_mapping
+from quadenv.config import check_number, check_vector
 from quadenv.envs import kernel as kn
 from quadenv.envs.single import QuadEnv
 from quadenv.envs.vector import QuadVectorEnv
@@ -31,15 +30,8 @@ from quadenv.tasks.base import (
     TaskKernel,
     check_tilt_limit,
     fill_card,
+    njit,  # numba's, cached, and plain Python under QUADENV_DISABLE_JIT=1 as quadenv's own
 )
-
-# compiled like quadenv's own functions, and interpreted with them under QUADENV_DISABLE_JIT=1
-_JIT = os.environ.get("QUADENV_DISABLE_JIT", "0") in ("", "0")
-
-
-def njit(function):
-    return numba.njit(inline="always")(function) if _JIT else function
-
 
 TERMS = ("alive", "position", "touchdown_speed", "attitude", "effort", "crash", "landed")
 OBSERVATION = (
@@ -78,12 +70,12 @@ class LandWeights:
         return np.array([getattr(self, name) for name in TERMS])
 
 
-@njit
+@njit(inline="always")
 def _begin(i, fbuf, ibuf, goals, fconf):
     pass  # no fields of its own: every step's terms follow from the state and the pad
 
 
-@njit
+@njit(inline="always")
 def _evaluate(i, s, R, a, a_hover, code, elapsed, fbuf, ibuf, goals, fconf):
     ex, ey, ez = goals[i, 0, 0] - s[0], goals[i, 0, 1] - s[1], goals[i, 0, 2] - s[2]
     height = -ez  # above the pad [m]
@@ -108,7 +100,7 @@ def _evaluate(i, s, R, a, a_hover, code, elapsed, fbuf, ibuf, goals, fconf):
     )
 
 
-@njit
+@njit(inline="always")
 def _observe(obs, i, s, R, elapsed, fbuf, ibuf, goals, fconf):
     for j in range(3):
         obs[i, OBS.pad_error + j] = goals[i, 0, j] - s[j]
@@ -139,7 +131,9 @@ class LandTask(Task):
     termination_reasons = ("success", *Task.termination_reasons)
     config_fields = CONFIG
     kernel = TaskKernel(kn.fixed_course, _begin, _evaluate, _observe)  # the pad: a course of one
-    reset_options = ("pad",)
+    reset_options: ClassVar[dict[str, int]] = {
+        "pad": 1
+    }  # one env's pad is a vector (a vector env's: one row per env)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "pad", check_vector("pad", self.pad))
@@ -151,10 +145,6 @@ class LandTask(Task):
         if self.start.position >= min(self.start_height, self.arena_half_extent):
             raise ValueError(f"start.position ({self.start.position}) must be below start_height "
                              "and arena_half_extent")  # fmt: skip
-
-    @classmethod
-    def from_dict(cls, values) -> LandTask:  # what the envs build a task from
-        return from_mapping(cls, values, "land task")
 
     def config_values(self, dt: float) -> np.ndarray:
         return np.array([*self.reward.as_array(), self.pad_radius, self.landing_height,
@@ -176,8 +166,11 @@ class LandTask(Task):
     def sample_start(self, rng: np.random.Generator, course: np.ndarray) -> np.ndarray:
         return self.start.sample(rng, course[0] + (0.0, 0.0, self.start_height))
 
-    def info(self, ints: np.ndarray, code) -> dict:
-        return {"is_success": code == kn.SUCCESS if np.ndim(code) else bool(code == kn.SUCCESS)}
+    def info(self, ints: np.ndarray, code: int) -> dict:
+        return {"is_success": code == kn.SUCCESS}
+
+    def vector_info(self, ibuf: np.ndarray, codes: np.ndarray) -> dict:
+        return {"is_success": codes == kn.SUCCESS}
 
     def render_targets(self, course: np.ndarray, ints: np.ndarray, t: float) -> dict:
         return {"target": course[0]}
@@ -205,7 +198,7 @@ class LandOnPadEnv(QuadEnv):
     TASK = LandTask
 
 
-LandOnPadEnv.__doc__ = fill_card(LandOnPadEnv.__doc__, LandTask)
+LandOnPadEnv.__doc__ = fill_card(LandOnPadEnv.__doc__, LandTask())
 
 
 class LandOnPadVectorEnv(QuadVectorEnv):

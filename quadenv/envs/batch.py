@@ -192,6 +192,9 @@ class QuadBatch:
             self.observation_low[self._noise_mask] = -np.inf
             self.observation_high[self._noise_mask] = np.inf
         self.num_terms = len(task.reward_terms)
+        self._term_names = tuple(task.reward_terms)
+        # the task's info entries (None: it has none), called at every single-env step
+        self._task_info = None if type(task).info is Task.info else task.info
         self._info_terms = slice(kn.INFO_LAYOUT.size, kn.INFO_LAYOUT.size + self.num_terms)
 
         # The simulated vehicle: nominal parameters with the disturbances' motor lag.
@@ -205,7 +208,8 @@ class QuadBatch:
         self._fixed_goals = task.fixed_episode()
         course = self._fixed_goals[0] if self._fixed_goals is not None else np.zeros((0, 3))
         task_conf = task.config_fields
-        self.fconf = np.zeros(task_conf.size + course.size)
+        tail = task.config_tail(self.dt)  # what the task's kernel reads after the course
+        self.fconf = np.zeros(task_conf.size + course.size + tail.size)
         self.fconf[kn.CONF.rate_gain : kn.CONF.rate_gain + 3] = self.rate_loop.gain
         self.fconf[kn.CONF.rate_max : kn.CONF.rate_max + 3] = self.rate_loop.rate_max
         self.fconf[kn.CONF.action_hover : kn.CONF.action_hover + 4] = self.action_hover
@@ -224,7 +228,8 @@ class QuadBatch:
             self.fconf[kn.CONF.center : kn.CONF.center + 12] = center
             self.fconf[kn.CONF.lo : kn.CONF.lo + 3] = lo
             self.fconf[kn.CONF.hi : kn.CONF.hi + 3] = hi
-            self.fconf[task_conf.size :] = course.ravel()
+            self.fconf[task_conf.size : task_conf.size + course.size] = course.ravel()
+        self.fconf[task_conf.size + course.size :] = tail
         self.iconf = np.zeros(kn.ICONF_LAYOUT.size, dtype=np.int64)
         self.iconf[kn.ICONF.mode] = mode
         self.iconf[kn.ICONF.substeps] = self.substeps
@@ -696,13 +701,14 @@ class QuadBatch:
         info = {
             "state": row[_INFO_STATE],
             "rotor_speeds": row[_INFO_ROTOR],
-            "reward_terms": dict(zip(self.task.reward_terms, row[self._info_terms].tolist())),
+            "reward_terms": dict(zip(self._term_names, row[self._info_terms].tolist())),
         }
         meta = self._meta0
         code = meta.item(kn.IROW.code)
         if code:
             info["termination_reason"] = TERMINATION_REASONS[code]
-        info.update(self.task.info(meta, code))
+        if self._task_info is not None:
+            info.update(self._task_info(meta, code))
         if self._has_wind:
             info["wind_force"] = self.force[0].copy()
         return info

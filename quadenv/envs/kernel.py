@@ -468,7 +468,7 @@ def _start_episode(i, todo, fbuf, ibuf, fconf, iconf, goals, draws):
     ibuf[i, IROW.elapsed] = 0
 
 
-@_template(nogil=True)
+@_template(nogil=True, _nrt=False)
 def _load_block(start, stop, fbuf, ibuf, action, fconf, iconf, goals, draws, work):
     """Phase 1 of a block of envs start..stop-1. Each env to step: check and clip its
     action and fill a column of the work block (all but the rotor command). Each env to start
@@ -521,7 +521,7 @@ def _load_block(start, stop, fbuf, ibuf, action, fconf, iconf, goals, draws, wor
     return m, m + k
 
 
-@_template(nogil=True)
+@_template(nogil=True, _nrt=False)
 def _finish_block(work, m, total, fbuf, ibuf, fconf, iconf, goals, obs, info, out, flags,
                   listed):  # fmt: skip
     """Phase 3. Non-finite steps are undone (:func:`_finite_rows`), R_IB of every column's state
@@ -593,7 +593,7 @@ def _finish_block(work, m, total, fbuf, ibuf, fconf, iconf, goals, obs, info, ou
     return listed
 
 
-@_template(nogil=True)
+@_template(nogil=True, _nrt=False)
 def step_blocks(first, last, fbuf, ibuf, action, fconf, iconf, goals, draws, obs, info, out,
                 work):  # fmt: skip
     """One control period of the envs of blocks first..last-1 (BLOCK envs each; the last block

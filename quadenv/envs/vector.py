@@ -113,7 +113,7 @@ class QuadVectorEnv(BatchConfig, VectorEnv):
         if not options:
             return None
         per_env = {}
-        single_dims = {"state": 1, "target": 1, "checkpoints": 2}
+        single_dims = {"state": 1, **self.task.reset_options}
         for key, value in options.items():
             try:
                 array = np.asarray(value, dtype=np.float64)
@@ -272,7 +272,7 @@ class QuadVectorEnv(BatchConfig, VectorEnv):
         if np.count_nonzero(ended[1]):  # some terminated (the truncated have code 0)
             infos["termination_reason"] = self._termination_reasons(*ended)
             infos["_termination_reason"] = terminated
-        for key, value in b.task.info(b.ibuf, b.code).items():
+        for key, value in b.task.vector_info(b.ibuf, b.code).items():
             infos[key] = value
             infos[f"_{key}"] = mask
         if b.disturbances.has_wind:

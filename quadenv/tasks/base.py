@@ -25,8 +25,8 @@ from typing import ClassVar, NamedTuple
 
 import numpy as np
 
-from quadenv._jit import njit
-from quadenv.config import check_number
+from quadenv._jit import njit  # public here: what a task's compiled functions are decorated with
+from quadenv.config import check_number, from_mapping
 from quadenv.envs import kernel as kn
 from quadenv.layout import Layout
 from quadenv.tasks.terms import REWARD_TERMS
@@ -232,7 +232,9 @@ class Task:
     int_fields: ClassVar[Layout] = Layout("ibuf", (), start=kn.IROW_LAYOUT.size)
     config_fields: ClassVar[Layout] = Layout("fconf", (), start=kn.CONF_LAYOUT.size)
     kernel: ClassVar[TaskKernel]
-    reset_options: ClassVar[tuple[str, ...]] = ()  # the reset options it takes besides "state"
+    # the reset options it takes besides "state", each with the number of dimensions of one env's
+    # value (a vector env's batched option has one more: a row per env)
+    reset_options: ClassVar[dict[str, int]] = {}
 
     # -- construction --------------------------------------------------------------------------
     def observation_layout(self, include_last_action: bool) -> dict[str, slice]:
@@ -267,6 +269,17 @@ class Task:
         """The task's configuration fields (``config_fields`` order), for a control period dt."""
         return np.zeros(self.config_fields.size - self.config_fields.start)
 
+    def config_tail(self, dt: float) -> np.ndarray:
+        """Floats the task's kernel reads after the fixed course in fconf (a table computed once
+        per batch; where it starts is for ``config_values`` to record: ``config_fields.size``
+        plus 3 per point of the fixed course)."""
+        return np.zeros(0)
+
+    @classmethod
+    def from_dict(cls, values):
+        """The task from a mapping of its fields (unknown keys raise ``ValueError``)."""
+        return from_mapping(cls, values, cls.__name__)
+
     @property
     def capacity(self) -> int:
         """Rows of the per-env course array the task needs (its longest course)."""
@@ -285,10 +298,13 @@ class Task:
     def sample_start(self, rng: np.random.Generator, course: np.ndarray) -> np.ndarray:
         raise NotImplementedError
 
-    def info(self, ints: np.ndarray, code) -> dict:
-        """The task's entries of the info dict: from an env's integer row (ibuf[i]) and
-        termination code, Python scalars; from all rows (ibuf) and codes, arrays over the envs
-        (a vector env's, masked by the caller)."""
+    def info(self, ints: np.ndarray, code: int) -> dict:
+        """The task's entries of a single env's info dict (Python scalars), from its integer row
+        (ibuf[i]) and termination code (on the single env's hot path: keep it short)."""
+        return {}
+
+    def vector_info(self, ibuf: np.ndarray, codes: np.ndarray) -> dict:
+        """The same entries for a vector env: arrays over all envs, from ibuf and the codes."""
         return {}
 
     def render_targets(self, course: np.ndarray, ints: np.ndarray, t: float) -> dict:
@@ -351,15 +367,16 @@ def goal_step(s, R, a, a_hover, code, goals, i, g, count, prev_dist, reach, fcon
     (the next one where goal g was reached), the distance to it and the weighted reward terms."""
     dist = kn.distance_to(kn.goal_point(goals, i, g), s)
     progress = prev_dist - dist
-    reached = code == kn.RUNNING and reach > 0.0 and dist <= reach
-    if reached and g + 1 >= count:
-        code = kn.SUCCESS
+    reached = (code == kn.RUNNING) & (reach > 0.0) & (dist <= reach)  # branch-free: & not and
+    last = g + 1 >= count
+    crashed = (code == kn.OUT_OF_BOUNDS) | (code == kn.TILT) | (code == kn.NON_FINITE)
+    code = kn.SUCCESS if reached and last else code
     # to the goal of the step's start, as progress
     approach = proximity(dist, inv_scale2) - proximity(prev_dist, inv_scale2)
-    if reached and code == kn.RUNNING:  # on to the next checkpoint
-        g += 1
-        dist = kn.distance_to(kn.goal_point(goals, i, g), s)
-    crashed = code == kn.OUT_OF_BOUNDS or code == kn.TILT or code == kn.NON_FINITE
+    # on to the next checkpoint where one was reached: branch-free, the distance to the goal of
+    # the step's end taken anew either way (the same number where it stays)
+    g += 1 if reached and not last else 0
+    dist = kn.distance_to(kn.goal_point(goals, i, g), s)
     terms = goal_terms(fconf, w, inv_scale2, dist, progress, approach, reached, R, s, a, a_hover,
                        crashed)  # fmt: skip
     return code, g, dist, terms

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import ClassVar
 
 import numpy as np
 
@@ -138,7 +139,7 @@ class CheckpointTask(Task):
     int_fields = INTS
     config_fields = CONFIG
     kernel = TaskKernel(kn.fixed_course, _begin, _evaluate, _observe)
-    reset_options = ("checkpoints",)
+    reset_options: ClassVar[dict[str, int]] = {"checkpoints": 2}
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
@@ -204,11 +205,11 @@ class CheckpointTask(Task):
         goals = self.goals(rng, course)
         return (goals, *self.bounds(goals))
 
-    def info(self, ints: np.ndarray, code) -> dict:
-        index, success = ints[..., _I.goal], code == kn.SUCCESS
-        if np.ndim(index) == 0:
-            return {"checkpoint_index": int(index), "is_success": bool(success)}
-        return {"checkpoint_index": index.copy(), "is_success": success}
+    def info(self, ints: np.ndarray, code: int) -> dict:
+        return {"checkpoint_index": ints.item(_I.goal), "is_success": code == kn.SUCCESS}
+
+    def vector_info(self, ibuf: np.ndarray, codes: np.ndarray) -> dict:
+        return {"checkpoint_index": ibuf[:, _I.goal].copy(), "is_success": codes == kn.SUCCESS}
 
     def render_targets(self, course: np.ndarray, ints: np.ndarray, t: float) -> dict:
         return {"checkpoints": course, "current_checkpoint": int(ints[_I.goal])}

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import ClassVar
 
 import numpy as np
 
@@ -97,7 +98,7 @@ class HoverTask(Task):
     float_fields = FLOATS
     config_fields = CONFIG
     kernel = TaskKernel(kn.fixed_course, _begin, _evaluate, _observe)
-    reset_options = ("target",)
+    reset_options: ClassVar[dict[str, int]] = {"target": 1}
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "target", check_vector("target", self.target))

@@ -71,17 +71,44 @@ CONFIG = Layout("fconf", (
     ("lookaheads", 1, "look-ahead times in use (as a float)"),
     ("lookahead", MAX_LOOKAHEAD_TIMES, "the look-ahead times [s]"),
     ("trajectory", TCONF_SIZE, "the trajectory's parameters (quadenv.trajectory.TCONF_FIELDS)"),
+    ("table_at", 1, "where the reference table starts in fconf (after the fixed course)"),
+    ("table_rows", 1, "its rows, one per step of the episode (0: no table, the reference is "
+                      "computed at every step: a course drawn per episode)"),
+    ("table_width", 1, "floats per row: the reference now (9), then the look-ahead points (3 each)"),
 ), start=kn.CONF_LAYOUT.size)  # fmt: skip
 _C = CONFIG.at
 (_W_ALIVE, _W_TRACKING, _W_PROXIMITY, _W_VELOCITY, _W_ATTITUDE, _W_RATES, _W_EFFORT,
  _W_CRASH) = (_C.weights + k for k in range(len(TRACK_REWARD_TERMS)))  # fmt: skip
 
 
-@njit(inline="always")
+@njit(nogil=True)
 def _reference(t, i, ibuf, goals, fconf):
-    """Env i's reference at time t: position, velocity, acceleration (a 9-tuple)."""
+    """Env i's reference at time t: position, velocity, acceleration (a 9-tuple). Not inlined:
+    the batch loops read the table where they can, and this function's code would crowd them."""
     return reference_state(t, goals[i], ibuf[i, kn.IROW.count], int(fconf[_C.kind]), fconf,
                            _C.trajectory)  # fmt: skip
+
+
+@njit(inline="always")
+def _now(elapsed, i, ibuf, goals, fconf):
+    """The reference at the episode's step ``elapsed``: from the table where the batch flies one
+    reference (the values computed at batch construction, by the same function at the same
+    times), else computed."""
+    if elapsed < int(fconf[_C.table_rows]):
+        p = int(fconf[_C.table_at]) + elapsed * int(fconf[_C.table_width])
+        return (fconf[p], fconf[p + 1], fconf[p + 2], fconf[p + 3], fconf[p + 4], fconf[p + 5],
+                fconf[p + 6], fconf[p + 7], fconf[p + 8])  # fmt: skip
+    return _reference(elapsed * fconf[_C.dt], i, ibuf, goals, fconf)
+
+
+@njit(inline="always")
+def _ahead(elapsed, k, i, ibuf, goals, fconf):
+    """The reference's position at look-ahead time k after the step ``elapsed``."""
+    if elapsed < int(fconf[_C.table_rows]):
+        p = int(fconf[_C.table_at]) + elapsed * int(fconf[_C.table_width]) + 9 + 3 * k
+        return fconf[p], fconf[p + 1], fconf[p + 2]
+    q = _reference(elapsed * fconf[_C.dt] + fconf[_C.lookahead + k], i, ibuf, goals, fconf)
+    return q[0], q[1], q[2]
 
 
 @njit(inline="always")
@@ -91,7 +118,7 @@ def _begin(i, fbuf, ibuf, goals, fconf):
 
 @njit(inline="always")
 def _evaluate(i, s, R, a, a_hover, code, elapsed, fbuf, ibuf, goals, fconf):
-    r = _reference(elapsed * fconf[_C.dt], i, ibuf, goals, fconf)
+    r = _now(elapsed, i, ibuf, goals, fconf)
     ex, ey, ez = r[0] - s[0], r[1] - s[1], r[2] - s[2]
     e_p = math.sqrt(ex * ex + ey * ey + ez * ez)
     ux, uy, uz = r[3] - s[6], r[4] - s[7], r[5] - s[8]
@@ -116,15 +143,14 @@ def _evaluate(i, s, R, a, a_hover, code, elapsed, fbuf, ibuf, goals, fconf):
 
 @njit(inline="always")
 def _observe(obs, i, s, R, elapsed, fbuf, ibuf, goals, fconf):
-    t = elapsed * fconf[_C.dt]
-    r = _reference(t, i, ibuf, goals, fconf)
+    r = _now(elapsed, i, ibuf, goals, fconf)
     for j in range(3):
         obs[i, j] = r[j] - s[j]  # position_error
         obs[i, 3 + j] = r[3 + j] - s[6 + j]  # velocity_error
         obs[i, 6 + j] = r[6 + j]  # reference_acceleration
     n = 9
     for k in range(int(fconf[_C.lookaheads])):  # lookahead_error
-        q = _reference(t + fconf[_C.lookahead + k], i, ibuf, goals, fconf)
+        q = _ahead(elapsed, k, i, ibuf, goals, fconf)
         for j in range(3):
             obs[i, n + j] = q[j] - s[j]
         n += 3
@@ -363,10 +389,27 @@ class TrackTask(Task):
     def config_values(self, dt: float) -> np.ndarray:
         lookahead = np.zeros(MAX_LOOKAHEAD_TIMES)
         lookahead[: len(self.lookahead)] = self.lookahead
+        table = self.config_tail(dt)
+        width = 9 + 3 * len(self.lookahead)
+        at = CONFIG.size + (0 if self.trajectory == "random" else 3 * self.max_points)
         return np.concatenate([
             self.reward.as_array(), [1.0 / self.reward.proximity_scale**2, dt, self.kind,
                                      len(self.lookahead)], lookahead, self.parameters(),
+            [at, table.size // width, width],
         ])  # fmt: skip
+
+    def config_tail(self, dt: float) -> np.ndarray:
+        """The reference table of a batch that flies one reference: per step k of the episode
+        (0 to its duration), the reference at k dt and the positions at k dt + tau per
+        look-ahead time, as the kernel would compute them (the same function, the same times)."""
+        if self.trajectory == "random":
+            return np.zeros(0)
+        points = self.points()
+        rows = math.ceil(self.episode_duration(points) / dt) + 2
+        t = np.arange(rows) * dt
+        columns = [self.reference(t, points)]
+        columns += [self.reference(t + tau, points)[:, 0:3] for tau in self.lookahead]
+        return np.concatenate(columns, axis=1).ravel()
 
     @property
     def capacity(self) -> int:
