@@ -189,7 +189,12 @@ def single_case(name: str, env: gym.Env, seed: int = 0) -> Case:
 
 
 def vector_case(
-    n: int, near_hover: bool = False, keep_results: bool = False
+    n: int,
+    near_hover: bool = False,
+    keep_results: bool = False,
+    env_id: str = HOVER,
+    label: str | None = None,
+    **kwargs,
 ) -> tuple[Case, float | None]:
     """The native vector env of ``n`` envs (autoreset inside); also its per-env array bytes.
 
@@ -199,7 +204,7 @@ def vector_case(
     returned, as a training loop that binds them to names does (the env then cannot write the
     last step's arrays again, and two sets take turns).
     """
-    env = gym.make_vec(HOVER, num_envs=n)
+    env = gym.make_vec(env_id, num_envs=n, **kwargs)
     env.reset(seed=0)
     env.action_space.seed(0)
     if near_hover:
@@ -227,12 +232,40 @@ def vector_case(
     per_env = per_env_array_bytes(env.unwrapped, n) if n > 1 else None
     note = threads_note(env.unwrapped, n)
     name = f"vector env, N = {n}" + (", near-hover actions" if near_hover else "")
+    name = label or name
     name += ", results kept a step" if keep_results else ""
     run = run_keeping if keep_results else run
     return Case(name, run, per_call=n, note=note, close=env.close), per_env
 
 
 BUSY_N = 4096  # the vector env timed beside a busy process
+TARGET_DISTURBED = 1.5  # a disturbance's time per step over the plain vector env's, at most
+TARGET_TASK_VS_HOVER = 1.2  # Track-v0's time per step over Hover-v0's, at most
+
+
+def disturbance_cases() -> list[tuple[Case, Case | None]]:
+    """(case, its reference): Hover-v0 plain, with gusts, observation noise, domain randomisation
+    and all of them; Checkpoint-v0 with its fixed and its random course; Track-v0 against
+    Hover-v0. The vector env of BUSY_N envs on its default threads."""
+    n = BUSY_N
+    hover = vector_case(n, label="Hover-v0 plain")[0]
+    checkpoint = vector_case(n, env_id=CHECKPOINT, label="Checkpoint-v0, L course")[0]
+    cases: list[tuple[Case, Case | None]] = [(hover, None), (checkpoint, None)]
+    for label, disturbances in (
+        ("gusts (gust_std 0.5 m/s)", {"gust_std": 0.5}),
+        ("observation noise (std 0.01)", {"observation_noise_std": 0.01}),
+        ("domain randomisation (20 % mass, inertia)", {"mass_range": 0.2, "inertia_range": 0.2}),
+        ("all: wind, gusts, noise, randomisation, lag", {
+            "wind_velocity": (1.0, 0.0, 0.0), "gust_std": 0.5, "observation_noise_std": 0.01,
+            "mass_range": 0.2, "inertia_range": 0.2, "k_range": 0.1, "motor_tau": 0.02}),
+    ):  # fmt: skip
+        case = vector_case(n, label=f"Hover-v0, {label}", disturbances=disturbances)[0]
+        cases.append((case, hover))
+    random = vector_case(n, env_id=CHECKPOINT, label="Checkpoint-v0, random course", layout="random")[0]
+    cases.append((random, checkpoint))
+    track = vector_case(n, env_id="quadenv/Track-v0", label="Track-v0, default course")[0]
+    cases.append((track, hover))
+    return cases
 
 
 def busy_core_cases() -> list[Case]:
@@ -365,6 +398,7 @@ def per_env_array_bytes(vector_env, n: int) -> float | None:
 _FIRST_STEP_CHILD = r"""
 import json, sys, time
 pre_import, num_envs = sys.argv[1] == "1", int(sys.argv[2])
+env_id = sys.argv[3] if len(sys.argv) > 3 else "quadenv/Hover-v0"
 if pre_import:
     import numpy, gymnasium
 t0 = time.perf_counter()
@@ -372,9 +406,9 @@ import quadenv
 t1 = time.perf_counter()
 import gymnasium as gym
 if num_envs:
-    env = gym.make_vec("quadenv/Hover-v0", num_envs=num_envs)
+    env = gym.make_vec(env_id, num_envs=num_envs)
 else:
-    env = gym.make("quadenv/Hover-v0")
+    env = gym.make(env_id)
 t2 = time.perf_counter()
 env.reset(seed=0)
 t3 = time.perf_counter()
@@ -443,7 +477,8 @@ def fresh_process(cold_runs: int, warm_runs: int) -> dict[str, dict | None]:
     as it stands.
     """
     results: dict[str, list[dict]] = {"cold": [], "cold_jit": [], "cold_vector": [], "warm": [],
-                                      "own": []}  # fmt: skip
+                                      "own": [], "cold_vector_checkpoint": [],
+                                      "cold_vector_track": [], "cold_track": []}  # fmt: skip
 
     def warm(cache: str | None) -> None:
         for _ in range(warm_runs):
@@ -463,6 +498,9 @@ def fresh_process(cold_runs: int, warm_runs: int) -> dict[str, dict | None]:
                 warm(cache)
         cold("cold_jit", ["0", "0"], jit_only=True)
         cold("cold_vector", ["0", str(VECTOR_COLD_N)], jit_only=False)
+        cold("cold_vector_checkpoint", ["0", str(VECTOR_COLD_N), CHECKPOINT], jit_only=False)
+        cold("cold_vector_track", ["0", str(VECTOR_COLD_N), "quadenv/Track-v0"], jit_only=False)
+        cold("cold_track", ["0", "0", "quadenv/Track-v0"], jit_only=False)
     return {
         kind: {key: statistics.median(r[key] for r in runs) for key in runs[0]} if runs else None
         for kind, runs in results.items()
@@ -615,6 +653,23 @@ def main(argv: Sequence[str] | None = None) -> int:
         print("PyFlyt QuadX-Hover: skipped (PyFlyt is not installed)")
     print()
 
+    print(f"tasks and disturbances (vector env, N = {BUSY_N}, time per step against the plain one):")
+    task_cases = disturbance_cases()
+    measure_interleaved([c for c, _ in task_cases], args.budget, args.repeats, args.warmup)
+    disturbance_ratios = []
+    for case, reference in task_cases:
+        if case.close is not None:
+            case.close()
+        if reference is None:
+            print(f"  {case.name:<52}{case.median:>12.3e} env-steps/s  {case.note}")
+            continue
+        ratio = paired_ratio(reference, case)  # time per step, the case's over the reference's
+        target = TARGET_TASK_VS_HOVER if case.name.startswith("Track") else TARGET_DISTURBED
+        disturbance_ratios.append((case.name, ratio, target))
+        print(f"  {case.name:<52}{case.median:>12.3e} env-steps/s  {ratio:.2f}x the time of "
+              f"{reference.name}  (target <= {target:g})  {verdict(ratio <= target)}")  # fmt: skip
+    print()
+
     print(f"with another process keeping one core busy (vector env, N = {BUSY_N}, Hover-v0):")
     busy_cases = busy_core_cases()
     busy = busy_process()
@@ -652,6 +707,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         "cold": "cold (empty numba cache)",
         "cold_jit": "cold, JIT only (QUADENV_DISABLE_AOT)",
         "cold_vector": f"cold, vector env N = {VECTOR_COLD_N}",
+        "cold_vector_checkpoint": f"cold, Checkpoint-v0 vector N = {VECTOR_COLD_N}",
+        "cold_vector_track": f"cold, Track-v0 vector N = {VECTOR_COLD_N}",
+        "cold_track": "cold, Track-v0 single env",
         "warm": "warm (numba cache filled)",
         "own": "warm, numpy + gymnasium preloaded",
     }
@@ -706,6 +764,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         f"  first step, warm: {t:.2f} s (target < {TARGET_FIRST_STEP_WARM_S:g} s)"
         f"  {verdict(t < TARGET_FIRST_STEP_WARM_S)}"
     )
+    for name, ratio, target in disturbance_ratios:
+        print(f"  {name}: {ratio:.2f}x the plain step's time (target <= {target:g})"
+              f"  {verdict(ratio <= target)}")  # fmt: skip
     return 0
 
 

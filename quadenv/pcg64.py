@@ -27,6 +27,7 @@ import math
 
 import numpy as np
 
+from quadenv import _jit
 from quadenv._jit import njit
 
 try:  # numpy's ziggurat for doubles, as numba copies it from numpy's ziggurat_constants.h
@@ -42,6 +43,7 @@ STATE_HI, STATE_LO, INC_HI, INC_LO = range(4)
 ROW = 4  # uint64 per generator
 
 _U = np.uint64
+_I64 = np.int64
 MULTIPLIER_HI, MULTIPLIER_LO = _U(0x2360ED051FC65DA4), _U(0x4385DF649FCCF645)
 _MASK64 = (1 << 64) - 1
 _LOW32 = _U(0xFFFFFFFF)
@@ -54,8 +56,7 @@ UNIT = 1.0 / DOUBLES
 WRAP = {"over": "ignore"}  # numpy.errstate of interpreted callers: uint64 arithmetic wraps
 
 
-@njit(inline="always")
-def _mul_hi(a, b):
+def _mul_hi_halves(a, b):
     """The high 64 bits of the 128-bit product of two uint64, from their 32-bit halves."""
     a0, a1 = a & _LOW32, a >> _S32
     b0, b1 = b & _LOW32, b >> _S32
@@ -64,28 +65,60 @@ def _mul_hi(a, b):
     return p11 + (p01 >> _S32) + (p10 >> _S32) + (middle >> _S32)
 
 
+if _jit.ENABLED:  # pragma: no cover - with numba
+    from llvmlite import ir as _ir
+    from numba import types as _types
+    from numba.extending import intrinsic as _intrinsic
+
+    @_intrinsic
+    def _mul_hi(typingctx, a, b):
+        """The high 64 bits of the 128-bit product of two uint64, as one 128-bit multiply (x86-64's
+        ``mul``, AArch64's ``umulh``): what :func:`_mul_hi_halves` computes, in a third of the time."""
+        if not (a == _types.uint64 and b == _types.uint64):
+            return None
+
+        def codegen(context, builder, signature, args):
+            wide = _ir.IntType(128)
+            product = builder.mul(builder.zext(args[0], wide), builder.zext(args[1], wide))
+            return builder.trunc(builder.lshr(product, _ir.Constant(wide, 64)), _ir.IntType(64))
+
+        return _types.uint64(_types.uint64, _types.uint64), codegen
+
+else:
+    _mul_hi = _mul_hi_halves
+
+
 @njit(inline="always")
-def next_uint64(rows, i):
-    """The next 64-bit output of the generator in ``rows[i]``, whose state it advances: what
-    ``Generator.bit_generator.random_raw()`` returns from that state."""
-    state_hi, state_lo = rows[i, STATE_HI], rows[i, STATE_LO]
-    inc_hi, inc_lo = rows[i, INC_HI], rows[i, INC_LO]
+def advance(state_hi, state_lo, inc_hi, inc_lo):
+    """One step of the generator of state (state_hi, state_lo) and increment (inc_hi, inc_lo):
+    (its 64-bit output, the new state_hi, the new state_lo). The one implementation of the step;
+    the functions below hold the state in a row of an array, or, drawing many numbers at once,
+    in local variables (which the compiler keeps in registers)."""
     low = state_lo * MULTIPLIER_LO + inc_lo  # mod 2^64
     carry = _ONE if low < inc_lo else _ZERO
     high = (
         _mul_hi(state_lo, MULTIPLIER_LO) + state_lo * MULTIPLIER_HI + state_hi * MULTIPLIER_LO
         + inc_hi + carry
     )  # fmt: skip
-    rows[i, STATE_HI], rows[i, STATE_LO] = high, low
     x, rot = high ^ low, high >> _S58
-    return (x >> rot) | (x << ((_S64 - rot) & _S63))
+    return (x >> rot) | (x << ((_S64 - rot) & _S63)), high, low
+
+
+@njit(inline="always")
+def next_uint64(rows, i):
+    """The next 64-bit output of the generator in ``rows[i]``, whose state it advances: what
+    ``Generator.bit_generator.random_raw()`` returns from that state."""
+    out, high, low = advance(rows[i, STATE_HI], rows[i, STATE_LO], rows[i, INC_HI], rows[i, INC_LO])
+    rows[i, STATE_HI] = high
+    rows[i, STATE_LO] = low
+    return out
 
 
 @njit(inline="always")
 def next_double(rows, i):
     """The next double in [0, 1) of the generator in ``rows[i]``, whose state it advances: what
     ``Generator.random()`` returns from that state (the top 53 bits of :func:`next_uint64`)."""
-    return float(next_uint64(rows, i) >> _S11) * UNIT
+    return _double_of(next_uint64(rows, i))
 
 
 @njit(inline="always")
@@ -99,24 +132,45 @@ def standard_normal(rows, i):
     8 of |x|'s bits), and any other layer accepts x under the density's wedge or starts again. The
     logarithms of ``1 - u`` and the exponential are libm's, as numpy's.
     """
+    x, high, low = normal_of_state(rows[i, STATE_HI], rows[i, STATE_LO], rows[i, INC_HI],
+                                   rows[i, INC_LO])  # fmt: skip
+    rows[i, STATE_HI] = high
+    rows[i, STATE_LO] = low
+    return x
+
+
+@njit(inline="always")
+def _double_of(out):
+    return float(_I64(out >> _S11)) * UNIT  # converted as signed: one instruction, exact
+
+
+@njit(inline="always")
+def normal_of_state(state_hi, state_lo, inc_hi, inc_lo):
+    """:func:`standard_normal` of a state held in variables: (the normal, the new state_hi, the
+    new state_lo)."""
     while True:
-        r = next_uint64(rows, i)
+        r, state_hi, state_lo = advance(state_hi, state_lo, inc_hi, inc_lo)
         idx = int(r & _LOW8)
         r >>= _S8
         rabs = (r >> _ONE) & _MANTISSA
-        x = float(rabs) * _WI[idx]
+        x = float(_I64(rabs)) * _WI[idx]  # signed: one instruction, exact below 2^63
         if r & _ONE:
             x = -x
         if rabs < _KI[idx]:
-            return x
+            return x, state_hi, state_lo
         if idx == 0:
             while True:
-                xx = -_NOR_INV_R * math.log1p(-next_double(rows, i))
-                yy = -math.log1p(-next_double(rows, i))
+                u, state_hi, state_lo = advance(state_hi, state_lo, inc_hi, inc_lo)
+                xx = -_NOR_INV_R * math.log1p(-_double_of(u))
+                u, state_hi, state_lo = advance(state_hi, state_lo, inc_hi, inc_lo)
+                yy = -math.log1p(-_double_of(u))
                 if yy + yy > xx * xx:
-                    return -(_NOR_R + xx) if (rabs >> _S8) & _ONE else _NOR_R + xx
-        elif (_FI[idx - 1] - _FI[idx]) * next_double(rows, i) + _FI[idx] < math.exp(-0.5 * x * x):
-            return x
+                    x = -(_NOR_R + xx) if (rabs >> _S8) & _ONE else _NOR_R + xx
+                    return x, state_hi, state_lo
+        else:
+            u, state_hi, state_lo = advance(state_hi, state_lo, inc_hi, inc_lo)
+            if (_FI[idx - 1] - _FI[idx]) * _double_of(u) + _FI[idx] < math.exp(-0.5 * x * x):
+                return x, state_hi, state_lo
 
 
 if _KI is None:  # pragma: no cover - without numba

@@ -110,9 +110,12 @@ def test_throughput_main_prints_every_figure(throughput, capsys):
     ]:
         assert name in out, name
     assert "PyFlyt" in out  # measured or skipped with a note
+    for name in ("Hover-v0, gusts", "Hover-v0, observation noise", "Checkpoint-v0, random course",
+                 "Track-v0, default course"):  # fmt: skip
+        assert f"{name}" in out and "the time of" in out, name
     # single / CartPole, vector / 5e6, vector / kernel, busy core, import, first step warm (cold
-    # skipped)
-    assert len(target_lines(out)) == 6
+    # skipped), and six tasks and disturbances against the plain step
+    assert len(target_lines(out)) == 12
 
 
 @pytest.mark.slow
@@ -120,7 +123,8 @@ def test_throughput_quick_run_with_cold_start(throughput, capsys):
     assert throughput.main(["--quick"]) == 0
     out = capsys.readouterr().out
     assert "cold (empty numba cache)" in out
-    assert len(target_lines(out)) == 7
+    assert "cold, Track-v0 vector N = 4096" in out
+    assert len(target_lines(out)) == 13
 
 
 @pytest.fixture(scope="module")

@@ -42,7 +42,7 @@ def starts_of(env, seed: int, count: int) -> list[np.ndarray]:
 def test_single_env_starts_are_one_draw_per_start():
     env = gym.make("quadenv/Hover-v0")
     batch = env.unwrapped._batch
-    assert batch._starts_only and not batch._kernel_draws  # the single env draws in Python
+    assert batch._kernel_drawable and not batch._kernel_draws  # the single env draws in Python
     count = 40
     expected = one_draw_per_start(7, count, env.unwrapped.task)
     np.testing.assert_array_equal(starts_of(env, 7, count), expected)
@@ -57,7 +57,7 @@ def test_single_env_starts_are_one_draw_per_start():
 def test_per_start_draws_keep_their_order_under_domain_randomisation():
     env = gym.make("quadenv/Hover-v0", disturbances={"mass_range": 0.2})
     batch = env.unwrapped._batch
-    assert batch._starts_only  # a vector env's kernel would draw the vehicles too
+    assert batch._kernel_drawable  # a vector env's kernel would draw the vehicles too
     masses = []
 
     def draw_parameters(rng):  # the vehicle parameters follow each start state
@@ -81,16 +81,16 @@ RANDOMISED = {"mass_range": 0.3, "inertia_range": 0.2, "k_range": 0.1, "b_range"
 
 @pytest.mark.parametrize(
     ("disturbances", "in_kernel"),
-    [(None, True), (RANDOMISED, True), ({"gust_std": 0.2, "observation_noise_std": 0.01}, False)],
+    [(None, True), (RANDOMISED, True), ({"gust_std": 0.2, "observation_noise_std": 0.01}, True)],
 )
 def test_vector_autoresets_start_the_episodes_a_single_env_would(disturbances, in_kernel):
-    # every env ends its episode at every other step: many starts, drawn by the kernel where the
-    # generators draw nothing but start states and vehicles, else by Python
+    # every env ends its episode at every other step: many starts, drawn by the kernel (gusts and
+    # noise included) with the numbers the single env's Python draws
     n = 3
     venv = gym.make_vec("quadenv/Hover-v0", num_envs=n, max_episode_steps=1, disturbances=disturbances)
     assert venv.unwrapped._batch._kernel_draws == in_kernel
     drawn_courses = gym.make_vec("quadenv/Checkpoint-v0", num_envs=2, layout="random")
-    assert not drawn_courses.unwrapped._batch._kernel_draws  # Python draws each course
+    assert drawn_courses.unwrapped._batch._kernel_draws  # the task's kernel draws each course
     singles = [gym.make("quadenv/Hover-v0", disturbances=disturbances) for _ in range(n)]
     vobs, _ = venv.reset(seed=20)
     for i, env in enumerate(singles):

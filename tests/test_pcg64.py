@@ -108,11 +108,14 @@ def test_high_half_of_the_product_is_exact():
     rng = np.random.default_rng(0)
     edges = [0, 1, 2**32 - 1, 2**32, 2**63, 2**64 - 1]
     values = edges + [int(v) for v in rng.integers(0, 2**64 - 1, 200, dtype=np.uint64)]
-    mul_hi = getattr(pcg64._mul_hi, "py_func", pcg64._mul_hi)
+    kinds = [pcg64._mul_hi_halves]  # the interpreted one, and the compiled 128-bit multiply
+    if _jit.ENABLED:
+        kinds.append(_jit.njit(lambda a, b: pcg64._mul_hi(a, b), cache=False))
     with np.errstate(**pcg64.WRAP):
-        for a in values:
-            for b in (values[len(edges) + a % 50], *edges):
-                assert int(mul_hi(np.uint64(a), np.uint64(b))) == (a * b) >> 64
+        for mul_hi in kinds:
+            for a in values:
+                for b in (values[len(edges) + a % 50], *edges):
+                    assert int(mul_hi(np.uint64(a), np.uint64(b))) == (a * b) >> 64
 
 
 def test_a_generator_other_than_pcg64_is_refused():

@@ -151,10 +151,10 @@ class LandTask(Task):
                          self.landing_speed, self.approach_height])  # fmt: skip
 
     def fixed_episode(self):
-        course, lo, hi = self.plan(None, {})
-        center = np.zeros(12)
-        center[0:3] = course[0] + (0.0, 0.0, self.start_height)
-        return course, lo, hi, center
+        return self.plan(None, {})
+
+    def start_center(self) -> np.ndarray:
+        return np.array([*self.pad[:2], self.pad[2] + self.start_height, *np.zeros(9)])
 
     def plan(self, rng, options: dict):
         pad = np.array(check_vector("options['pad']", options.pop("pad", self.pad)))

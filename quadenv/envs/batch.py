@@ -32,7 +32,6 @@ from quadenv.tasks.base import Task, cos_deg, option_array
 from quadenv.tasks.terms import TERMINATION_REASONS
 
 _IDX = {name: MODEL_FIELDS.index(name) for name in MODEL_FIELDS}
-_DRAG = [_IDX["Ax"], _IDX["Ay"], _IDX["Az"]]
 _INFO_STATE = kn.INFO_LAYOUT.slice("state")
 _INFO_ROTOR = kn.INFO_LAYOUT.slice("rotor")
 # CPython with its global interpreter lock: a reference count is exact, and no other thread
@@ -204,12 +203,16 @@ class QuadBatch:
         self.true_params = true
 
         self.action_hover = self._hover_action()
-        # (course, lo, hi, start centre) when every episode has the same
+        # (course, lo, hi) when every episode has the same; else the task's kernel draws each
+        # episode's course where it can (kernel_draws_course), or Python's plan() does
         self._fixed_goals = task.fixed_episode()
+        self._course_in_kernel = self._fixed_goals is None and task.kernel_draws_course()
         course = self._fixed_goals[0] if self._fixed_goals is not None else np.zeros((0, 3))
         task_conf = task.config_fields
         tail = task.config_tail(self.dt)  # what the task's kernel reads after the course
-        self.fconf = np.zeros(task_conf.size + course.size + tail.size)
+        # fconf: the kernel's fields, the task's, the fixed course, the task's tail, the noise mask
+        noise_at = task_conf.size + course.size + tail.size
+        self.fconf = np.zeros(noise_at + self.obs_size)
         self.fconf[kn.CONF.rate_gain : kn.CONF.rate_gain + 3] = self.rate_loop.gain
         self.fconf[kn.CONF.rate_max : kn.CONF.rate_max + 3] = self.rate_loop.rate_max
         self.fconf[kn.CONF.action_hover : kn.CONF.action_hover + 4] = self.action_hover
@@ -223,13 +226,21 @@ class QuadBatch:
         d = self.disturbances
         self.fconf[kn.CONF.ranges : kn.CONF.ranges + 4] = (d.mass_range, d.inertia_range, d.k_range,
                                                      d.b_range)  # fmt: skip
+        self.fconf[kn.CONF_LAYOUT.slice("wind")] = d.wind_velocity
+        if d.gust_std > 0.0:  # the Ornstein-Uhlenbeck step over a control period
+            decay = np.exp(-self.dt / d.gust_timescale)
+            self.fconf[kn.CONF.gust_std] = d.gust_std
+            self.fconf[kn.CONF.gust_decay] = decay
+            self.fconf[kn.CONF.gust_spread] = d.gust_std * np.sqrt(1.0 - decay**2)
+        self.fconf[kn.CONF.noise_std] = d.observation_noise_std
+        self.fconf[kn.CONF.center : kn.CONF.center + 12] = task.start_center()
         if self._fixed_goals is not None:
-            _, lo, hi, center = self._fixed_goals
-            self.fconf[kn.CONF.center : kn.CONF.center + 12] = center
+            _, lo, hi = self._fixed_goals
             self.fconf[kn.CONF.lo : kn.CONF.lo + 3] = lo
             self.fconf[kn.CONF.hi : kn.CONF.hi + 3] = hi
             self.fconf[task_conf.size : task_conf.size + course.size] = course.ravel()
-        self.fconf[task_conf.size + course.size :] = tail
+        self.fconf[task_conf.size + course.size : noise_at] = tail
+        self.fconf[noise_at:] = self._noise_mask
         self.iconf = np.zeros(kn.ICONF_LAYOUT.size, dtype=np.int64)
         self.iconf[kn.ICONF.mode] = mode
         self.iconf[kn.ICONF.substeps] = self.substeps
@@ -239,6 +250,10 @@ class QuadBatch:
         self.iconf[kn.ICONF.last_action] = int(self.include_last_action)
         self.iconf[kn.ICONF.course] = course.shape[0]
         self.iconf[kn.ICONF.vehicles] = int(self.disturbances.randomises)
+        self.iconf[kn.ICONF.wind] = int(d.has_wind)
+        self.iconf[kn.ICONF.gusts] = int(d.gust_std > 0.0)
+        self.iconf[kn.ICONF.noise] = int(d.observation_noise_std > 0.0)
+        self.iconf[kn.ICONF.noise_at] = noise_at
 
         capacity = task.capacity
         # One float row and one integer row per env (layouts in quadenv.envs.kernel); the named
@@ -260,16 +275,16 @@ class QuadBatch:
         )  # the last step's info arrays (kernel layout)
         self.out = np.zeros((kn.OUT_LAYOUT.size, n))  # the last step's rewards and flags (kernel.O_*)
         self._spares: dict[str, np.ndarray] = {}  # output arrays set aside (new_outputs)
-        self.gust = np.zeros((n, 3))
         self.rngs: list[np.random.Generator | None] = [None] * n
         self._has_wind = self.disturbances.has_wind
         self._noise = self.disturbances.observation_noise_std > 0.0
         self._gusts = self.disturbances.gust_std > 0.0
         self._randomises = self.disturbances.randomises
-        # the generators draw nothing but start states and vehicles (the kernel may draw them)
-        self._starts_only = self._fixed_goals is not None and not (self._gusts or self._noise)
+        # the kernel can draw every episode start and disturbance from the generators' states
+        self._kernel_drawable = self._fixed_goals is not None or self._course_in_kernel
+        self._per_step_draws = self._gusts or self._noise  # a step draws from the generators
         self._kernel_draws = False  # draw_in_kernel
-        self.draws_per_step = self._has_wind or self._noise  # the step uses the generators
+        self.draws_per_step = self._per_step_draws  # the step uses the generators
         self.threads = thread_count(n, num_threads)  # threads that step the batch
         # on its threads or on one, as measured (the default thread count), else on its threads
         self.thread_choice = ThreadChoice(adaptive=num_threads is None and self.threads > 1)
@@ -280,7 +295,7 @@ class QuadBatch:
         self._kernels = type(task).kernels()  # the task's kernel (quadenv.envs.kernel.assemble)
         self._bind_args()  # the kernel's arguments, rebound whenever an array is replaced
 
-    _VIEWS = ("state", "rotor", "model", "force", "code", "todo", "drawn",
+    _VIEWS = ("state", "rotor", "model", "force", "gust", "code", "todo", "drawn",
               "in_kernel", "_action0", "_meta0", "_obs0", "_info0")  # fmt: skip
 
     def _bind_views(self) -> None:
@@ -288,6 +303,7 @@ class QuadBatch:
         self.rotor = self.fbuf[:, kn.ROW.rotor : kn.ROW.rotor + 4]
         self.model = self.fbuf[:, kn.ROW.model : kn.ROW.model + len(MODEL_FIELDS)]  # simulated vehicles
         self.force = self.fbuf[:, kn.ROW.force : kn.ROW.force + 3]  # wind force [N]
+        self.gust = self.fbuf[:, kn.ROW.gust : kn.ROW.gust + 3]  # gust velocity [m/s]
         self._meta0 = self.ibuf[0]  # the single env's integer row
         self.code = self.ibuf[:, kn.IROW.code]
         self.todo = self.ibuf[:, kn.IROW.todo]  # what the next kernel call does (kernel.TODO_*)
@@ -342,11 +358,13 @@ class QuadBatch:
                      undoable: bool = True):  # fmt: skip
         """The first half of :meth:`start_episode`: check env i's reset options and draw from
         ``rng`` what they leave open (course, start state), writing nothing; None where the
-        kernel starts the episode (no options, the fixed course). ``ValueError`` if an option is
+        kernel starts the episode (no options, and the fixed course or a course the kernel
+        draws from the generator's state). ``ValueError`` if an option is
         bad, with ``rng`` as it was. :meth:`undo_plan` puts ``rng`` back as it was before
         (``undoable``; else the plan keeps no state to put back)."""
-        if not options and self._fixed_goals is not None:  # the common case, on the hot path
-            return None
+        if not options and (self._fixed_goals is not None or (self._course_in_kernel
+                                                              and self._kernel_draws)):  # fmt: skip
+            return None  # the common case, on the hot path
         synced = rng is self.rngs[i] and bool(self.in_kernel[i])
         if synced:
             self.generator(i)  # Python draws: the state goes back to the generator
@@ -426,9 +444,6 @@ class QuadBatch:
                 if not self.in_kernel[i]:
                     pcg64.load(rng, self.draws, i)
                     self.in_kernel[i] = 1
-                if self._has_wind:  # a constant wind's force (the kernel draws the vehicle)
-                    air = np.asarray(self.disturbances.wind_velocity) + self.gust[i]
-                    self.force[i] = self.model[i, _DRAG] * air
             elif not self.drawn[i]:
                 self._draw_start(i, rng)
             self.todo[i] = kn.TODO_RESET
@@ -460,11 +475,23 @@ class QuadBatch:
         return rng
 
     def draw_in_kernel(self) -> None:
-        """Have the kernel draw each new episode's start state (and randomised vehicle) from the
-        env's own generator, where the generators draw nothing but start states and vehicles (else
-        Python keeps drawing): a vector env's batch. The generators' states move into the
-        kernel's rows at the next starts."""
-        self._kernel_draws = self._starts_only
+        """Have the kernel draw from each env's own generator: every new episode's course (where
+        the task draws it in the kernel), start state, randomised vehicle and gust, and every
+        step's gusts and observation noise, where it can start every episode without a Python
+        plan (a fixed course, or one the task's kernel draws): a vector env's batch. The
+        generators' states move into the kernel's rows at the next starts; the numbers are the
+        ones Python would draw, in the same order."""
+        self._kernel_draws = self._kernel_drawable
+        self.iconf[kn.ICONF.draws] = int(self._kernel_draws)
+
+    def _generators_to_kernel(self) -> None:
+        """Where the kernel draws each step's gusts or noise, every env's generator state in its
+        row of ``draws`` (one that Python has taken back, :meth:`generator`, goes back)."""
+        if not self.in_kernel.all():
+            for i in np.flatnonzero(self.in_kernel == 0).tolist():
+                if self.rngs[i] is not None:
+                    pcg64.load(self.rngs[i], self.draws, i)
+                    self.in_kernel[i] = 1
 
     def start_episodes(self, index: np.ndarray) -> None:
         """:meth:`start_episode` without options for the envs in ``index``, each with its own
@@ -484,14 +511,12 @@ class QuadBatch:
         self._draw_episode(i, rng)
 
     def _draw_episode(self, i: int, rng: np.random.Generator) -> None:
-        """The draws of an episode start after the course and the start state."""
+        """The draws of an episode start after the course and the start state (the kernel sets
+        the air's force from them)."""
         if self._randomises:
             self._draw_model(i, rng)
         if self._gusts:
             self.gust[i] = self.disturbances.gust_std * rng.standard_normal(3)
-        if self._has_wind:  # the force of the first step's air, reported by the start's info
-            air = np.asarray(self.disturbances.wind_velocity) + self.gust[i]
-            self.force[i] = self.model[i, _DRAG] * air
 
     def _add_noise(self, index: np.ndarray) -> None:
         """Observation noise for the envs in ``index``, each from its own generator: the draws
@@ -504,19 +529,16 @@ class QuadBatch:
         self.obs[index] += np.where(self._noise_mask, noise, 0.0).astype(np.float32)
 
     def _update_wind(self) -> None:
-        d = self.disturbances
-        if d.gust_std > 0.0:
-            decay = np.exp(-self.dt / d.gust_timescale)
-            spread = d.gust_std * np.sqrt(1.0 - decay**2)
-            index = np.flatnonzero(self.todo == kn.TODO_STEP)
-            normals = np.empty((len(index), 3))
-            rngs = self.rngs
-            for row, i in zip(normals, index.tolist()):  # each env's draws from its generator
-                rngs[i].standard_normal(out=row)
-            self.gust[index] = self.gust[index] * decay + spread * normals
-        air = np.asarray(d.wind_velocity) + self.gust  # (N, 3)
-        # the drag of Eq. 21 on the air-relative velocity
-        np.multiply(self.model[:, _DRAG], air, out=self.force)
+        """Where Python draws (not :meth:`draw_in_kernel`), advance the gusts of the envs about to
+        step by one control period, each from its own generator (the kernel's Ornstein-Uhlenbeck
+        step, kernel._air_force, with the same numbers); the kernel then sets the air's force."""
+        f = self.fconf
+        index = np.flatnonzero(self.todo == kn.TODO_STEP)
+        normals = np.empty((len(index), 3))
+        rngs = self.rngs
+        for row, i in zip(normals, index.tolist()):  # each env's draws from its generator
+            rngs[i].standard_normal(out=row)
+        self.gust[index] = self.gust[index] * f[kn.CONF.gust_decay] + f[kn.CONF.gust_spread] * normals
 
     def run(self, fresh: bool = False, action: np.ndarray | None = None, timed: bool = False) -> int:
         """One kernel call: each env is stepped with its action in ``action``, starts the episode
@@ -533,7 +555,8 @@ class QuadBatch:
         actions from there instead (:meth:`step_in_place`). ``timed``: a step of every env, which
         :attr:`thread_choice` times to choose between the threads and one.
         """
-        noisy = np.flatnonzero(self.todo != kn.TODO_SKIP) if self._noise else None
+        python_noise = self._noise and not self._kernel_draws
+        noisy = np.flatnonzero(self.todo != kn.TODO_SKIP) if python_noise else None
         if fresh:
             self.new_outputs()
         if self.threads > 1 and may_run_parallel():
@@ -648,9 +671,17 @@ class QuadBatch:
         """Set the actions (N, 4), advance the wind, and :meth:`run` the kernel."""
         if actions is not None:  # else the caller has filled self.action
             self.action[...] = actions
-        if self._has_wind:
-            self._update_wind()
+        self._before_step()
         return self.run(fresh, timed=True)
+
+    def _before_step(self) -> None:
+        """What a step needs before the kernel call: the gusts advanced where Python draws them,
+        else every generator's state in the kernel's rows."""
+        if self._kernel_draws:
+            if self._per_step_draws:
+                self._generators_to_kernel()
+        elif self._gusts:
+            self._update_wind()
 
     def run_starts(self) -> int:
         """:meth:`run` where no env is stepped (only episode starts): the kernel then reads no
@@ -662,8 +693,7 @@ class QuadBatch:
         """:meth:`step` into fresh outputs with the kernel reading ``actions`` where they are,
         without a copy: a C-contiguous, writeable, aligned ``ACTION_DTYPES`` array (N, 4) of
         finite actions (``kernel.actions_finite``)."""
-        if self._has_wind:
-            self._update_wind()
+        self._before_step()
         if self._serial_is_aot and actions.dtype != np.float64:  # compiled for float64 only
             self.action[...] = actions
             actions = self.action

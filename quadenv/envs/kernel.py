@@ -66,7 +66,7 @@ from quadenv.dynamics import (
     work_state,
 )
 from quadenv.layout import Layout
-from quadenv.params import IXX, IYY, IZZ, MODEL_SIZE, OMEGA_MAX, OMEGA_MIN
+from quadenv.params import AX, IXX, IYY, IZZ, MODEL_SIZE, OMEGA_MAX, OMEGA_MIN
 from quadenv.params import B as P_B
 from quadenv.params import K as P_K
 from quadenv.params import M as P_M
@@ -96,7 +96,8 @@ ROW_LAYOUT = Layout("fbuf", (
     ("rotor", 4, "actual rotor speeds [rad/s] (differ from the command under motor lag)"),
     ("lo", 3, "flight volume, lower corner [m]"),
     ("hi", 3, "flight volume, upper corner [m]"),
-    ("force", 3, "external force on the vehicle [N, inertial] (wind)"),
+    ("force", 3, "external force on the vehicle [N, inertial]: the drag of the air (wind, gusts)"),
+    ("gust", 3, "the gust velocity [m/s, inertial] (quadenv.disturbances)"),
     ("model", MODEL_SIZE, "the simulated vehicle's parameters (MODEL_FIELDS order); read where "
                           "the vehicles differ (CONF.per_env_vehicles), else the batch's (CONF.true)"),
 ))  # fmt: skip
@@ -130,6 +131,11 @@ CONF_LAYOUT = Layout("fconf", (
     ("hi", 3, "upper corner [m]"),
     ("ranges", 4, "the domain randomisation's fractions of mass, inertia, k and b, with which an "
                   "episode start in the kernel draws its vehicle (where any is above 0)"),
+    ("wind", 3, "the steady wind [m/s, inertial]"),
+    ("gust_std", 1, "the gusts' stationary standard deviation [m/s]"),
+    ("gust_decay", 1, "exp(-dt / gust_timescale): a gust's decay over a control step"),
+    ("gust_spread", 1, "gust_std sqrt(1 - decay^2): the standard deviation of its innovation"),
+    ("noise_std", 1, "the observation noise's standard deviation"),
 ))  # fmt: skip
 CONF = CONF_LAYOUT.at
 
@@ -145,6 +151,13 @@ ICONF_LAYOUT = Layout("iconf", (
     ("max_steps", 1, "steps after which an episode is truncated (0: never)"),
     ("autoreset", 1, "what the kernel does with an env whose episode ended (AUTORESET_*)"),
     ("vehicles", 1, "1: each env's vehicle is its own (ROW.model); 0: every env's is CONF.true"),
+    ("wind", 1, "1: wind or gusts blow: the kernel sets each env's air force (ROW.force)"),
+    ("draws", 1, "1: the kernel draws each step's gusts and observation noise from each env's "
+                 "generator state in `draws` (a vector env's kernel draws); 0: Python does"),
+    ("gusts", 1, "1: gusts blow (CONF.gust_std > 0)"),
+    ("noise", 1, "1: the observations are noisy (CONF.noise_std > 0)"),
+    ("noise_at", 1, "where the observation noise's mask starts in fconf: per observation entry "
+                    "1.0 where the noise reaches it, else 0.0"),
 ))  # fmt: skip
 ICONF = ICONF_LAYOUT.at
 # ICONF.autoreset: nothing (the single env; a vector env in SAME_STEP mode); mark it TODO_DRAW
@@ -298,6 +311,38 @@ def _draw_vehicle(i, fbuf, fconf, draws):
     fbuf[i, ROW.model + IZZ] = fconf[CONF.true + IZZ] * (1.0 + f_i)
     fbuf[i, ROW.model + P_K] = fconf[CONF.true + P_K] * (1.0 + f_k)
     fbuf[i, ROW.model + P_B] = fconf[CONF.true + P_B] * (1.0 + f_b)
+
+
+@njit(inline="always")
+def _air_force(i, fbuf, fconf, draws, gust_step):
+    """Env i's air: its gust advanced by one control step where ``gust_step`` (the
+    Ornstein-Uhlenbeck update of quadenv.disturbances, from the env's generator state), then the
+    force of the air on the vehicle, the drag of Eq. 21 on the air velocity wind + gust: what
+    ``QuadBatch._update_wind`` computes."""
+    if gust_step:
+        decay, spread = fconf[CONF.gust_decay], fconf[CONF.gust_spread]
+        for j in range(3):
+            fbuf[i, ROW.gust + j] = (fbuf[i, ROW.gust + j] * decay
+                                     + spread * pcg64.standard_normal(draws, i))  # fmt: skip
+    for j in range(3):
+        fbuf[i, ROW.force + j] = fbuf[i, ROW.model + AX + j] * (fconf[CONF.wind + j]
+                                                                + fbuf[i, ROW.gust + j])  # fmt: skip
+
+
+@njit(inline="always")
+def _observation_noise(obs, i, fconf, draws, mask_at):
+    """Gaussian noise on env i's observation, one draw per entry from its generator state, added
+    where the mask is 1.0 (elsewhere +0.0): the numbers of ``QuadBatch._add_noise``."""
+    std = fconf[CONF.noise_std]
+    # the generator's state in variables for the entry's draws (in registers: the stores to obs
+    # could alias its row for all the compiler knows)
+    high, low = draws[i, pcg64.STATE_HI], draws[i, pcg64.STATE_LO]
+    inc_hi, inc_lo = draws[i, pcg64.INC_HI], draws[i, pcg64.INC_LO]
+    for j in range(obs.shape[1]):
+        z, high, low = pcg64.normal_of_state(high, low, inc_hi, inc_lo)
+        obs[i, j] += np.float32(std * z) if fconf[mask_at + j] != 0.0 else np.float32(0.0)
+    draws[i, pcg64.STATE_HI] = high
+    draws[i, pcg64.STATE_LO] = low
 
 
 @njit(nogil=True)
@@ -460,6 +505,11 @@ def _start_episode(i, todo, fbuf, ibuf, fconf, iconf, goals, draws):
                       + fconf[CONF.ranges + 3]) > 0.0  # fmt: skip
         if randomised and not drawn:  # the vehicle: 4 uniforms, after the state
             _draw_vehicle(i, fbuf, fconf, draws)
+        if iconf[ICONF.gusts] != 0 and not drawn:  # the gust, from its stationary law
+            for j in range(3):
+                fbuf[i, ROW.gust + j] = fconf[CONF.gust_std] * pcg64.standard_normal(draws, i)
+    if iconf[ICONF.wind] != 0:  # the force of the first step's air, reported by the start's info
+        _air_force(i, fbuf, fconf, draws, False)
     for j in range(4):
         fbuf[i, ROW.rotor + j] = fconf[CONF.hover_omega]
     task_begin(i, fbuf, ibuf, goals, fconf)
@@ -478,6 +528,8 @@ def _load_block(start, stop, fbuf, ibuf, action, fconf, iconf, goals, draws, wor
     to envs."""
     h = fconf[CONF.h]
     per_env = iconf[ICONF.vehicles] != 0  # else step_blocks wrote the batch's vehicle once per call
+    wind = iconf[ICONF.wind] != 0
+    gust_step = iconf[ICONF.gusts] != 0 and iconf[ICONF.draws] != 0  # else Python advanced them
     m = 0
     k = 0  # new episodes, kept in the WORK.new row until m is known
     for i in range(start, stop):
@@ -499,6 +551,8 @@ def _load_block(start, stop, fbuf, ibuf, action, fconf, iconf, goals, draws, wor
         a = (min(max(a[0], -1.0), 1.0), min(max(a[1], -1.0), 1.0), min(max(a[2], -1.0), 1.0),
              min(max(a[3], -1.0), 1.0))  # fmt: skip
         store4(work, WORK.action, m, a)
+        if wind:
+            _air_force(i, fbuf, fconf, draws, gust_step)
         # state, rotors and force; the command is written by the mode's phase before the physics,
         # the torque rows (zero) by step_blocks
         for j in range(12):
@@ -522,14 +576,15 @@ def _load_block(start, stop, fbuf, ibuf, action, fconf, iconf, goals, draws, wor
 
 
 @_template(nogil=True, _nrt=False)
-def _finish_block(work, m, total, fbuf, ibuf, fconf, iconf, goals, obs, info, out, flags,
+def _finish_block(work, m, total, fbuf, ibuf, fconf, iconf, goals, draws, obs, info, out, flags,
                   listed):  # fmt: skip
     """Phase 3. Non-finite steps are undone (:func:`_finite_rows`), R_IB of every column's state
     goes into the attitude rows (a vectorised loop). Then per stepped env: store the new state,
     the flight-safety termination, the task's goal logic, termination and reward terms, the step
     count and truncation, and mark an ended episode for its autoreset (ICONF.autoreset); and per
     env of the block's columns, stepped or not: the task's observation (then the last action),
-    the info row and the outputs (``out``; ``flags`` is its OUT.flags row as bytes). The envs
+    the observation noise where the kernel draws it, the info row and the outputs (``out``;
+    ``flags`` is its OUT.flags row as bytes). The envs
     whose episode ended and their codes go into the OUT.ended rows from column ``listed`` on;
     returns ``listed`` plus their number."""
     _finite_rows(work, m, fbuf)
@@ -539,6 +594,8 @@ def _finish_block(work, m, total, fbuf, ibuf, fconf, iconf, goals, obs, info, ou
     cos_tilt = fconf[CONF.cos_tilt]
     last_action = iconf[ICONF.last_action] != 0
     max_steps, autoreset = iconf[ICONF.max_steps], iconf[ICONF.autoreset]
+    noise = iconf[ICONF.noise] != 0 and iconf[ICONF.draws] != 0  # else Python adds it
+    mask_at = iconf[ICONF.noise_at]
     n = fbuf.shape[0]
     for c in range(total):
         i = _env(work, c)
@@ -590,6 +647,9 @@ def _finish_block(work, m, total, fbuf, ibuf, fconf, iconf, goals, obs, info, ou
         if last_action:
             for j in range(4):
                 obs[i, k + j] = a[j]
+    if noise:  # a pass of its own, which keeps the loop above lean
+        for c in range(total):
+            _observation_noise(obs, _env(work, c), fconf, draws, mask_at)
     return listed
 
 
@@ -625,8 +685,8 @@ def step_blocks(first, last, fbuf, ibuf, action, fconf, iconf, goals, draws, obs
             if rates:
                 _rate_commands(work, m, fconf)
             advance_work(work, m, h, inner, method, drag, gyro)
-        listed = _finish_block(work, m, total, fbuf, ibuf, fconf, iconf, goals, obs, info, out,
-                               flags, listed)  # fmt: skip
+        listed = _finish_block(work, m, total, fbuf, ibuf, fconf, iconf, goals, draws, obs, info,
+                               out, flags, listed)  # fmt: skip
     return listed - first * BLOCK
 
 

@@ -286,9 +286,22 @@ class Task:
         return 1
 
     def fixed_episode(self):
-        """(course, lo, hi, start centre) where every episode has the same, else None (the course
-        is drawn per episode, by Python or by the task's ``course`` function)."""
+        """(course, lo, hi) where every episode has the same course (K, 3) and flight volume,
+        else None (the course is drawn per episode: by the task's ``course`` function where
+        :meth:`kernel_draws_course`, else by :meth:`plan`)."""
         raise NotImplementedError
+
+    def start_center(self) -> np.ndarray:
+        """The 12-state around which an episode the kernel starts is drawn (``start`` gives the
+        half-widths): :meth:`sample_start`'s centre where the course is fixed or drawn in the
+        kernel."""
+        raise NotImplementedError
+
+    def kernel_draws_course(self) -> bool:
+        """Whether the task's ``course`` function draws a course per episode from the env's
+        generator state (the numbers :meth:`plan` draws from the generator in Python), so that a
+        vector env's kernel starts those episodes without Python."""
+        return False
 
     def plan(self, rng: np.random.Generator, options: dict):
         """An episode's course and flight volume (course, lo, hi) from the reset options the task

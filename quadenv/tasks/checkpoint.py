@@ -24,6 +24,7 @@ from quadenv.tasks.base import (
     goal_step,
     option_array,
 )
+from quadenv.tasks.courses import draw_course, random_course
 from quadenv.tasks.terms import REWARD_TERMS
 
 LAYOUTS = ("L", "random")
@@ -53,8 +54,36 @@ CONFIG = Layout("fconf", (
     ("weights", len(REWARD_TERMS), "the reward weights (REWARD_TERMS order)"),
     ("inv_scale2", 1, "1 / proximity_scale^2 [1/m^2]"),
     ("reach", 1, "reach radius [m]"),
+    ("random", 1, "1.0: the kernel draws each episode's course (layout random), else 0.0"),
+    ("legs", 1, "checkpoints of a random course"),
+    ("leg_length", 2, "its legs' shortest and longest length [m]"),
+    ("max_climb", 1, "their largest climb [m]"),
+    ("start_position", 3, "where a random course starts [m]"),
+    ("margin", 1, "the flight volume: the course's bounding box grown by this [m]"),
 ), start=kn.CONF_LAYOUT.size)  # fmt: skip
 _F, _I, _C = FLOATS.at, INTS.at, CONFIG.at
+
+
+@njit(inline="always")
+def _course(i, fbuf, ibuf, goals, fconf, draws, course_at, count):
+    """The fixed course, or a random one drawn from the env's generator state (layout random):
+    the checkpoints of :meth:`CheckpointTask.random_course` and the flight volume of
+    :meth:`CheckpointTask.bounds`."""
+    if fconf[_C.random] == 0.0:
+        kn.fixed_course(i, fbuf, ibuf, goals, fconf, draws, course_at, count)
+        return
+    k = int(fconf[_C.legs])
+    p = _C.start_position
+    random_course(draws, i, goals[i], k, fconf[p], fconf[p + 1], fconf[p + 2], fconf[_C.leg_length],
+                  fconf[_C.leg_length + 1], fconf[_C.max_climb])  # fmt: skip
+    for j in range(3):
+        lo = hi = fconf[p + j]
+        for g in range(k):
+            lo = min(lo, goals[i, g, j])
+            hi = max(hi, goals[i, g, j])
+        fbuf[i, kn.ROW.lo + j] = lo - fconf[_C.margin]
+        fbuf[i, kn.ROW.hi + j] = hi + fconf[_C.margin]
+    ibuf[i, kn.IROW.count] = k
 
 
 @njit(inline="always")
@@ -138,7 +167,7 @@ class CheckpointTask(Task):
     float_fields = FLOATS
     int_fields = INTS
     config_fields = CONFIG
-    kernel = TaskKernel(kn.fixed_course, _begin, _evaluate, _observe)
+    kernel = TaskKernel(_course, _begin, _evaluate, _observe)
     reset_options: ClassVar[dict[str, int]] = {"checkpoints": 2}
 
     def __post_init__(self) -> None:
@@ -182,20 +211,27 @@ class CheckpointTask(Task):
             )
 
     def config_values(self, dt: float) -> np.ndarray:
-        return np.array([*goal_config(self), self.reach_radius])
+        return np.array([*goal_config(self), self.reach_radius, float(self.kernel_draws_course()),
+                         self.num_checkpoints, *self.leg_length, self.max_climb,
+                         *self.start_position, self.arena_margin])  # fmt: skip
 
     @property
     def capacity(self) -> int:
         return self.max_checkpoints
 
     def fixed_episode(self):
-        if self.checkpoints is None and self.layout == "random":
+        if self.kernel_draws_course():
             return None
         goals = self.goals(None)
-        lo, hi = self.bounds(goals)
+        return (goals, *self.bounds(goals))
+
+    def start_center(self) -> np.ndarray:
         center = np.zeros(12)
         center[0:3] = self.start_position
-        return goals, lo, hi, center
+        return center
+
+    def kernel_draws_course(self) -> bool:
+        return self.checkpoints is None and self.layout == "random"
 
     def plan(self, rng: np.random.Generator, options: dict):
         course = options.pop("checkpoints", None)
@@ -233,25 +269,11 @@ class CheckpointTask(Task):
     def random_course(self, rng: np.random.Generator) -> np.ndarray:
         """A course of ``num_checkpoints`` legs: the first heading uniform in [-pi, pi), each
         later one turned by a uniform in [-pi/2, pi/2), each leg's length and climb uniform in
-        ``leg_length`` and +-``max_climb``. All its uniforms come from one draw of ``rng``, in the
-        order heading, length, climb, then turn, length, climb per leg (the numbers
-        ``Generator.uniform`` would give one by one)."""
-        k = self.num_checkpoints
-        u = rng.random(3 * k).tolist()
-        lo, hi = self.leg_length
-        climb_max = self.max_climb
-        points = np.empty((k, 3))
-        x, y, z = self.start_position
-        heading = -np.pi + (np.pi - -np.pi) * u[0]
-        for j in range(k):
-            if j > 0:
-                heading += -np.pi / 2 + (np.pi / 2 - -np.pi / 2) * u[3 * j]
-            length = lo + (hi - lo) * u[3 * j + 1]
-            climb = -climb_max + (climb_max - -climb_max) * u[3 * j + 2]
-            horizontal = np.sqrt(max(length**2 - climb**2, 0.0))
-            x, y, z = x + horizontal * np.cos(heading), y + horizontal * np.sin(heading), z + climb
-            points[j] = x, y, z
-        return points
+        ``leg_length`` and +-``max_climb``, from ``3 num_checkpoints`` doubles of ``rng``
+        (:func:`quadenv.tasks.courses.random_course`, which the kernel runs on the generator's
+        state: the same course)."""
+        return draw_course(rng, self.num_checkpoints, self.start_position, self.leg_length,
+                           self.max_climb)  # fmt: skip
 
     def bounds(self, goals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         points = np.vstack([goals, np.asarray(self.start_position)[None, :]])

@@ -128,10 +128,12 @@ class HoverTask(Task):
 
     def fixed_episode(self):
         goals = self.goals()
-        lo, hi = self.bounds(goals)
+        return (goals, *self.bounds(goals))
+
+    def start_center(self) -> np.ndarray:
         center = np.zeros(12)
-        center[0:3] = goals[0]
-        return goals, lo, hi, center
+        center[0:3] = self.target
+        return center
 
     def plan(self, rng: np.random.Generator, options: dict):
         target = options.pop("target", None)

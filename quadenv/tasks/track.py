@@ -33,6 +33,7 @@ from quadenv.tasks.base import (
     proximity,
 )
 from quadenv.tasks.checkpoint import L_COURSE, CheckpointTask, check_checkpoints
+from quadenv.tasks.courses import random_course
 from quadenv.trajectory import (
     TCONF_SIZE,
     TRAJECTORY_KINDS,
@@ -75,6 +76,12 @@ CONFIG = Layout("fconf", (
     ("table_rows", 1, "its rows, one per step of the episode (0: no table, the reference is "
                       "computed at every step: a course drawn per episode)"),
     ("table_width", 1, "floats per row: the reference now (9), then the look-ahead points (3 each)"),
+    ("random", 1, "1.0: the kernel draws each episode's course (trajectory random), else 0.0"),
+    ("legs", 1, "waypoints of a random course"),
+    ("leg_length", 2, "its legs' shortest and longest length [m]"),
+    ("max_climb", 1, "their largest climb [m]"),
+    ("start_position", 3, "where the reference starts [m]"),
+    ("margin", 1, "the flight volume: the reference's bounding box grown by this [m]"),
 ), start=kn.CONF_LAYOUT.size)  # fmt: skip
 _C = CONFIG.at
 (_W_ALIVE, _W_TRACKING, _W_PROXIMITY, _W_VELOCITY, _W_ATTITUDE, _W_RATES, _W_EFFORT,
@@ -109,6 +116,30 @@ def _ahead(elapsed, k, i, ibuf, goals, fconf):
         return fconf[p], fconf[p + 1], fconf[p + 2]
     q = _reference(elapsed * fconf[_C.dt] + fconf[_C.lookahead + k], i, ibuf, goals, fconf)
     return q[0], q[1], q[2]
+
+
+@njit(inline="always")
+def _course(i, fbuf, ibuf, goals, fconf, draws, course_at, count):
+    """The fixed points, or a random course drawn from the env's generator state (trajectory
+    random): the start, then the waypoints of CheckpointTask.random_course, and the flight
+    volume of :meth:`TrackTask.bounds`."""
+    if fconf[_C.random] == 0.0:
+        kn.fixed_course(i, fbuf, ibuf, goals, fconf, draws, course_at, count)
+        return
+    k = int(fconf[_C.legs])
+    p = _C.start_position
+    for j in range(3):
+        goals[i, 0, j] = fconf[p + j]
+    random_course(draws, i, goals[i, 1:], k, fconf[p], fconf[p + 1], fconf[p + 2],
+                  fconf[_C.leg_length], fconf[_C.leg_length + 1], fconf[_C.max_climb])  # fmt: skip
+    for j in range(3):
+        lo = hi = fconf[p + j]
+        for g in range(1, k + 1):
+            lo = min(lo, goals[i, g, j])
+            hi = max(hi, goals[i, g, j])
+        fbuf[i, kn.ROW.lo + j] = lo - fconf[_C.margin]
+        fbuf[i, kn.ROW.hi + j] = hi + fconf[_C.margin]
+    ibuf[i, kn.IROW.count] = k + 1
 
 
 @njit(inline="always")
@@ -242,7 +273,7 @@ class TrackTask(Task):
 
     reward_terms = TRACK_REWARD_TERMS
     config_fields = CONFIG
-    kernel = TaskKernel(kn.fixed_course, _begin, _evaluate, _observe)
+    kernel = TaskKernel(_course, _begin, _evaluate, _observe)
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
@@ -395,7 +426,8 @@ class TrackTask(Task):
         return np.concatenate([
             self.reward.as_array(), [1.0 / self.reward.proximity_scale**2, dt, self.kind,
                                      len(self.lookahead)], lookahead, self.parameters(),
-            [at, table.size // width, width],
+            [at, table.size // width, width, float(self.kernel_draws_course()), self.num_checkpoints,
+             *self.leg_length, self.max_climb, *self.start_position, self.arena_margin],
         ])  # fmt: skip
 
     def config_tail(self, dt: float) -> np.ndarray:
@@ -416,13 +448,18 @@ class TrackTask(Task):
         return self.max_points
 
     def fixed_episode(self):
-        if self.trajectory == "random":
+        if self.kernel_draws_course():
             return None
         points = self.points()
-        lo, hi = self.bounds(points)
+        return (points, *self.bounds(points))
+
+    def start_center(self) -> np.ndarray:
         center = np.zeros(12)
-        center[0:3] = points[0]
-        return points, lo, hi, center
+        center[0:3] = self.start_position
+        return center
+
+    def kernel_draws_course(self) -> bool:
+        return self.trajectory == "random"
 
     def plan(self, rng: np.random.Generator, options: dict):
         points = self.points(rng)
