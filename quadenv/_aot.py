@@ -48,6 +48,11 @@ SIGNATURE = (
     " float64[:, ::1], float64[::1])"
 )
 
+# quadenv.trajectory._reference_batch(t, points, count, kind, tconf, base, out)
+REFERENCE_SIGNATURE = (
+    "void(float64[::1], float64[:, ::1], int64, int64, float64[::1], int64, float64[:, ::1])"
+)
+
 _PACKAGE = Path(__file__).resolve().parent
 _loaded: tuple[Callable | None, str] | None = None  # (kernel or None, status), on first use
 
@@ -91,6 +96,16 @@ def kernel(task: type) -> Callable | None:
     return getattr(module, f"step_blocks_{task.__name__}", None)
 
 
+def function(name: str) -> Callable | None:
+    """Another function of the extension module (``reference_batch``: the Track task's reference
+    table, which its construction computes), or None where the module is off, not built or
+    stale."""
+    global _loaded
+    if _loaded is None:
+        _loaded = _load()
+    return getattr(_loaded[0], name, None) if _loaded[0] is not None else None
+
+
 def status() -> str:
     """What :func:`kernel` found, in words (printed by the benchmarks)."""
     global _loaded
@@ -120,6 +135,12 @@ def build(path: str) -> None:
         task = getattr(importlib.import_module(module), name)
         cc.export(f"step_blocks_{name}", SIGNATURE)(_exported(task.kernels().step_blocks, name))
     cc.export("source_digest", "int64()")(digest_of_sources)
+    from quadenv.trajectory import _reference_batch as jit_reference_batch
+
+    def reference_batch(t, points, count, kind, tconf, base, out):
+        jit_reference_batch(t, points, count, kind, tconf, base, out)
+
+    cc.export("reference_batch", REFERENCE_SIGNATURE)(reference_batch)
     cc.compile()
 
 

@@ -42,6 +42,7 @@ import math
 
 import numpy as np
 
+from quadenv import _aot
 from quadenv._jit import njit
 
 TRAJECTORY_KINDS = ("course", "figure_eight", "helix", "random")
@@ -313,5 +314,7 @@ def reference_states(t, points, kind, tconf, base: int = 0, count: int | None = 
     flat = np.ascontiguousarray(t).reshape(-1)
     out = np.empty((flat.shape[0], 9))
     tconf = np.ascontiguousarray(tconf, dtype=np.float64)
-    _reference_batch(flat, points, count, int(kind), tconf, int(base), out)
+    # the install-built copy where there is one (a fresh process then compiles nothing here)
+    batch = _aot.function("reference_batch") or _reference_batch
+    batch(np.ascontiguousarray(flat), points, count, int(kind), tconf, int(base), out)
     return out.reshape((*t.shape, 9))

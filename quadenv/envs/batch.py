@@ -6,12 +6,13 @@ which steps each env or starts its next episode as the env's ``todo`` entry says
 is a batch of one.
 
 Episode starts draw from each env's own generator in a fixed order: course (a random layout), start
-state, vehicle parameters, gusts. Where the generator draws nothing but start states and vehicles (a
-fixed course, no gusts or observation noise), a vector env's kernel draws them itself
-(:meth:`QuadBatch.draw_in_kernel`): the generator's state moves into the env's row of ``draws`` and
-the kernel steps it (:mod:`quadenv.pcg64`), giving the same numbers in the same order, so that an
-autoreset costs no Python call per env. The state moves back to the generator before Python draws
-from it again (reset options).
+state, vehicle parameters, gusts; each step then draws its gusts and observation noise. Where the
+kernel can start every episode itself (a fixed course, or one the task's kernel draws), a vector
+env's kernel draws all of them (:meth:`QuadBatch.draw_in_kernel`): the generator's state moves into
+the env's row of ``draws`` and the kernel steps it (:mod:`quadenv.pcg64`), giving the same numbers
+in the same order as Python would, so that neither an autoreset nor a disturbance costs a Python
+call per env. The state moves back to the generator before Python draws from it again (reset
+options); the single env draws in Python, from the same generators.
 """
 
 from __future__ import annotations

@@ -313,23 +313,36 @@ def _draw_vehicle(i, fbuf, fconf, draws):
     fbuf[i, ROW.model + P_B] = fconf[CONF.true + P_B] * (1.0 + f_b)
 
 
+@njit(nogil=True)
+def _advance_gust(i, fbuf, fconf, draws):
+    """Env i's gust advanced by one control step: the Ornstein-Uhlenbeck update of
+    quadenv.disturbances, from the env's generator state (what ``QuadBatch._update_wind`` draws).
+    Not inlined: the ziggurat's code would crowd the batch loop."""
+    decay, spread = fconf[CONF.gust_decay], fconf[CONF.gust_spread]
+    for j in range(3):
+        fbuf[i, ROW.gust + j] = (fbuf[i, ROW.gust + j] * decay
+                                 + spread * pcg64.standard_normal(draws, i))  # fmt: skip
+
+
 @njit(inline="always")
 def _air_force(i, fbuf, fconf, draws, gust_step):
-    """Env i's air: its gust advanced by one control step where ``gust_step`` (the
-    Ornstein-Uhlenbeck update of quadenv.disturbances, from the env's generator state), then the
-    force of the air on the vehicle, the drag of Eq. 21 on the air velocity wind + gust: what
-    ``QuadBatch._update_wind`` computes."""
+    """Env i's air: its gust advanced where ``gust_step`` (:func:`_advance_gust`), then the force
+    of the air on the vehicle, the drag of Eq. 21 on the air velocity wind + gust."""
     if gust_step:
-        decay, spread = fconf[CONF.gust_decay], fconf[CONF.gust_spread]
-        for j in range(3):
-            fbuf[i, ROW.gust + j] = (fbuf[i, ROW.gust + j] * decay
-                                     + spread * pcg64.standard_normal(draws, i))  # fmt: skip
+        _advance_gust(i, fbuf, fconf, draws)
     for j in range(3):
         fbuf[i, ROW.force + j] = fbuf[i, ROW.model + AX + j] * (fconf[CONF.wind + j]
                                                                 + fbuf[i, ROW.gust + j])  # fmt: skip
 
 
-@njit(inline="always")
+@njit(nogil=True)
+def _draw_gust(i, fbuf, fconf, draws):
+    """Env i's gust at the start of an episode, from its stationary law (3 normals)."""
+    for j in range(3):
+        fbuf[i, ROW.gust + j] = fconf[CONF.gust_std] * pcg64.standard_normal(draws, i)
+
+
+@njit(nogil=True)
 def _observation_noise(obs, i, fconf, draws, mask_at):
     """Gaussian noise on env i's observation, one draw per entry from its generator state, added
     where the mask is 1.0 (elsewhere +0.0): the numbers of ``QuadBatch._add_noise``."""
@@ -506,8 +519,7 @@ def _start_episode(i, todo, fbuf, ibuf, fconf, iconf, goals, draws):
         if randomised and not drawn:  # the vehicle: 4 uniforms, after the state
             _draw_vehicle(i, fbuf, fconf, draws)
         if iconf[ICONF.gusts] != 0 and not drawn:  # the gust, from its stationary law
-            for j in range(3):
-                fbuf[i, ROW.gust + j] = fconf[CONF.gust_std] * pcg64.standard_normal(draws, i)
+            _draw_gust(i, fbuf, fconf, draws)
     if iconf[ICONF.wind] != 0:  # the force of the first step's air, reported by the start's info
         _air_force(i, fbuf, fconf, draws, False)
     for j in range(4):

@@ -1,0 +1,96 @@
+"""The packed layouts: declared once, fields that cannot overlap, a task's fields after the
+kernel's, and every per-env field written by an episode start."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import quadenv  # noqa: F401  (registers the envs)
+from quadenv.envs import kernel as kn
+from quadenv.layout import Layout
+from quadenv.tasks import checkpoint, hover, track
+
+KERNEL_LAYOUTS = (kn.ROW_LAYOUT, kn.IROW_LAYOUT, kn.CONF_LAYOUT, kn.ICONF_LAYOUT, kn.DRAW_LAYOUT,
+                  kn.OUT_LAYOUT, kn.INFO_LAYOUT, kn.WORK_LAYOUT)  # fmt: skip
+# (layout, the kernel layout it follows)
+TASK_LAYOUTS = (
+    (hover.FLOATS, kn.ROW_LAYOUT), (hover.CONFIG, kn.CONF_LAYOUT),
+    (checkpoint.FLOATS, kn.ROW_LAYOUT), (checkpoint.INTS, kn.IROW_LAYOUT),
+    (checkpoint.CONFIG, kn.CONF_LAYOUT), (track.CONFIG, kn.CONF_LAYOUT),
+)  # fmt: skip
+ALL_DISTURBANCES = {
+    "wind_velocity": (1.0, 0.5, 0.0), "gust_std": 0.5, "observation_noise_std": 0.01,
+    "motor_tau": 0.02, "mass_range": 0.2, "inertia_range": 0.2, "k_range": 0.1, "b_range": 0.1,
+}  # fmt: skip
+
+
+def covers_without_overlap(layout: Layout) -> bool:
+    """Every index from the layout's start to its end in exactly one field."""
+    owner = np.zeros(layout.size, dtype=int)
+    for _, first, end in layout.spans():
+        owner[first:end] += 1
+    return bool(np.all(owner[layout.start :] == 1) and np.all(owner[: layout.start] == 0))
+
+
+@pytest.mark.parametrize("layout", [*KERNEL_LAYOUTS, *(t for t, _ in TASK_LAYOUTS)], ids=repr)
+def test_fields_cover_the_array_without_overlap(layout):
+    assert covers_without_overlap(layout)
+    assert tuple(layout.at) == tuple(layout.offsets.values())
+    for name in layout.names():
+        assert getattr(layout.at, name) == layout.slice(name).start
+
+
+@pytest.mark.parametrize(("layout", "base"), TASK_LAYOUTS, ids=lambda x: repr(x)[:40])
+def test_a_task_s_fields_follow_the_kernel_s(layout, base):
+    assert layout.start == base.size
+
+
+def test_work_rows_follow_the_integrator_s():
+    from quadenv.dynamics import W_SIZE
+
+    assert kn.WORK_LAYOUT.start == W_SIZE and kn.WORK_SIZE == kn.WORK_LAYOUT.size
+
+
+def test_layout_refuses_a_field_twice_and_bad_sizes():
+    with pytest.raises(ValueError, match="twice"):
+        Layout("x", (("a", 1, ""), ("a", 2, "")))
+    with pytest.raises(ValueError, match="size"):
+        Layout("x", (("a", -1, ""),))
+    layout = Layout("x", (("a", 2, ""), ("b", 3, "")), start=4)
+    assert (layout.at.a, layout.at.b, layout.size, layout.slice("b")) == (4, 6, 9, slice(6, 9))
+
+
+@pytest.mark.parametrize(("env_id", "kwargs"), [
+    ("quadenv/Hover-v0", {}),
+    ("quadenv/Checkpoint-v0", {"layout": "random"}),
+    ("quadenv/Track-v0", {}),
+    ("quadenv/Track-v0", {"trajectory": "random"}),
+])  # fmt: skip
+@pytest.mark.parametrize("num_envs", [1, 5])
+def test_an_episode_start_writes_every_per_env_field(env_id, kwargs, num_envs):
+    """Every field of the per-env rows, filled with a sentinel, is written by the episode starts
+    (every disturbance on, so that each one has something to write), the single env's and the
+    vector env's; the info rows and the observations too."""
+    if num_envs == 1:
+        env = gym.make(env_id, disturbances=ALL_DISTURBANCES, **kwargs).unwrapped
+    else:
+        env = gym.make_vec(env_id, num_envs=num_envs, disturbances=ALL_DISTURBANCES,
+                           **kwargs).unwrapped  # fmt: skip
+    b = env._batch
+    b.fbuf[:] = np.nan
+    b.ibuf[:] = -7
+    b.info_rows[:] = np.nan
+    b.obs[:] = np.nan
+    env.reset(seed=3)
+    rows = {"fbuf": (b.fbuf, type(b.task).float_fields, kn.ROW_LAYOUT),
+            "ibuf": (b.ibuf, type(b.task).int_fields, kn.IROW_LAYOUT)}  # fmt: skip
+    for array_name, (array, task_layout, kernel_layout) in rows.items():
+        assert array.shape[1] == task_layout.size
+        for layout in (kernel_layout, task_layout):
+            for name, first, end in layout.spans():
+                values = array[:, first:end]
+                unwritten = np.isnan(values) if array.dtype.kind == "f" else values == -7
+                assert not unwritten.any(), f"{array_name} field {name!r} not written"
+    assert not np.isnan(b.info_rows).any() and not np.isnan(b.obs).any()
