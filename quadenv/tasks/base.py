@@ -386,10 +386,9 @@ def goal_step(s, R, a, a_hover, code, goals, i, g, count, prev_dist, reach, fcon
     code = kn.SUCCESS if reached and last else code
     # to the goal of the step's start, as progress
     approach = proximity(dist, inv_scale2) - proximity(prev_dist, inv_scale2)
-    # on to the next checkpoint where one was reached: branch-free, the distance to the goal of
-    # the step's end taken anew either way (the same number where it stays)
-    g += 1 if reached and not last else 0
-    dist = kn.distance_to(kn.goal_point(goals, i, g), s)
+    if reached and not last:  # on to the next checkpoint
+        g += 1
+        dist = kn.distance_to(kn.goal_point(goals, i, g), s)
     terms = goal_terms(fconf, w, inv_scale2, dist, progress, approach, reached, R, s, a, a_hover,
                        crashed)  # fmt: skip
     return code, g, dist, terms
