@@ -47,6 +47,7 @@ import numpy as np
 from quadenv import pcg64
 from quadenv._jit import njit, prange
 from quadenv.actions import ROTOR_SPEEDS, THRUST_RATES
+from quadenv.conventions import POS_START, RATES_START, STATE_SIZE, VEL_START
 from quadenv.dynamics import (
     BLOCK,
     W_CMD,
@@ -228,7 +229,7 @@ def nominal_params(fconf):
 @njit(inline="always")
 def _rate_loop_wrench(a, s, nom, gain, rate_max):
     """Thrust and torques of the inner rate loop: tau = I K (nu_c - nu) + nu x I nu (RateLoop)."""
-    p, q, r = s[9], s[10], s[11]
+    p, q, r = s[RATES_START], s[RATES_START + 1], s[RATES_START + 2]
     ixx, iyy, izz = nom[IXX], nom[IYY], nom[IZZ]
     tx = ixx * gain[0] * (a[1] * rate_max[0] - p) + (izz - iyy) * q * r
     ty = iyy * gain[1] * (a[2] * rate_max[1] - q) + (ixx - izz) * p * r
@@ -256,6 +257,13 @@ def _thrust_torque_wrench(a, nom):
 
 
 @njit(inline="always")
+def start_value(center, half, u):
+    """A start state's component drawn uniformly about its centre: center + half (2 u - 1) for a
+    uniform u in [0, 1) (the kernel's start draw, and StartDistribution.sample's)."""
+    return center + half * (2.0 * u - 1.0)
+
+
+@njit(inline="always")
 def goal_point(goals, i, g):
     """Point g of env i's course, a 3-tuple."""
     return (goals[i, g, 0], goals[i, g, 1], goals[i, g, 2])
@@ -264,7 +272,8 @@ def goal_point(goals, i, g):
 @njit(inline="always")
 def distance_to(point, s):
     """Distance from the position of state s to a point [m]."""
-    ex, ey, ez = point[0] - s[0], point[1] - s[1], point[2] - s[2]
+    x, y, z = s[POS_START], s[POS_START + 1], s[POS_START + 2]
+    ex, ey, ez = point[0] - x, point[1] - y, point[2] - z
     return math.sqrt(ex * ex + ey * ey + ez * ez)
 
 
@@ -273,11 +282,11 @@ def observe_body(obs, i, n, s, R):
     """The entries every task's observation ends with, from obs[i, n] on: velocity (3), R_IB
     row-major (9), body rates (3). Returns the index after them."""
     for j in range(3):
-        obs[i, n + j] = s[6 + j]
+        obs[i, n + j] = s[VEL_START + j]
     for j in range(9):
         obs[i, n + 3 + j] = R[j]
     for j in range(3):
-        obs[i, n + 12 + j] = s[9 + j]
+        obs[i, n + 12 + j] = s[RATES_START + j]
     return n + 15
 
 
@@ -411,7 +420,7 @@ def _finite_rows(work, m, fbuf):
     for c in range(m):
         if work[WORK.finite * BLOCK + c] == 0.0:
             i = _env(work, c)
-            for j in range(12):
+            for j in range(STATE_SIZE):
                 work[(W_STATE + j) * BLOCK + c] = fbuf[i, ROW.state + j]
             for j in range(4):
                 work[(W_ROTOR + j) * BLOCK + c] = fbuf[i, ROW.rotor + j]
@@ -508,12 +517,12 @@ def _start_episode(i, todo, fbuf, ibuf, fconf, iconf, goals, draws):
         drawn = ibuf[i, IROW.drawn] != 0
         ibuf[i, IROW.drawn] = 0
         task_course(i, fbuf, ibuf, goals, fconf, draws, COURSE_AT, iconf[ICONF.course])
-        for j in range(12):
+        for j in range(STATE_SIZE):
             if drawn:
                 u_j = float(draws[i, DRAW.uniforms + j]) * pcg64.UNIT
             else:
                 u_j = pcg64.next_double(draws, i)
-            fbuf[i, ROW.state + j] = fconf[CONF.center + j] + fconf[CONF.half + j] * (2.0 * u_j - 1.0)
+            fbuf[i, ROW.state + j] = start_value(fconf[CONF.center + j], fconf[CONF.half + j], u_j)
         randomised = (fconf[CONF.ranges] + fconf[CONF.ranges + 1] + fconf[CONF.ranges + 2]
                       + fconf[CONF.ranges + 3]) > 0.0  # fmt: skip
         if randomised and not drawn:  # the vehicle: 4 uniforms, after the state
@@ -567,7 +576,7 @@ def _load_block(start, stop, fbuf, ibuf, action, fconf, iconf, goals, draws, wor
             _air_force(i, fbuf, fconf, draws, gust_step)
         # state, rotors and force; the command is written by the mode's phase before the physics,
         # the torque rows (zero) by step_blocks
-        for j in range(12):
+        for j in range(STATE_SIZE):
             work[(W_STATE + j) * BLOCK + m] = fbuf[i, ROW.state + j]
         for j in range(4):
             work[(W_ROTOR + j) * BLOCK + m] = fbuf[i, ROW.rotor + j]
@@ -580,7 +589,7 @@ def _load_block(start, stop, fbuf, ibuf, action, fconf, iconf, goals, draws, wor
     for q in range(k):  # after the stepped columns (the physics only touches those)
         c, i = m + q, int(work[WORK.new * BLOCK + q])
         work[WORK.env * BLOCK + c] = i
-        for j in range(12):
+        for j in range(STATE_SIZE):
             work[(W_STATE + j) * BLOCK + c] = fbuf[i, ROW.state + j]
         for j in range(4):
             work[(W_ROTOR + j) * BLOCK + c] = fbuf[i, ROW.rotor + j]
@@ -651,7 +660,7 @@ def _finish_block(work, m, total, fbuf, ibuf, fconf, iconf, goals, draws, obs, i
         out[OUT.code, i] = ibuf[i, IROW.code] if terminated else RUNNING
         flags[i] = terminated
         flags[n + i] = truncated
-        for j in range(12):
+        for j in range(STATE_SIZE):
             info[i, INFO.state + j] = s[j]
         for j in range(4):
             info[i, INFO.rotor + j] = w[j]

@@ -27,6 +27,7 @@ import numpy as np
 
 from quadenv._jit import njit  # public here: what a task's compiled functions are decorated with
 from quadenv.config import check_number, from_mapping
+from quadenv.conventions import RATES_START, VEL_START
 from quadenv.envs import kernel as kn
 from quadenv.layout import Layout
 from quadenv.tasks.terms import REWARD_TERMS
@@ -109,10 +110,11 @@ class StartDistribution:
 
     def sample(self, rng: np.random.Generator, position) -> np.ndarray:
         """A 12-state around ``position``, at rest and at yaw 0 but for the perturbation (one draw
-        of 12 uniforms from ``rng``)."""
-        s = self.half_widths * (2.0 * rng.random(12) - 1.0)
-        s[0:3] += np.asarray(position, dtype=np.float64)
-        return s
+        of 12 uniforms from ``rng``), by the kernel's start draw (``kernel.start_value``)."""
+        center = np.zeros(12)
+        center[0:3] = np.asarray(position, dtype=np.float64)
+        start_value = getattr(kn.start_value, "py_func", kn.start_value)  # elementwise on arrays
+        return start_value(center, self.half_widths, rng.random(12))
 
 
 def check_tilt_limit(tilt_limit_deg: float) -> float:
@@ -351,6 +353,12 @@ def proximity(dist, inv_scale2):
 
 
 @njit(inline="always")
+def norm3(s, k):
+    """The norm of the state's three entries from index k (velocity, body rates)."""
+    return math.sqrt(s[k] * s[k] + s[k + 1] * s[k + 1] + s[k + 2] * s[k + 2])
+
+
+@njit(inline="always")
 def goal_terms(fconf, w, inv_scale2, dist, progress, approach, reached, R, s, a, a_hover, crashed):
     """The weighted terms of RewardWeights (a tuple in REWARD_TERMS order), the weights in
     fconf from ``w`` on."""
@@ -364,11 +372,11 @@ def goal_terms(fconf, w, inv_scale2, dist, progress, approach, reached, R, s, a,
         fconf[w + T_PROGRESS] * progress,
         fconf[w + T_REACH] * (1.0 if reached else 0.0),
         -fconf[w + T_ATTITUDE] * 0.5 * (3.0 - (R[0] + R[4] + R[8])),  # 1 - cos(rotation angle)
-        -fconf[w + T_RATES] * math.sqrt(s[9] * s[9] + s[10] * s[10] + s[11] * s[11]),
+        -fconf[w + T_RATES] * norm3(s, RATES_START),
         -fconf[w + T_EFFORT] * effort,
         -fconf[w + T_CRASH] if crashed else 0.0,
         fconf[w + T_PROXIMITY] * proximity(dist, inv_scale2),
-        -fconf[w + T_VELOCITY] * math.sqrt(s[6] * s[6] + s[7] * s[7] + s[8] * s[8]),
+        -fconf[w + T_VELOCITY] * norm3(s, VEL_START),
         fconf[w + T_APPROACH] * approach,
     )
 

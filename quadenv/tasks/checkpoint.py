@@ -9,6 +9,7 @@ import numpy as np
 
 from quadenv._jit import njit
 from quadenv.config import check_number, check_vector, from_mapping
+from quadenv.conventions import POS_START
 from quadenv.envs import kernel as kn
 from quadenv.layout import Layout
 from quadenv.tasks.base import (
@@ -108,8 +109,8 @@ def _observe(obs, i, s, R, elapsed, fbuf, ibuf, goals, fconf):
     g, count = ibuf[i, _I.goal], ibuf[i, kn.IROW.count]
     nxt = min(g + 1, count - 1)
     for j in range(3):
-        obs[i, OBS.checkpoint_error + j] = goals[i, g, j] - s[j]
-        obs[i, OBS.next_checkpoint_error + j] = goals[i, nxt, j] - s[j]
+        obs[i, OBS.checkpoint_error + j] = goals[i, g, j] - s[POS_START + j]
+        obs[i, OBS.next_checkpoint_error + j] = goals[i, nxt, j] - s[POS_START + j]
     obs[i, OBS.checkpoint_progress] = g / count
     return kn.observe_body(obs, i, OBS.velocity, s, R)
 

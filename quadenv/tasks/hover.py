@@ -9,6 +9,7 @@ import numpy as np
 
 from quadenv._jit import njit
 from quadenv.config import check_number, check_vector, from_mapping
+from quadenv.conventions import POS_START
 from quadenv.envs import kernel as kn
 from quadenv.layout import Layout
 from quadenv.tasks.base import (
@@ -73,7 +74,7 @@ def _evaluate(i, s, R, a, a_hover, code, elapsed, fbuf, ibuf, goals, fconf):
 @njit(inline="always")
 def _observe(obs, i, s, R, elapsed, fbuf, ibuf, goals, fconf):
     for j in range(3):
-        obs[i, OBS.target_error + j] = goals[i, 0, j] - s[j]
+        obs[i, OBS.target_error + j] = goals[i, 0, j] - s[POS_START + j]
     return kn.observe_body(obs, i, OBS.velocity, s, R)
 
 

@@ -20,6 +20,7 @@ import numpy as np
 
 from quadenv._jit import njit
 from quadenv.config import check_number, check_vector, from_mapping
+from quadenv.conventions import POS_START, RATES_START, VEL_START
 from quadenv.envs import kernel as kn
 from quadenv.layout import Layout
 from quadenv.tasks.base import (
@@ -30,6 +31,7 @@ from quadenv.tasks.base import (
     TaskKernel,
     check_position,
     check_tilt_limit,
+    norm3,
     proximity,
 )
 from quadenv.tasks.checkpoint import L_COURSE, CheckpointTask, check_checkpoints
@@ -152,7 +154,8 @@ def _evaluate(i, s, R, a, a_hover, code, elapsed, fbuf, ibuf, goals, fconf):
     r = _now(elapsed, i, ibuf, goals, fconf)
     ex, ey, ez = r[0] - s[0], r[1] - s[1], r[2] - s[2]
     e_p = math.sqrt(ex * ex + ey * ey + ez * ez)
-    ux, uy, uz = r[3] - s[6], r[4] - s[7], r[5] - s[8]
+    v = VEL_START
+    ux, uy, uz = r[3] - s[v], r[4] - s[v + 1], r[5] - s[v + 2]
     e_v = math.sqrt(ux * ux + uy * uy + uz * uz)
     effort = 0.0
     for j in range(4):
@@ -165,7 +168,7 @@ def _evaluate(i, s, R, a, a_hover, code, elapsed, fbuf, ibuf, goals, fconf):
         fconf[_W_PROXIMITY] * proximity(e_p, fconf[_C.inv_scale2]),
         -fconf[_W_VELOCITY] * e_v,
         -fconf[_W_ATTITUDE] * 0.5 * (3.0 - (R[0] + R[4] + R[8])),
-        -fconf[_W_RATES] * math.sqrt(s[9] * s[9] + s[10] * s[10] + s[11] * s[11]),
+        -fconf[_W_RATES] * norm3(s, RATES_START),
         -fconf[_W_EFFORT] * effort,
         -fconf[_W_CRASH] if crashed else 0.0,
     )
@@ -176,14 +179,14 @@ def _evaluate(i, s, R, a, a_hover, code, elapsed, fbuf, ibuf, goals, fconf):
 def _observe(obs, i, s, R, elapsed, fbuf, ibuf, goals, fconf):
     r = _now(elapsed, i, ibuf, goals, fconf)
     for j in range(3):
-        obs[i, j] = r[j] - s[j]  # position_error
-        obs[i, 3 + j] = r[3 + j] - s[6 + j]  # velocity_error
+        obs[i, j] = r[j] - s[POS_START + j]  # position_error
+        obs[i, 3 + j] = r[3 + j] - s[VEL_START + j]  # velocity_error
         obs[i, 6 + j] = r[6 + j]  # reference_acceleration
     n = 9
     for k in range(int(fconf[_C.lookaheads])):  # lookahead_error
         q = _ahead(elapsed, k, i, ibuf, goals, fconf)
         for j in range(3):
-            obs[i, n + j] = q[j] - s[j]
+            obs[i, n + j] = q[j] - s[POS_START + j]
         n += 3
     return kn.observe_body(obs, i, n, s, R)
 
