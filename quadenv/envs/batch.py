@@ -255,6 +255,7 @@ class QuadBatch:
         self.iconf[kn.ICONF.gusts] = int(d.gust_std > 0.0)
         self.iconf[kn.ICONF.noise] = int(d.observation_noise_std > 0.0)
         self.iconf[kn.ICONF.noise_at] = noise_at
+        self.iconf[kn.ICONF.noise_masked] = int(not self._noise_mask.all())
 
         capacity = task.capacity
         # One float row and one integer row per env (layouts in quadenv.envs.kernel); the named

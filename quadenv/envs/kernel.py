@@ -159,6 +159,7 @@ ICONF_LAYOUT = Layout("iconf", (
     ("noise", 1, "1: the observations are noisy (CONF.noise_std > 0)"),
     ("noise_at", 1, "where the observation noise's mask starts in fconf: per observation entry "
                     "1.0 where the noise reaches it, else 0.0"),
+    ("noise_masked", 1, "1: the mask has a 0.0 (an entry the noise does not reach)"),
 ))  # fmt: skip
 ICONF = ICONF_LAYOUT.at
 # ICONF.autoreset: nothing (the single env; a vector env in SAME_STEP mode); mark it TODO_DRAW
@@ -352,17 +353,23 @@ def _draw_gust(i, fbuf, fconf, draws):
 
 
 @njit(nogil=True)
-def _observation_noise(obs, i, fconf, draws, mask_at):
+def _observation_noise(obs, i, fconf, draws, mask_at, masked):
     """Gaussian noise on env i's observation, one draw per entry from its generator state, added
-    where the mask is 1.0 (elsewhere +0.0): the numbers of ``QuadBatch._add_noise``."""
+    where the mask is 1.0 (elsewhere +0.0; ``masked``: some entry's is 0.0): the numbers of
+    ``QuadBatch._add_noise``."""
     std = fconf[CONF.noise_std]
     # the generator's state in variables for the entry's draws (in registers: the stores to obs
     # could alias its row for all the compiler knows)
     high, low = draws[i, pcg64.STATE_HI], draws[i, pcg64.STATE_LO]
     inc_hi, inc_lo = draws[i, pcg64.INC_HI], draws[i, pcg64.INC_LO]
-    for j in range(obs.shape[1]):
-        z, high, low = pcg64.normal_of_state(high, low, inc_hi, inc_lo)
-        obs[i, j] += np.float32(std * z) if fconf[mask_at + j] != 0.0 else np.float32(0.0)
+    if masked:
+        for j in range(obs.shape[1]):
+            z, high, low = pcg64.normal_of_state(high, low, inc_hi, inc_lo)
+            obs[i, j] += np.float32(std * z) if fconf[mask_at + j] != 0.0 else np.float32(0.0)
+    else:  # every entry: no mask to read (20 % of the noise's time)
+        for j in range(obs.shape[1]):
+            z, high, low = pcg64.normal_of_state(high, low, inc_hi, inc_lo)
+            obs[i, j] += np.float32(std * z)
     draws[i, pcg64.STATE_HI] = high
     draws[i, pcg64.STATE_LO] = low
 
@@ -616,7 +623,7 @@ def _finish_block(work, m, total, fbuf, ibuf, fconf, iconf, goals, draws, obs, i
     last_action = iconf[ICONF.last_action] != 0
     max_steps, autoreset = iconf[ICONF.max_steps], iconf[ICONF.autoreset]
     noise = iconf[ICONF.noise] != 0 and iconf[ICONF.draws] != 0  # else Python adds it
-    mask_at = iconf[ICONF.noise_at]
+    mask_at, masked = iconf[ICONF.noise_at], iconf[ICONF.noise_masked] != 0
     n = fbuf.shape[0]
     for c in range(total):
         i = _env(work, c)
@@ -670,7 +677,7 @@ def _finish_block(work, m, total, fbuf, ibuf, fconf, iconf, goals, draws, obs, i
                 obs[i, k + j] = a[j]
     if noise:  # a pass of its own, which keeps the loop above lean
         for c in range(total):
-            _observation_noise(obs, _env(work, c), fconf, draws, mask_at)
+            _observation_noise(obs, _env(work, c), fconf, draws, mask_at, masked)
     return listed
 
 
