@@ -36,8 +36,28 @@ from quadenv.tasks.terms import REWARD_TERMS
  T_PROXIMITY, T_VELOCITY, T_APPROACH) = range(len(REWARD_TERMS))  # fmt: skip
 
 
+class Weights:
+    """What a task's frozen dataclass of reward weights shares: the weights of the terms ``TERMS``
+    (each at least 0) and ``proximity_scale`` [m], checked at construction."""
+
+    TERMS: ClassVar[tuple[str, ...]]
+
+    def __post_init__(self) -> None:
+        for name in self.TERMS:
+            object.__setattr__(
+                self, name, check_number(f"reward weight {name}", getattr(self, name), low=0.0)
+            )
+        # a millimetre at least: 1 / scale^2 stays finite, so the term is never 0 * inf at d = 0
+        scale = check_number("reward.proximity_scale", self.proximity_scale, low=1e-3, high=1e6)
+        object.__setattr__(self, "proximity_scale", scale)
+
+    def as_array(self) -> np.ndarray:
+        """The weights in ``TERMS`` order."""
+        return np.array([getattr(self, name) for name in self.TERMS])
+
+
 @dataclass(frozen=True)
-class RewardWeights:
+class RewardWeights(Weights):
     """Weights of the named reward terms; the reward is their weighted sum.
 
     Per control step: ``alive`` (constant), ``position`` (minus the distance to the goal [m]),
@@ -70,17 +90,7 @@ class RewardWeights:
     approach: float = 0.0
     proximity_scale: float = 1.0
 
-    def __post_init__(self) -> None:
-        for name in REWARD_TERMS:
-            object.__setattr__(
-                self, name, check_number(f"reward weight {name}", getattr(self, name), low=0.0)
-            )
-        # a millimetre at least: 1 / scale^2 stays finite, so the term is never 0 * inf at d = 0
-        scale = check_number("reward.proximity_scale", self.proximity_scale, low=1e-3, high=1e6)
-        object.__setattr__(self, "proximity_scale", scale)
-
-    def as_array(self) -> np.ndarray:
-        return np.array([getattr(self, name) for name in REWARD_TERMS])
+    TERMS = REWARD_TERMS
 
 
 @dataclass(frozen=True)
@@ -296,8 +306,10 @@ class Task:
     def start_center(self) -> np.ndarray:
         """The 12-state around which an episode the kernel starts is drawn (``start`` gives the
         half-widths): :meth:`sample_start`'s centre where the course is fixed or drawn in the
-        kernel."""
-        raise NotImplementedError
+        kernel; by default at rest and level at the task's ``start_position``."""
+        center = np.zeros(12)
+        center[0:3] = self.start_position
+        return center
 
     def kernel_draws_course(self) -> bool:
         """Whether the task's ``course`` function draws a course per episode from the env's

@@ -25,7 +25,7 @@ from quadenv.tasks.base import (
     goal_step,
     option_array,
 )
-from quadenv.tasks.courses import draw_course, random_course
+from quadenv.tasks.courses import COURSE, COURSE_FIELDS, course_config, draw_course, draw_into
 from quadenv.tasks.terms import REWARD_TERMS
 
 LAYOUTS = ("L", "random")
@@ -55,12 +55,7 @@ CONFIG = Layout("fconf", (
     ("weights", len(REWARD_TERMS), "the reward weights (REWARD_TERMS order)"),
     ("inv_scale2", 1, "1 / proximity_scale^2 [1/m^2]"),
     ("reach", 1, "reach radius [m]"),
-    ("random", 1, "1.0: the kernel draws each episode's course (layout random), else 0.0"),
-    ("legs", 1, "checkpoints of a random course"),
-    ("leg_length", 2, "its legs' shortest and longest length [m]"),
-    ("max_climb", 1, "their largest climb [m]"),
-    ("start_position", 3, "where a random course starts [m]"),
-    ("margin", 1, "the flight volume: the course's bounding box grown by this [m]"),
+    ("course", sum(size for _, size, _ in COURSE_FIELDS), "a random course's (COURSE_FIELDS)"),
 ), start=kn.CONF_LAYOUT.size)  # fmt: skip
 _F, _I, _C = FLOATS.at, INTS.at, CONFIG.at
 
@@ -70,21 +65,11 @@ def _course(i, fbuf, ibuf, goals, fconf, draws, course_at, count):
     """The fixed course, or a random one drawn from the env's generator state (layout random):
     the checkpoints of :meth:`CheckpointTask.random_course` and the flight volume of
     :meth:`CheckpointTask.bounds`."""
-    if fconf[_C.random] == 0.0:
+    if fconf[_C.course + COURSE.random] == 0.0:
         kn.fixed_course(i, fbuf, ibuf, goals, fconf, draws, course_at, count)
-        return
-    k = int(fconf[_C.legs])
-    p = _C.start_position
-    random_course(draws, i, goals[i], k, fconf[p], fconf[p + 1], fconf[p + 2], fconf[_C.leg_length],
-                  fconf[_C.leg_length + 1], fconf[_C.max_climb])  # fmt: skip
-    for j in range(3):
-        lo = hi = fconf[p + j]
-        for g in range(k):
-            lo = min(lo, goals[i, g, j])
-            hi = max(hi, goals[i, g, j])
-        fbuf[i, kn.ROW.lo + j] = lo - fconf[_C.margin]
-        fbuf[i, kn.ROW.hi + j] = hi + fconf[_C.margin]
-    ibuf[i, kn.IROW.count] = k
+    else:
+        draw_into(i, fbuf, ibuf, goals, fconf, draws, _C.course, 0, kn.ROW.lo, kn.ROW.hi,
+                  kn.IROW.count)  # fmt: skip
 
 
 @njit(inline="always")
@@ -212,9 +197,9 @@ class CheckpointTask(Task):
             )
 
     def config_values(self, dt: float) -> np.ndarray:
-        return np.array([*goal_config(self), self.reach_radius, float(self.kernel_draws_course()),
-                         self.num_checkpoints, *self.leg_length, self.max_climb,
-                         *self.start_position, self.arena_margin])  # fmt: skip
+        course = course_config(self.kernel_draws_course(), self.num_checkpoints, self.leg_length,
+                               self.max_climb, self.start_position, self.arena_margin)  # fmt: skip
+        return np.array([*goal_config(self), self.reach_radius, *course])
 
     @property
     def capacity(self) -> int:
@@ -225,11 +210,6 @@ class CheckpointTask(Task):
             return None
         goals = self.goals(None)
         return (goals, *self.bounds(goals))
-
-    def start_center(self) -> np.ndarray:
-        center = np.zeros(12)
-        center[0:3] = self.start_position
-        return center
 
     def kernel_draws_course(self) -> bool:
         return self.checkpoints is None and self.layout == "random"

@@ -19,6 +19,7 @@ import numpy as np
 
 from quadenv import pcg64
 from quadenv._jit import njit
+from quadenv.layout import Layout
 
 
 @njit(inline="always")
@@ -70,3 +71,44 @@ def draw_course(
         random_course(rows, 0, points, int(k), x0, y0, z0, lo, hi, float(max_climb))
     pcg64.store(rows, 0, rng)
     return points
+
+
+# The configuration a task's kernel draws a random course from, in its fconf (a task's config
+# layout includes these fields; course_config gives their values).
+COURSE_FIELDS = (
+    ("random", 1, "1.0: the kernel draws each episode's course, else 0.0 (a fixed course)"),
+    ("legs", 1, "legs of a random course"),
+    ("leg_length", 2, "its legs' shortest and longest length [m]"),
+    ("max_climb", 1, "their largest climb [m]"),
+    ("start_position", 3, "where the course starts [m]"),
+    ("margin", 1, "the flight volume: the course's bounding box, start included, grown by this [m]"),
+)
+COURSE = Layout("fconf", COURSE_FIELDS).at  # offsets from where a task puts the fields
+
+
+def course_config(random: bool, legs: int, leg_length, max_climb: float, start, margin: float) -> list:
+    """The values of COURSE_FIELDS, in order."""
+    return [float(random), legs, *leg_length, max_climb, *start, margin]
+
+
+@njit(inline="always")
+def draw_into(i, fbuf, ibuf, goals, fconf, draws, at, first, lo_at, hi_at, count_at):
+    """Env i's random course in its kernel rows: ``fconf[at:]`` holds COURSE_FIELDS; the
+    checkpoints go to ``goals[i, first:]`` (rows before ``first`` are the task's), the points'
+    count (``first`` plus the legs) to ``ibuf[i, count_at]``, and the flight volume, the bounding
+    box of start and checkpoints grown by the margin, to ``fbuf[i, lo_at:]`` and ``fbuf[i, hi_at:]``
+    (what the tasks' ``bounds`` compute in Python)."""
+    k = int(fconf[at + COURSE.legs])
+    p = at + COURSE.start_position
+    legs = at + COURSE.leg_length
+    random_course(draws, i, goals[i, first:], k, fconf[p], fconf[p + 1], fconf[p + 2],
+                  fconf[legs], fconf[legs + 1], fconf[at + COURSE.max_climb])  # fmt: skip
+    margin = fconf[at + COURSE.margin]
+    for j in range(3):
+        lo = hi = fconf[p + j]
+        for g in range(first, first + k):
+            lo = min(lo, goals[i, g, j])
+            hi = max(hi, goals[i, g, j])
+        fbuf[i, lo_at + j] = lo - margin
+        fbuf[i, hi_at + j] = hi + margin
+    ibuf[i, count_at] = first + k

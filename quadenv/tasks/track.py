@@ -29,13 +29,14 @@ from quadenv.tasks.base import (
     StartDistribution,
     Task,
     TaskKernel,
+    Weights,
     check_position,
     check_tilt_limit,
     norm3,
     proximity,
 )
 from quadenv.tasks.checkpoint import L_COURSE, CheckpointTask, check_checkpoints
-from quadenv.tasks.courses import random_course
+from quadenv.tasks.courses import COURSE, COURSE_FIELDS, course_config, draw_into
 from quadenv.trajectory import (
     TCONF_SIZE,
     TRAJECTORY_KINDS,
@@ -78,12 +79,7 @@ CONFIG = Layout("fconf", (
     ("table_rows", 1, "its rows, one per step of the episode (0: no table, the reference is "
                       "computed at every step: a course drawn per episode)"),
     ("table_width", 1, "floats per row: the reference now (9), then the look-ahead points (3 each)"),
-    ("random", 1, "1.0: the kernel draws each episode's course (trajectory random), else 0.0"),
-    ("legs", 1, "waypoints of a random course"),
-    ("leg_length", 2, "its legs' shortest and longest length [m]"),
-    ("max_climb", 1, "their largest climb [m]"),
-    ("start_position", 3, "where the reference starts [m]"),
-    ("margin", 1, "the flight volume: the reference's bounding box grown by this [m]"),
+    ("course", sum(size for _, size, _ in COURSE_FIELDS), "a random course's (COURSE_FIELDS)"),
 ), start=kn.CONF_LAYOUT.size)  # fmt: skip
 _C = CONFIG.at
 (_W_ALIVE, _W_TRACKING, _W_PROXIMITY, _W_VELOCITY, _W_ATTITUDE, _W_RATES, _W_EFFORT,
@@ -125,23 +121,13 @@ def _course(i, fbuf, ibuf, goals, fconf, draws, course_at, count):
     """The fixed points, or a random course drawn from the env's generator state (trajectory
     random): the start, then the waypoints of CheckpointTask.random_course, and the flight
     volume of :meth:`TrackTask.bounds`."""
-    if fconf[_C.random] == 0.0:
+    if fconf[_C.course + COURSE.random] == 0.0:
         kn.fixed_course(i, fbuf, ibuf, goals, fconf, draws, course_at, count)
         return
-    k = int(fconf[_C.legs])
-    p = _C.start_position
-    for j in range(3):
-        goals[i, 0, j] = fconf[p + j]
-    random_course(draws, i, goals[i, 1:], k, fconf[p], fconf[p + 1], fconf[p + 2],
-                  fconf[_C.leg_length], fconf[_C.leg_length + 1], fconf[_C.max_climb])  # fmt: skip
-    for j in range(3):
-        lo = hi = fconf[p + j]
-        for g in range(1, k + 1):
-            lo = min(lo, goals[i, g, j])
-            hi = max(hi, goals[i, g, j])
-        fbuf[i, kn.ROW.lo + j] = lo - fconf[_C.margin]
-        fbuf[i, kn.ROW.hi + j] = hi + fconf[_C.margin]
-    ibuf[i, kn.IROW.count] = k + 1
+    for j in range(3):  # the reference's start, then its waypoints
+        goals[i, 0, j] = fconf[_C.course + COURSE.start_position + j]
+    draw_into(i, fbuf, ibuf, goals, fconf, draws, _C.course, 1, kn.ROW.lo, kn.ROW.hi,
+              kn.IROW.count)  # fmt: skip
 
 
 @njit(inline="always")
@@ -192,7 +178,7 @@ def _observe(obs, i, s, R, elapsed, fbuf, ibuf, goals, fconf):
 
 
 @dataclass(frozen=True)
-class TrackRewardWeights:
+class TrackRewardWeights(Weights):
     """Weights of the Track task's reward terms; the reward is their weighted sum per step.
 
     ``alive`` (constant), ``tracking`` (minus the position error |r_ref(t) - r| [m]),
@@ -214,16 +200,7 @@ class TrackRewardWeights:
     crash: float = 10.0
     proximity_scale: float = 0.2
 
-    def __post_init__(self) -> None:
-        for name in TRACK_REWARD_TERMS:
-            object.__setattr__(
-                self, name, check_number(f"reward weight {name}", getattr(self, name), low=0.0)
-            )
-        scale = check_number("reward.proximity_scale", self.proximity_scale, low=1e-3, high=1e6)
-        object.__setattr__(self, "proximity_scale", scale)
-
-    def as_array(self) -> np.ndarray:
-        return np.array([getattr(self, name) for name in TRACK_REWARD_TERMS])
+    TERMS = TRACK_REWARD_TERMS
 
 
 def _positive(name: str, value) -> float:
@@ -429,8 +406,9 @@ class TrackTask(Task):
         return np.concatenate([
             self.reward.as_array(), [1.0 / self.reward.proximity_scale**2, dt, self.kind,
                                      len(self.lookahead)], lookahead, self.parameters(),
-            [at, table.size // width, width, float(self.kernel_draws_course()), self.num_checkpoints,
-             *self.leg_length, self.max_climb, *self.start_position, self.arena_margin],
+            [at, table.size // width, width],
+            course_config(self.kernel_draws_course(), self.num_checkpoints, self.leg_length,
+                          self.max_climb, self.start_position, self.arena_margin),
         ])  # fmt: skip
 
     def config_tail(self, dt: float) -> np.ndarray:
@@ -455,11 +433,6 @@ class TrackTask(Task):
             return None
         points = self.points()
         return (points, *self.bounds(points))
-
-    def start_center(self) -> np.ndarray:
-        center = np.zeros(12)
-        center[0:3] = self.start_position
-        return center
 
     def kernel_draws_course(self) -> bool:
         return self.trajectory == "random"
