@@ -147,16 +147,36 @@ def _double_of(out):
 @njit(inline="always")
 def normal_of_state(state_hi, state_lo, inc_hi, inc_lo):
     """:func:`standard_normal` of a state held in variables: (the normal, the new state_hi, the
-    new state_lo)."""
+    new state_lo). The rectangle's test is inlined into the caller; the rest of the ziggurat (1 %
+    of draws) is :func:`_normal_beyond`, a call of its own: inlined, its logarithms and
+    exponential would make the caller's loop keep its variables on the stack around them (measured:
+    a quarter of the time of a loop of draws)."""
+    r, state_hi, state_lo = advance(state_hi, state_lo, inc_hi, inc_lo)
+    x, inside, _, _ = _rectangle(r)
+    if inside:
+        return x, state_hi, state_lo
+    return _normal_beyond(r, state_hi, state_lo, inc_hi, inc_lo)
+
+
+@njit(inline="always")
+def _rectangle(r):
+    """The ziggurat's first test of the 64-bit output r: (x, whether x lies in its layer's
+    rectangle, where x is the normal; the layer; the bits of |x|)."""
+    idx = int(r & _LOW8)
+    r >>= _S8
+    rabs = (r >> _ONE) & _MANTISSA
+    x = float(_I64(rabs)) * _WI[idx]  # signed: one instruction, exact below 2^63
+    if r & _ONE:
+        x = -x
+    return x, rabs < _KI[idx], idx, rabs
+
+
+@njit(nogil=True)
+def _normal_beyond(r, state_hi, state_lo, inc_hi, inc_lo):
+    """The ziggurat from an output r outside its layer's rectangle (:func:`normal_of_state`)."""
     while True:
-        r, state_hi, state_lo = advance(state_hi, state_lo, inc_hi, inc_lo)
-        idx = int(r & _LOW8)
-        r >>= _S8
-        rabs = (r >> _ONE) & _MANTISSA
-        x = float(_I64(rabs)) * _WI[idx]  # signed: one instruction, exact below 2^63
-        if r & _ONE:
-            x = -x
-        if rabs < _KI[idx]:
+        x, inside, idx, rabs = _rectangle(r)
+        if inside:
             return x, state_hi, state_lo
         if idx == 0:
             while True:
@@ -171,6 +191,7 @@ def normal_of_state(state_hi, state_lo, inc_hi, inc_lo):
             u, state_hi, state_lo = advance(state_hi, state_lo, inc_hi, inc_lo)
             if (_FI[idx - 1] - _FI[idx]) * _double_of(u) + _FI[idx] < math.exp(-0.5 * x * x):
                 return x, state_hi, state_lo
+        r, state_hi, state_lo = advance(state_hi, state_lo, inc_hi, inc_lo)
 
 
 if _KI is None:  # pragma: no cover - without numba

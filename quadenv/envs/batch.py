@@ -35,6 +35,7 @@ from quadenv.tasks.terms import TERMINATION_REASONS
 _IDX = {name: MODEL_FIELDS.index(name) for name in MODEL_FIELDS}
 _INFO_STATE = kn.INFO_LAYOUT.slice("state")
 _INFO_ROTOR = kn.INFO_LAYOUT.slice("rotor")
+_INFO_FORCE = kn.INFO_LAYOUT.slice("force")
 # CPython with its global interpreter lock: a reference count is exact, and no other thread
 # takes a reference while the batch reads it (elsewhere every output array is new each call)
 _EXACT_REFCOUNTS = (
@@ -742,5 +743,5 @@ class QuadBatch:
         if self._task_info is not None:
             info.update(self._task_info(meta, code))
         if self._has_wind:
-            info["wind_force"] = self.force[0].copy()
+            info["wind_force"] = row[_INFO_FORCE]
         return info

@@ -194,6 +194,8 @@ OUT = OUT_LAYOUT.at
 # weighted reward terms follow (INFO_LAYOUT.size on, one per term).
 INFO_LAYOUT = Layout("info", (
     ("state", 12, "the state after the step"), ("rotor", 4, "rotor speeds after the step"),
+    ("force", 3, "the air's force on the vehicle during the step [N], where wind or gusts blow "
+                 "(ICONF.wind; else not written)"),
 ))  # fmt: skip
 INFO = INFO_LAYOUT.at
 INFO_TERMS = INFO_LAYOUT.size  # where the terms start
@@ -622,6 +624,7 @@ def _finish_block(work, m, total, fbuf, ibuf, fconf, iconf, goals, draws, obs, i
     cos_tilt = fconf[CONF.cos_tilt]
     last_action = iconf[ICONF.last_action] != 0
     max_steps, autoreset = iconf[ICONF.max_steps], iconf[ICONF.autoreset]
+    wind = iconf[ICONF.wind] != 0
     noise = iconf[ICONF.noise] != 0 and iconf[ICONF.draws] != 0  # else Python adds it
     mask_at, masked = iconf[ICONF.noise_at], iconf[ICONF.noise_masked] != 0
     n = fbuf.shape[0]
@@ -671,13 +674,15 @@ def _finish_block(work, m, total, fbuf, ibuf, fconf, iconf, goals, draws, obs, i
             info[i, INFO.state + j] = s[j]
         for j in range(4):
             info[i, INFO.rotor + j] = w[j]
+        if wind:
+            for j in range(3):
+                info[i, INFO.force + j] = fbuf[i, ROW.force + j]
         k = task_observe(obs, i, s, R, elapsed, fbuf, ibuf, goals, fconf)
         if last_action:
             for j in range(4):
                 obs[i, k + j] = a[j]
-    if noise:  # a pass of its own, which keeps the loop above lean
-        for c in range(total):
-            _observation_noise(obs, _env(work, c), fconf, draws, mask_at, masked)
+        if noise:
+            _observation_noise(obs, i, fconf, draws, mask_at, masked)
     return listed
 
 

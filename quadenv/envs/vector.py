@@ -233,7 +233,7 @@ class QuadVectorEnv(BatchConfig, VectorEnv):
             infos["_final_info"] = done.copy()
         else:
             infos = self._infos(self._all, b.info_rows, terminated.copy(), b.ended(count))
-            b.start_ended(count)  # where Python draws the next starts (after the infos: wind_force)
+            b.start_ended(count)  # where Python draws the next starts (after the infos: their codes)
         return b.obs, reward, terminated, truncated, infos
 
     def _infos(
@@ -276,7 +276,7 @@ class QuadVectorEnv(BatchConfig, VectorEnv):
             infos[key] = value
             infos[f"_{key}"] = mask
         if b.disturbances.has_wind:
-            infos["wind_force"] = b.force.copy()
+            infos["wind_force"] = rows[:, kn.INFO.force : kn.INFO.force + 3]
             infos["_wind_force"] = mask
         return infos
 
