@@ -195,3 +195,33 @@ def test_wrongly_shaped_actions_are_refused(shape):
     with pytest.raises(ValueError, match=r"shape \(3, 4\)"):
         ours.step(np.zeros(shape, np.float32))
     np.testing.assert_equal(ours.get_attr("state"), before)
+
+
+@pytest.mark.parametrize("kwargs", [{}, {"max_episode_steps": 30}])
+def test_env_is_wrapped_answers_as_dummy_vec_env(kwargs):
+    from gymnasium.wrappers import (OrderEnforcing, PassiveEnvChecker, RecordEpisodeStatistics,
+                                    TimeLimit)  # fmt: skip
+    from stable_baselines3.common.monitor import Monitor
+
+    ours, theirs = pair("quadenv/Hover-v0", 2, **kwargs)
+    for wrapper in (TimeLimit, OrderEnforcing, PassiveEnvChecker, gym.Wrapper, Monitor,
+                    RecordEpisodeStatistics):  # fmt: skip
+        assert ours.env_is_wrapped(wrapper) == theirs.env_is_wrapped(wrapper), wrapper
+        assert ours.env_is_wrapped(wrapper, indices=[1]) == theirs.env_is_wrapped(wrapper, [1])
+    assert ours.env_is_wrapped(TimeLimit) == [True, True]  # the registered time limit
+    assert ours.env_is_wrapped(Monitor) == [False, False]
+
+
+def test_env_is_wrapped_without_a_spec_reports_only_the_time_limit():
+    from gymnasium.wrappers import OrderEnforcing, TimeLimit
+
+    from gymnasium.vector import AutoresetMode
+
+    from quadenv.envs import HoverVectorEnv
+
+    for steps, limited in ((None, False), (50, True)):
+        venv = HoverVectorEnv(num_envs=2, max_episode_steps=steps,
+                              autoreset_mode=AutoresetMode.SAME_STEP)  # fmt: skip
+        ours = QuadSB3VecEnv(venv)
+        assert ours.env_is_wrapped(TimeLimit) == [limited, limited]
+        assert ours.env_is_wrapped(OrderEnforcing) == [False, False]

@@ -18,6 +18,10 @@ single envs made with ``gymnasium.make`` and the same arguments:
 * ``get_attr`` gives each env's value (``state``, ``vehicle_params`` and ``np_random`` are per env,
   the configuration is shared); ``set_attr`` stores a value per env that ``get_attr`` then returns,
   as setting an attribute on a wrapped env does (it never changes the simulation);
+* ``env_is_wrapped(cls)`` answers as for those single envs: True for the wrappers
+  ``gymnasium.make`` puts around them (``PassiveEnvChecker``, ``OrderEnforcing``, ``TimeLimit``)
+  and their bases, False for ``Monitor`` (SB3's ``evaluate_policy`` then counts the episodes
+  itself, as it does over ``DummyVecEnv``);
 * actions must have shape ``(num_envs, 4)``: anything else raises ``ValueError`` (no reshaping).
 
 The per-env info dicts are built from the step's info rows in a few list operations per step
@@ -240,7 +244,28 @@ class QuadSB3VecEnv(VecEnv):
     def env_is_wrapped(
         self, wrapper_class: type[gym.Wrapper], indices: VecEnvIndices = None
     ) -> list[bool]:
-        return [False for _ in self._indices(indices)]
+        wrapped = any(issubclass(w, wrapper_class) for w in self._single_wrappers())
+        return [wrapped for _ in self._indices(indices)]
+
+    def _single_wrappers(self) -> tuple[type[gym.Wrapper], ...]:
+        """The wrappers around each of the single envs this adapter stands for: what
+        ``gymnasium.make`` puts around the env of the vector env's spec (the passive checker, order
+        enforcing, the time limit where episodes are truncated, the spec's additional wrappers);
+        none around a vector env built without a spec, but the time limit where it truncates."""
+        from gymnasium.envs.registration import load_env_creator
+        from gymnasium.wrappers import OrderEnforcing, PassiveEnvChecker, TimeLimit
+
+        spec, wrappers = self.venv.spec, []
+        if spec is not None:
+            if not spec.disable_env_checker:
+                wrappers.append(PassiveEnvChecker)
+            if spec.order_enforce:
+                wrappers.append(OrderEnforcing)
+        if self.venv.max_episode_steps is not None:
+            wrappers.append(TimeLimit)
+        if spec is not None:
+            wrappers.extend(load_env_creator(w.entry_point) for w in spec.additional_wrappers)
+        return tuple(wrappers)
 
     def get_images(self) -> Sequence[np.ndarray | None]:
         return [None for _ in range(self.num_envs)]
