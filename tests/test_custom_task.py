@@ -164,3 +164,40 @@ def test_compiled_equals_interpreted(tmp_path):
                        env=env, check=True, timeout=600)  # fmt: skip
         runs[name] = np.load(path)
     np.testing.assert_allclose(runs["interpreted"], runs["compiled"], rtol=0, atol=1e-12)
+
+
+def test_a_reason_of_the_task_s_own_ends_the_episode_single_and_vector():
+    """hard_landing, declared by the example alone, gets the code after the shared ones, and the
+    single and the vector env report it by name."""
+    from quadenv.tasks.base import termination_code
+    from quadenv.tasks.terms import TERMINATION_REASONS
+
+    assert land.LandTask.reason_names() == (*TERMINATION_REASONS, "hard_landing")
+    assert land.HARD_LANDING == len(TERMINATION_REASONS)
+    assert termination_code(land.REASONS, "tilt") == TERMINATION_REASONS.index("tilt")
+    state = np.zeros(12)
+    state[0:3] = 0.02, -0.03, 0.55  # 5 cm above the pad at (0, 0, 0.5), on it horizontally
+    state[8] = -2.0  # sinking at 2 m/s: above hard_landing_speed (1 m/s)
+    hover = encode_thrust_torque([QuadParams().hover_thrust, 0, 0, 0], QuadParams())
+    env = gym.make(ENV_ID)
+    env.reset(seed=0, options={"state": state})
+    _, reward, terminated, _, info = env.step(hover)
+    assert terminated and info["termination_reason"] == "hard_landing"
+    assert info["reward_terms"]["crash"] == -50.0 and not info["is_success"]
+    envs = gym.make_vec(ENV_ID, num_envs=2, vectorization_mode="vector_entry_point")
+    states = np.stack([state, state])
+    states[1, 8] = -0.1  # slow: a success
+    envs.reset(seed=0, options={"state": states})
+    _, rewards, terminated, _, info = envs.step(np.stack([hover, hover]))
+    assert terminated.all() and list(info["termination_reason"]) == ["hard_landing", "success"]
+    assert rewards[0] == reward
+
+
+def test_termination_reasons_are_checked():
+    from quadenv.tasks.base import Task, termination_code
+
+    with pytest.raises(ValueError, match="reason must be one of"):
+        termination_code(land.REASONS, "landed_upside_down")
+    for reasons in (("tilt", "tilt"), ("tilt", ""), ["tilt"]):
+        with pytest.raises(ValueError, match="termination_reasons must be a tuple"):
+            type("Bad", (Task,), {"termination_reasons": reasons})

@@ -199,8 +199,12 @@ def test_wrongly_shaped_actions_are_refused(shape):
 
 @pytest.mark.parametrize("kwargs", [{}, {"max_episode_steps": 30}])
 def test_env_is_wrapped_answers_as_dummy_vec_env(kwargs):
-    from gymnasium.wrappers import (OrderEnforcing, PassiveEnvChecker, RecordEpisodeStatistics,
-                                    TimeLimit)  # fmt: skip
+    from gymnasium.wrappers import (
+        OrderEnforcing,
+        PassiveEnvChecker,
+        RecordEpisodeStatistics,
+        TimeLimit,  # fmt: skip
+    )
     from stable_baselines3.common.monitor import Monitor
 
     ours, theirs = pair("quadenv/Hover-v0", 2, **kwargs)
@@ -213,9 +217,8 @@ def test_env_is_wrapped_answers_as_dummy_vec_env(kwargs):
 
 
 def test_env_is_wrapped_without_a_spec_reports_only_the_time_limit():
-    from gymnasium.wrappers import OrderEnforcing, TimeLimit
-
     from gymnasium.vector import AutoresetMode
+    from gymnasium.wrappers import OrderEnforcing, TimeLimit
 
     from quadenv.envs import HoverVectorEnv
 

@@ -2,7 +2,8 @@
 
 Start hovering about 1.5 m above a pad and descend onto it softly. Success: within
 ``pad_radius`` of the pad's centre horizontally, below ``landing_height`` above it and slower
-than ``landing_speed``. docs/tasks.md walks through this file.
+than ``landing_speed``; there faster than ``hard_landing_speed`` ends the episode with a reason
+of the task's own, ``hard_landing`` (a crash). docs/tasks.md walks through this file.
 
     import land_on_pad; land_on_pad.register()
     env = gymnasium.make("landing/LandOnPad-v0", pad=(1.0, 0.0, 0.5))
@@ -30,7 +31,8 @@ from quadenv.tasks.base import (
     TaskKernel,
     check_tilt_limit,
     fill_card,
-    njit,  # numba's, cached, and plain Python under QUADENV_DISABLE_JIT=1 as quadenv's own
+    njit,
+    termination_code,  # numba's, cached, and plain Python under QUADENV_DISABLE_JIT=1 as quadenv's own
 )
 
 TERMS = ("alive", "position", "touchdown_speed", "attitude", "effort", "crash", "landed")
@@ -39,12 +41,16 @@ OBSERVATION = (
                      labels=("x_pad - x", "y_pad - y", "z_pad - z")),
     *BODY_ENTRIES,
 )  # fmt: skip
+# the shared reasons it ends with and one of its own, whose code its _evaluate returns
+REASONS = ("success", "hard_landing", *Task.termination_reasons)
+HARD_LANDING = termination_code(REASONS, "hard_landing")
 OBS = Layout("obs", [(e.name, e.size, e.description) for e in OBSERVATION]).at
 CONFIG = Layout("fconf", (
     ("weights", len(TERMS), "the reward weights (TERMS order)"),
     ("pad_radius", 1, "success radius around the pad centre, horizontal [m]"),
     ("landing_height", 1, "success below this height above the pad [m]"),
     ("landing_speed", 1, "success below this speed [m/s]"),
+    ("hard_landing_speed", 1, "on the pad above this speed: hard_landing [m/s]"),
     ("approach_height", 1, "touchdown_speed counts from this height above the pad down [m]"),
 ), start=kn.CONF_LAYOUT.size)  # fmt: skip
 _C = CONFIG.at
@@ -56,7 +62,8 @@ class LandWeights:
     the pad centre [m]), ``touchdown_speed`` (minus the speed [m/s], ramped from 0 at
     ``approach_height`` above the pad to full at its height), ``attitude`` (minus ``1 - cos`` of
     the rotation angle from level), ``effort`` (minus the squared distance of the action from
-    hover), ``crash`` (minus 1 on a crash), ``landed`` (1 on success)."""
+    hover), ``crash`` (minus 1 on a crash: out_of_bounds, tilt, non_finite or hard_landing),
+    ``landed`` (1 on success)."""
 
     alive: float = 0.1
     position: float = 0.1
@@ -81,14 +88,18 @@ def _evaluate(i, s, R, a, a_hover, code, elapsed, fbuf, ibuf, goals, fconf):
     height = -ez  # above the pad [m]
     speed = math.sqrt(s[6] * s[6] + s[7] * s[7] + s[8] * s[8])
     if (code == kn.RUNNING and ex * ex + ey * ey <= fconf[_C.pad_radius] ** 2
-            and height <= fconf[_C.landing_height] and speed <= fconf[_C.landing_speed]):  # fmt: skip
-        code = kn.SUCCESS
+            and height <= fconf[_C.landing_height]):  # fmt: skip
+        if speed <= fconf[_C.landing_speed]:
+            code = kn.SUCCESS
+        elif speed > fconf[_C.hard_landing_speed]:
+            code = HARD_LANDING
     ramp = min(max(1.0 - height / fconf[_C.approach_height], 0.0), 1.0)
     effort = 0.0
     for j in range(4):
         effort += (a[j] - a_hover[j]) * (a[j] - a_hover[j])
     w = _C.weights
-    crashed = code == kn.OUT_OF_BOUNDS or code == kn.TILT or code == kn.NON_FINITE
+    crashed = (code == kn.OUT_OF_BOUNDS or code == kn.TILT or code == kn.NON_FINITE
+               or code == HARD_LANDING)  # fmt: skip
     return code, (
         fconf[w],
         -fconf[w + 1] * math.sqrt(ex * ex + ey * ey + ez * ez),
@@ -120,6 +131,7 @@ class LandTask(Task):
     pad_radius: float = 0.1
     landing_height: float = 0.1
     landing_speed: float = 0.25
+    hard_landing_speed: float = 1.0
     approach_height: float = 0.5
     arena_half_extent: float = 3.0
     floor_margin: float = 0.05
@@ -128,7 +140,7 @@ class LandTask(Task):
 
     observation = OBSERVATION
     reward_terms = TERMS
-    termination_reasons = ("success", *Task.termination_reasons)
+    termination_reasons = REASONS
     config_fields = CONFIG
     kernel = TaskKernel(kn.fixed_course, _begin, _evaluate, _observe)  # the pad: a course of one
     reset_options: ClassVar[dict[str, int]] = {
@@ -138,17 +150,22 @@ class LandTask(Task):
     def __post_init__(self) -> None:
         object.__setattr__(self, "pad", check_vector("pad", self.pad))
         for name in ("start_height", "pad_radius", "landing_height", "landing_speed",
-                     "approach_height", "arena_half_extent", "floor_margin"):  # fmt: skip
+                     "hard_landing_speed", "approach_height", "arena_half_extent",
+                     "floor_margin"):  # fmt: skip
             object.__setattr__(self, name, check_number(name, getattr(self, name), low=0.0,
                                                         low_open=True))  # fmt: skip
         object.__setattr__(self, "tilt_limit_deg", check_tilt_limit(self.tilt_limit_deg))
+        if self.hard_landing_speed < self.landing_speed:
+            raise ValueError(f"hard_landing_speed ({self.hard_landing_speed}) must be at least "
+                             f"landing_speed ({self.landing_speed})")  # fmt: skip
         if self.start.position >= min(self.start_height, self.arena_half_extent):
             raise ValueError(f"start.position ({self.start.position}) must be below start_height "
                              "and arena_half_extent")  # fmt: skip
 
     def config_values(self, dt: float) -> np.ndarray:
         return np.array([*self.reward.as_array(), self.pad_radius, self.landing_height,
-                         self.landing_speed, self.approach_height])  # fmt: skip
+                         self.landing_speed, self.hard_landing_speed,
+                         self.approach_height])  # fmt: skip
 
     def fixed_episode(self):
         return self.plan(None, {})
@@ -191,8 +208,9 @@ class LandOnPadEnv(QuadEnv):
     ## Episode End
 
     ``success`` on the pad (within ``pad_radius``, below ``landing_height``, slower than
-    ``landing_speed``); ``out_of_bounds`` (the floor is ``floor_margin`` below the pad), ``tilt``,
-    ``non_finite``; truncated after 1000 steps (10 s).
+    ``landing_speed``); ``hard_landing`` there faster than ``hard_landing_speed`` (a crash);
+    ``out_of_bounds`` (the floor is ``floor_margin`` below the pad), ``tilt``, ``non_finite``;
+    truncated after 1000 steps (10 s).
     """
 
     TASK = LandTask

@@ -30,7 +30,6 @@ from quadenv.disturbances import Disturbances
 from quadenv.envs import kernel as kn
 from quadenv.params import MODEL_FIELDS, QuadParams
 from quadenv.tasks.base import Task, cos_deg, option_array
-from quadenv.tasks.terms import TERMINATION_REASONS
 
 _IDX = {name: MODEL_FIELDS.index(name) for name in MODEL_FIELDS}
 _INFO_STATE = kn.INFO_LAYOUT.slice("state")
@@ -194,6 +193,7 @@ class QuadBatch:
             self.observation_high[self._noise_mask] = np.inf
         self.num_terms = len(task.reward_terms)
         self._term_names = tuple(task.reward_terms)
+        self.reasons = type(task).reason_names()  # termination code -> reason
         # the task's info entries (None: it has none), called at every single-env step
         self._task_info = None if type(task).info is Task.info else task.info
         self._info_terms = slice(kn.INFO_LAYOUT.size, kn.INFO_LAYOUT.size + self.num_terms)
@@ -665,7 +665,7 @@ class QuadBatch:
 
     def ended(self, count: int) -> tuple[np.ndarray, np.ndarray]:
         """The envs whose episode the last kernel call ended (terminated or truncated), first to
-        last, and their termination codes (``TERMINATION_REASONS`` indices, 0 where truncated):
+        last, and their termination codes (``reasons`` indices, 0 where truncated):
         integer arrays (count,) (``count``: what :meth:`run` returned)."""
         lists = self.out[kn.OUT.ended : kn.OUT.ended_code + 1, :count].astype(np.intp)
         return lists[0], lists[1]
@@ -739,7 +739,7 @@ class QuadBatch:
         meta = self._meta0
         code = meta.item(kn.IROW.code)
         if code:
-            info["termination_reason"] = TERMINATION_REASONS[code]
+            info["termination_reason"] = self.reasons[code]
         if self._task_info is not None:
             info.update(self._task_info(meta, code))
         if self._has_wind:

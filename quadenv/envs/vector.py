@@ -26,10 +26,7 @@ from quadenv.envs.batch import ACTION_DTYPES, CONFIG_KEYS, BatchConfig, QuadBatc
 from quadenv.envs.single import CheckpointEnv, HoverEnv, TrackEnv, check_action, make_task
 from quadenv.tasks.checkpoint import CheckpointTask
 from quadenv.tasks.hover import HoverTask
-from quadenv.tasks.terms import TERMINATION_REASONS
 from quadenv.tasks.track import TrackTask
-
-_REASONS = np.array(TERMINATION_REASONS, dtype=object)
 
 
 def _is_seed(seed) -> bool:
@@ -97,6 +94,7 @@ class QuadVectorEnv(BatchConfig, VectorEnv):
         self._all_true = np.ones(self.num_envs, dtype=np.bool_)
         self._all_true.flags.writeable = False
         self._term_masks = tuple(f"_{name}" for name in task.reward_terms)
+        self._reason_names = np.array(self._batch.reasons, dtype=object)  # code -> reason
         self._all_term_masks = dict.fromkeys(self._term_masks, self._all_true)
         self._reasons: np.ndarray | None = None  # the last termination reasons handed out
         self._started = np.zeros(self.num_envs, dtype=np.bool_)  # envs reset at least once
@@ -295,7 +293,7 @@ class QuadVectorEnv(BatchConfig, VectorEnv):
         else:
             reasons = self._reasons = np.empty(self.num_envs, dtype=object)  # None
             self._reasons_refs = refcount(reasons)  # with the same names bound as above
-        reasons[ended] = _REASONS.take(codes)
+        reasons[ended] = self._reason_names.take(codes)
         self._reasons_at = ended.copy()  # not a view of the batch's outputs
         return reasons
 

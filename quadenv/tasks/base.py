@@ -30,7 +30,7 @@ from quadenv.config import check_number, from_mapping
 from quadenv.conventions import RATES_START, VEL_START
 from quadenv.envs import kernel as kn
 from quadenv.layout import Layout
-from quadenv.tasks.terms import REWARD_TERMS
+from quadenv.tasks.terms import REWARD_TERMS, TERMINATION_REASONS
 
 (T_ALIVE, T_POSITION, T_PROGRESS, T_REACH, T_ATTITUDE, T_RATES, T_EFFORT, T_CRASH,
  T_PROXIMITY, T_VELOCITY, T_APPROACH) = range(len(REWARD_TERMS))  # fmt: skip
@@ -226,11 +226,41 @@ LAST_ACTION = ObservationEntry("last_action", 4, "1", "the last action applied (
 TaskKernel = namedtuple("TaskKernel", "course begin evaluate observe")
 
 
+def reason_names(termination_reasons) -> tuple:
+    """Termination code -> reason, for a task whose reasons are ``termination_reasons``: the
+    shared codes first (``TERMINATION_REASONS``: None for a running episode, then ``success``,
+    ``out_of_bounds``, ``tilt``, ``non_finite``, the codes ``kernel.SUCCESS`` ...), then the
+    task's own reasons (those not shared) in the order declared."""
+    return TERMINATION_REASONS + tuple(r for r in termination_reasons
+                                       if r not in TERMINATION_REASONS)  # fmt: skip
+
+
+def termination_code(termination_reasons, reason: str) -> int:
+    """The code a task's ``evaluate`` returns to end an episode with ``reason``, one of its
+    ``termination_reasons`` (a reason of its own gets a code after the shared ones): a
+    constant for its compiled functions, ``HARD_LANDING = termination_code(REASONS,
+    "hard_landing")``."""
+    if reason not in termination_reasons:
+        raise ValueError(f"reason must be one of {tuple(termination_reasons)}, got {reason!r}")
+    return reason_names(termination_reasons).index(reason)
+
+
+def _check_reasons(task: type) -> None:
+    reasons = task.__dict__.get("termination_reasons")
+    if reasons is None:
+        return
+    if (not isinstance(reasons, tuple) or not all(isinstance(r, str) and r for r in reasons)
+            or len(set(reasons)) != len(reasons)):  # fmt: skip
+        raise ValueError(f"{task.__name__}.termination_reasons must be a tuple of distinct "
+                         f"non-empty strings, got {reasons!r}")  # fmt: skip
+
+
 class Task:
     """What every task declares (its configuration dataclass derives from this class).
 
     Class attributes: ``observation`` (its entries, BODY_ENTRIES last), ``reward_terms``,
-    ``termination_reasons`` (besides RUNNING: a subset of TERMINATION_REASONS), the layouts of its
+    ``termination_reasons`` (besides running: shared ones of TERMINATION_REASONS, and reasons of
+    its own, coded by :func:`termination_code`), the layouts of its
     own fields (``float_fields``: per env, after kernel.ROW_LAYOUT; ``int_fields``: after
     kernel.IROW_LAYOUT; ``config_fields``: after kernel.CONF_LAYOUT) and ``kernel`` (a
     :class:`TaskKernel`). Methods: what Python does for the task at construction and at a reset
@@ -247,6 +277,16 @@ class Task:
     # the reset options it takes besides "state", each with the number of dimensions of one env's
     # value (a vector env's batched option has one more: a row per env)
     reset_options: ClassVar[dict[str, int]] = {}
+
+    def __init_subclass__(cls, **kwargs) -> None:
+        super().__init_subclass__(**kwargs)
+        _check_reasons(cls)
+
+    @classmethod
+    def reason_names(cls) -> tuple:
+        """Termination code -> reason for this task (:func:`reason_names`): what
+        ``info["termination_reason"]`` reports for the code its step ended with."""
+        return reason_names(cls.termination_reasons)
 
     # -- construction --------------------------------------------------------------------------
     def observation_layout(self, include_last_action: bool) -> dict[str, slice]:
