@@ -240,6 +240,7 @@ def vector_case(
 
 BUSY_N = 4096  # the vector env timed beside a busy process
 TARGET_DISTURBED = 1.5  # a disturbance's time per step over the plain vector env's, at most
+ALL_DISTURBANCES = "all: wind, gusts, noise, randomisation, lag"  # their sum: no target of its own
 TARGET_TASK_VS_HOVER = 1.2  # Track-v0's time per step over Hover-v0's, at most
 
 
@@ -255,7 +256,7 @@ def disturbance_cases() -> list[tuple[Case, Case | None]]:
         ("gusts (gust_std 0.5 m/s)", {"gust_std": 0.5}),
         ("observation noise (std 0.01)", {"observation_noise_std": 0.01}),
         ("domain randomisation (20 % mass, inertia)", {"mass_range": 0.2, "inertia_range": 0.2}),
-        ("all: wind, gusts, noise, randomisation, lag", {
+        (ALL_DISTURBANCES, {
             "wind_velocity": (1.0, 0.0, 0.0), "gust_std": 0.5, "observation_noise_std": 0.01,
             "mass_range": 0.2, "inertia_range": 0.2, "k_range": 0.1, "motor_tau": 0.02}),
     ):  # fmt: skip
@@ -382,15 +383,25 @@ def kernel_case(parallel: bool) -> Case:
 
 
 def per_env_array_bytes(vector_env, n: int) -> float | None:
-    """Bytes per env of the numpy arrays with one row per env held by the vector env and its batch."""
+    """Bytes per env of the numpy arrays with a row (or, as the outputs' rows, a column) per env
+    held by the vector env and its batch, each buffer counted once (a view, such as the batch's
+    ``force`` columns of its float rows, counts as the array it views)."""
     holders = [vector_env, getattr(vector_env, "_batch", None)]
-    total = 0
+    buffers: dict[int, int] = {}
     for holder in holders:
         if holder is None:
             continue
         for value in vars(holder).values():
-            if isinstance(value, np.ndarray) and value.ndim >= 1 and value.shape[0] == n:
-                total += value.nbytes
+            if (
+                isinstance(value, np.ndarray)
+                and value.ndim >= 1
+                and (value.shape[0] == n or (value.ndim >= 2 and value.shape[-1] == n))
+            ):
+                root = value
+                while isinstance(root.base, np.ndarray):
+                    root = root.base
+                buffers[id(root)] = root.nbytes
+    total = sum(buffers.values())
     return total / n if total else None
 
 
@@ -664,10 +675,14 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(f"  {case.name:<52}{case.median:>12.3e} env-steps/s  {case.note}")
             continue
         ratio = paired_ratio(reference, case)  # time per step, the case's over the reference's
+        line = (f"  {case.name:<52}{case.median:>12.3e} env-steps/s  {ratio:.2f}x the time of "
+                f"{reference.name}")  # fmt: skip
+        if case.name.endswith(ALL_DISTURBANCES):  # the sum of the ones above: information only
+            print(line)
+            continue
         target = TARGET_TASK_VS_HOVER if case.name.startswith("Track") else TARGET_DISTURBED
         disturbance_ratios.append((case.name, ratio, target))
-        print(f"  {case.name:<52}{case.median:>12.3e} env-steps/s  {ratio:.2f}x the time of "
-              f"{reference.name}  (target <= {target:g})  {verdict(ratio <= target)}")  # fmt: skip
+        print(f"{line}  (target <= {target:g})  {verdict(ratio <= target)}")
     print()
 
     print(f"with another process keeping one core busy (vector env, N = {BUSY_N}, Hover-v0):")

@@ -114,8 +114,10 @@ def test_throughput_main_prints_every_figure(throughput, capsys):
                  "Track-v0, default course"):  # fmt: skip
         assert f"{name}" in out and "the time of" in out, name
     # single / CartPole, vector / 5e6, vector / kernel, busy core, import, first step warm (cold
-    # skipped), and six tasks and disturbances against the plain step
-    assert len(target_lines(out)) == 12
+    # skipped), and five tasks and disturbances against the plain step (every disturbance at once
+    # has no target: it is their sum)
+    assert len(target_lines(out)) == 11
+    assert "all: wind, gusts, noise, randomisation, lag" in out
 
 
 @pytest.mark.slow
