@@ -86,17 +86,23 @@ PARALLEL_LOCK = threading.Lock()  # held by every parallel kernel call (the work
 class ThreadChoice:
     """Whether a batch steps on its threads or on one, the faster as measured.
 
-    At the first steps, then after an interval, ``PROBE`` steps run the other way and the next
-    ``PROBE`` this way (on one thread after one unmeasured step, which may compile the kernel);
-    the way with the shorter fastest step is kept (a switch needs a 5 % gain). A probe whose step
-    takes over twice the kept way's stops at once. The interval starts at ``INTERVAL`` seconds
-    and doubles, up to ``MAX_INTERVAL``, with every probe that changes nothing; and where the
-    threads are kept and their steps slow down to over twice their measured time (another process
+    At the first steps, then after an interval, a probe: the other way for at least ``PROBE``
+    steps (on one thread after one unmeasured step, which may compile the kernel), then this way
+    again; the way with the shorter mean step is kept (a switch needs a 5 % gain). The threads are
+    timed for ``PROBE_S`` seconds at least, and by their mean, not their fastest step: with
+    another process on one of two cores, their steps take either their quiet time or the
+    scheduler's time slice (measured: 0.25 ms or ~8 ms at N = 4096, in runs of ~15 and ~9 steps),
+    so their fastest step says nothing of their rate, and a window of several steps of each kind
+    does; one thread's steps keep their time. A probe whose step
+    takes over twice the kept way's mean stops at once. The interval starts at ``INTERVAL``
+    seconds and doubles, up to ``MAX_INTERVAL``, with every probe that changes nothing; and where
+    the threads are kept and ``SLOWER`` steps in a row take over twice their mean (another process
     took a core), the next probe comes at once. ``adaptive=False``: always the threads."""
 
     INTERVAL = 0.5  # [s]
     MAX_INTERVAL = 8.0  # [s]
-    PROBE = 4
+    PROBE = 4  # steps per probe phase, at least
+    PROBE_S = 0.05  # [s] of the threads' steps per probe phase, at least
     SLOWER = 3  # steps of the kept way over twice its time that call a probe
 
     def __init__(self, adaptive: bool) -> None:
@@ -104,8 +110,9 @@ class ThreadChoice:
         self.parallel = True  # the way chosen
         self._phase = 1  # 0: steady, 1: the other way, 2: this way again
         self._k = 0  # steps into the phase
-        self._probe = self._kept = math.inf
-        self._kept_time = math.inf  # the kept way's fastest step at the last probe
+        self._sums = [0.0, 0.0]  # measured seconds of the probe's way and of the kept way
+        self._counts = [0, 0]  # and their measured steps
+        self._kept_time = math.inf  # the kept way's mean step at the last probe
         self._interval = self.INTERVAL
         self._next = 0.0  # perf_counter() of the next probe
         self._slow = 0  # consecutive kept-way steps over twice its time
@@ -126,27 +133,28 @@ class ThreadChoice:
                 self._phase, self._k, self._slow = 1, 0, 0
             return
         on_threads = self.parallel != (phase == 1)
+        way = 0 if phase == 1 else 1  # the probe's way, or the kept way
         if k > 0 or on_threads:  # a phase's first step on one thread is unmeasured (a compile)
-            if phase == 1:
-                self._probe = min(self._probe, seconds)
-                if seconds > 2.0 * self._kept_time:  # no contest: stop the probe
-                    self._settle(switched=False)
-                    return
-            else:
-                self._kept = min(self._kept, seconds)
-        if k < self.PROBE:
-            self._k = k + 1
-        elif phase == 1:
+            self._sums[way] += seconds
+            self._counts[way] += 1
+            if phase == 1 and seconds > 2.0 * self._kept_time:  # no contest: stop the probe
+                self._settle(switched=False)
+                return
+        self._k = k + 1
+        if self._counts[way] < self.PROBE or (on_threads and self._sums[way] < self.PROBE_S):
+            return
+        if phase == 1:
             self._phase, self._k = 2, 0
-        else:
-            switch = self._probe < 0.95 * self._kept
-            if switch:
-                self.parallel = not self.parallel
-            self._kept_time = self._probe if switch else self._kept
-            self._settle(switched=switch)
+            return
+        probe, kept = (total / count for total, count in zip(self._sums, self._counts))
+        switch = probe < 0.95 * kept
+        if switch:
+            self.parallel = not self.parallel
+        self._kept_time = probe if switch else kept
+        self._settle(switched=switch)
 
     def _settle(self, switched: bool) -> None:
         self._interval = self.INTERVAL if switched else min(2.0 * self._interval, self.MAX_INTERVAL)
-        self._probe = self._kept = math.inf
+        self._sums, self._counts = [0.0, 0.0], [0, 0]
         self._phase, self._k = 0, 0
         self._next = perf_counter() + self._interval

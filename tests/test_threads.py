@@ -81,6 +81,27 @@ def test_a_hopeless_probe_stops_at_once(monkeypatch):
     assert choice.parallel
 
 
+def test_threads_sharing_a_core_with_another_process_lose_to_one_thread(monkeypatch):
+    """With another process on one of two cores, the threads' steps take their quiet time or the
+    scheduler's time slice, in runs (as measured at N = 4096: 0.25 ms or 8 ms, ~15 and ~9 steps):
+    their fastest step beats one thread's 0.6 ms, their mean (3.2 ms) does not. Over a minute of
+    steps on a simulated clock, the choice steps near one thread's rate."""
+    import quadenv._threads as threads_module
+
+    clock = [0.0]
+    monkeypatch.setattr(threads_module, "perf_counter", lambda: clock[0])
+    choice = ThreadChoice(adaptive=True)
+    pattern = [0.25e-3] * 15 + [8e-3] * 9  # the threads' steps, in turn
+    steps = 0
+    while clock[0] < 60.0:
+        seconds = pattern[steps % len(pattern)] if choice.use_parallel() else 0.6e-3
+        clock[0] += seconds
+        steps += 1
+        choice.record(seconds)
+    assert not choice.parallel
+    assert 60.0 / steps < 1.05 * 0.6e-3
+
+
 def test_a_slowdown_of_the_kept_way_calls_a_probe_at_once():
     choice = choose(parallel_s=1.0, serial_s=1.8)
     choice._next = float("inf")  # no probe due
