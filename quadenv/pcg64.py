@@ -38,6 +38,9 @@ try:  # numpy's ziggurat for doubles, as numba copies it from numpy's ziggurat_c
     from numba.np.random._constants import ziggurat_nor_r as _NOR_R
 except ImportError:  # pragma: no cover - without numba
     _FI = _KI = _WI = None
+# a layer's width by layer | sign << 8: +w, then -w (the ziggurat's x is rabs times its layer's
+# width, negated where the sign bit is set; negation is exact, so the product is numpy's)
+_SIGNED_WI = None if _WI is None else np.concatenate([_WI, -_WI])
 
 STATE_HI, STATE_LO, INC_HI, INC_LO = range(4)
 ROW = 4  # uint64 per generator
@@ -49,6 +52,7 @@ _MASK64 = (1 << 64) - 1
 _LOW32 = _U(0xFFFFFFFF)
 _S32, _S58, _S11, _S64, _S63, _S8 = _U(32), _U(58), _U(11), _U(64), _U(63), _U(8)
 _LOW8, _MANTISSA = _U(0xFF), _U(0x000FFFFFFFFFFFFF)  # a ziggurat layer, the 52 bits of |x|
+_LOW9, _S9 = _U(0x1FF), _U(9)  # a layer and the sign; the shift to |x|
 _ZERO, _ONE = _U(0), _U(1)
 DOUBLES = 9007199254740992.0  # 2^53: a double of [0, 1) is k / DOUBLES for an integer k
 UNIT = 1.0 / DOUBLES
@@ -161,13 +165,11 @@ def normal_of_state(state_hi, state_lo, inc_hi, inc_lo):
 @njit(inline="always")
 def _rectangle(r):
     """The ziggurat's first test of the 64-bit output r: (x, whether x lies in its layer's
-    rectangle, where x is the normal; the layer; the bits of |x|)."""
+    rectangle, where x is the normal; the layer; the bits of |x|). The sign bit (bit 8) picks the
+    sign of the layer's width in ``_SIGNED_WI``: no instruction of its own."""
     idx = int(r & _LOW8)
-    r >>= _S8
-    rabs = (r >> _ONE) & _MANTISSA
-    x = float(_I64(rabs)) * _WI[idx]  # signed: one instruction, exact below 2^63
-    if r & _ONE:
-        x = -x
+    rabs = (r >> _S9) & _MANTISSA
+    x = float(_I64(rabs)) * _SIGNED_WI[r & _LOW9]  # signed: one instruction, exact below 2^63
     return x, rabs < _KI[idx], idx, rabs
 
 
