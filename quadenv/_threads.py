@@ -93,8 +93,9 @@ class ThreadChoice:
     another process on one of two cores, their steps take either their quiet time or the
     scheduler's time slice (measured: 0.25 ms or ~8 ms at N = 4096, in runs of ~15 and ~9 steps),
     so their fastest step says nothing of their rate, and a window of several steps of each kind
-    does; one thread's steps keep their time. A probe whose step
-    takes over twice the kept way's mean stops at once. The interval starts at ``INTERVAL``
+    does; one thread's steps keep their time. A probe whose mean over its first ``PROBE`` steps
+    or more is over twice the kept way's mean stops there (one slow step, the machine's hiccup,
+    does not end it). The interval starts at ``INTERVAL``
     seconds and doubles, up to ``MAX_INTERVAL``, with every probe that changes nothing; and where
     the threads are kept and ``SLOWER`` steps in a row take over twice their mean (another process
     took a core), the next probe comes at once. ``adaptive=False``: always the threads."""
@@ -137,8 +138,10 @@ class ThreadChoice:
         if k > 0 or on_threads:  # a phase's first step on one thread is unmeasured (a compile)
             self._sums[way] += seconds
             self._counts[way] += 1
-            if phase == 1 and seconds > 2.0 * self._kept_time:  # no contest: stop the probe
-                self._settle(switched=False)
+            count = self._counts[0]
+            if (phase == 1 and count >= self.PROBE
+                    and self._sums[0] > 2.0 * self._kept_time * count):  # fmt: skip
+                self._settle(switched=False)  # no contest: stop the probe
                 return
         self._k = k + 1
         if self._counts[way] < self.PROBE or (on_threads and self._sums[way] < self.PROBE_S):

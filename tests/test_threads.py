@@ -77,7 +77,7 @@ def test_a_hopeless_probe_stops_at_once(monkeypatch):
     for _ in range(12):
         ways.append(choice.use_parallel())
         choice.record(1.0 if ways[-1] else 5.0)
-    assert ways.count(False) == 2  # the unmeasured step and one measured one
+    assert ways.count(False) == 1 + ThreadChoice.PROBE  # the unmeasured step and PROBE measured
     assert choice.parallel
 
 
@@ -100,6 +100,19 @@ def test_threads_sharing_a_core_with_another_process_lose_to_one_thread(monkeypa
         choice.record(seconds)
     assert not choice.parallel
     assert 60.0 / steps < 1.05 * 0.6e-3
+
+
+def test_one_slow_step_does_not_end_a_probe(monkeypatch):
+    """One thread kept (a busy core that has gone), the threads probed: one of their steps is
+    slow (a hiccup of the machine), their mean is still the faster, and they are taken back."""
+    choice = choose(parallel_s=16.0, serial_s=0.6)
+    assert not choice.parallel
+    monkeypatch.setattr(ThreadChoice, "PROBE_S", 3.0)  # ten of the threads' steps
+    choice._next = 0.0
+    times = iter([0.3, 1.5] + [0.3] * 40)  # 1.5: over twice one thread's 0.6
+    for _ in range(30):
+        choice.record(next(times) if choice.use_parallel() else 0.6)
+    assert choice.parallel
 
 
 def test_a_slowdown_of_the_kept_way_calls_a_probe_at_once():
