@@ -288,3 +288,21 @@ def test_agents_stands_for_every_shipped_agent(monkeypatch):
     assert [s.name for s in sources] == ["cascade", "a_agent", "b_agent"]
     assert [s.kind for s in sources] == ["baseline", "agent", "agent"]
     assert sources[1].tasks == ("quadenv/Hover-v0",) and sources[1].build(None) is loaded["a_agent"]
+
+
+def test_the_task_is_told_by_the_env_not_by_its_infos():
+    import gymnasium as gym
+
+    from quadenv.train.benchmark import task_kind
+
+    kinds = {}
+    for env_id in ("quadenv/Hover-v0", "quadenv/Checkpoint-v0", "quadenv/Track-v0"):
+        env = gym.make_vec(env_id, num_envs=2)
+        try:
+            kinds[env_id] = task_kind(env)
+        except ValueError as error:
+            kinds[env_id] = str(error)
+        env.close()
+    assert kinds["quadenv/Hover-v0"] == "hover"
+    assert kinds["quadenv/Checkpoint-v0"] == "checkpoint"
+    assert "not TrackTask" in kinds["quadenv/Track-v0"]

@@ -126,7 +126,7 @@ def test_throughput_quick_run_with_cold_start(throughput, capsys):
     out = capsys.readouterr().out
     assert "cold (empty numba cache)" in out
     assert "cold, Track-v0 vector N = 4096" in out
-    assert len(target_lines(out)) == 13
+    assert len(target_lines(out)) == 12  # the quick run's 11 and the cold first step
 
 
 @pytest.fixture(scope="module")

@@ -245,20 +245,28 @@ def suite_env_kwargs(suite: SuiteConfig, policy_env_kwargs: Mapping) -> tuple[di
     return kwargs, nominal
 
 
+def task_kind(env) -> str:
+    """How the benchmark scores the env's task: "hover" or "checkpoint" (``ValueError`` for
+    another task)."""
+    from quadenv.tasks.checkpoint import CheckpointTask
+    from quadenv.tasks.hover import HoverTask
+
+    if isinstance(env.task, HoverTask):
+        return "hover"
+    if isinstance(env.task, CheckpointTask):
+        return "checkpoint"
+    raise ValueError(f"the benchmark scores hover and checkpoint tasks, not {type(env.task).__name__}")
+
+
 def _goals(env, seeds: list[int], obs: np.ndarray, info: dict) -> np.ndarray:
     """The goal points of each env's first episode (N, K, 3): the hover target (K = 1) or the
     course; a random course is drawn again from the env's seed as the env drew it (first of its
     draws), and checked against the first observation where that is noise-free."""
     from gymnasium.utils import seeding
 
-    from quadenv.tasks.checkpoint import CheckpointTask
-    from quadenv.tasks.hover import HoverTask
-
     task, n = env.task, env.num_envs
-    if isinstance(task, HoverTask):
+    if task_kind(env) == "hover":
         return np.broadcast_to(task.goals(), (n, 1, 3)).copy()
-    if not isinstance(task, CheckpointTask):
-        raise ValueError(f"the benchmark scores hover and checkpoint tasks, not {type(task).__name__}")
     if task.checkpoints is not None or task.layout != "random":
         return np.broadcast_to(task.goals(None), (n, task.max_checkpoints, 3)).copy()
     goals = np.stack([task.goals(seeding.np_random(s)[0]) for s in seeds])
@@ -293,7 +301,7 @@ def run_batch(env, policy, seed: int, keep: int = 1) -> EpisodeRecord:
     seeds = [seed + i for i in range(n)]
     obs, info = env.reset(seed=seed)
     goals = _goals(env, seeds, obs, info)
-    is_checkpoint = "checkpoint_index" in info
+    is_checkpoint = task_kind(env) == "checkpoint"
     rows = np.arange(n)
     hover_omega = env.params.hover_omega
 
