@@ -230,9 +230,11 @@ def test_cli_quick_config_runs_every_suite(tmp_path, capsys):
     data = json.loads((tmp_path / "benchmark.json").read_text())
     assert list(data["suites"]) == list(bm.default_suites())
     for name, suite in data["suites"].items():
-        assert suite["policies"]["cascade"]["crash_rate"] == 0.0, name
+        baseline = "track_pd" if suite["task"] == "track" else "cascade"  # each task's own
+        assert suite["policies"][baseline]["crash_rate"] == 0.0, name
         assert (tmp_path / f"trajectory_{name}.png").is_file()
-    assert "### checkpoint_wind" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert "### checkpoint_wind" in out and "### track_wind" in out
 
 
 @pytest.mark.slow
@@ -291,6 +293,8 @@ def test_agents_stands_for_every_shipped_agent(monkeypatch):
 
 
 def test_the_task_is_told_by_the_env_not_by_its_infos():
+    import types
+
     import gymnasium as gym
 
     from quadenv.train.benchmark import task_kind
@@ -298,11 +302,29 @@ def test_the_task_is_told_by_the_env_not_by_its_infos():
     kinds = {}
     for env_id in ("quadenv/Hover-v0", "quadenv/Checkpoint-v0", "quadenv/Track-v0"):
         env = gym.make_vec(env_id, num_envs=2)
-        try:
-            kinds[env_id] = task_kind(env)
-        except ValueError as error:
-            kinds[env_id] = str(error)
+        kinds[env_id] = task_kind(env)
         env.close()
-    assert kinds["quadenv/Hover-v0"] == "hover"
-    assert kinds["quadenv/Checkpoint-v0"] == "checkpoint"
-    assert "not TrackTask" in kinds["quadenv/Track-v0"]
+    assert kinds == {"quadenv/Hover-v0": "hover", "quadenv/Checkpoint-v0": "checkpoint",
+                     "quadenv/Track-v0": "track"}  # fmt: skip
+    with pytest.raises(ValueError, match="not object"):
+        task_kind(types.SimpleNamespace(task=object()))
+
+
+def test_track_suites_score_the_tracking_error():
+    """track_pd follows the reference (the baseline's 21 mm RMS over the default course) and
+    locks on within a second; random crashes. A random trajectory per episode is drawn again from
+    each env's seed (checked against the first observation)."""
+    config = bm.BenchmarkConfig(episodes=4, plots=False, suite_names=("track",))
+    suite = config.selected_suites()["track"]
+    results, flights, task = bm.run_suite("track", suite, resolve_all(["random", "track_pd"]), config,
+                                          log=lambda *a: None)  # fmt: skip
+    assert task == "track"
+    pd, random = results["track_pd"], results["random"]
+    assert pd["success_rate"] == 1.0 and pd["crash_rate"] == 0.0
+    assert pd["rms_error_mean"] < 0.03 and pd["settling_time_mean"] < 1.0
+    assert random["crash_rate"] == 1.0
+    assert flights["track_pd"]["reference"].shape == flights["track_pd"]["positions"].shape
+    random_course = bm.SuiteConfig("quadenv/Track-v0", {"trajectory": "random"})
+    results, _, _ = bm.run_suite("track_random", random_course, resolve_all(["track_pd"]), config,
+                                 log=lambda *a: None)  # fmt: skip
+    assert results["track_pd"]["rms_error_mean"] < 0.05

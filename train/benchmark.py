@@ -12,20 +12,22 @@ Metrics per policy and suite (each over the episodes of the suite, per episode i
 
 success rate
     Hover: no crash (the episode ran to its time limit) and within ``success_radius`` (0.1 m) of
-    the target at every step of the last ``success_window`` (1 s). Checkpoint: ``is_success``
-    (the last checkpoint reached).
+    the target at every step of the last ``success_window`` (1 s). Track: the same, of the
+    reference at each step's time. Checkpoint: ``is_success`` (the last checkpoint reached).
 crash rate
     Episodes terminated other than by success, with ``termination_reason`` counts.
 return
     Sum of the env's rewards over the episode, mean +- std.
 RMS and final position error [m]
-    Distance of the vehicle from the goal: hover, the target; checkpoint, the current checkpoint
-    (the one being flown to, ``checkpoint_index`` after each step), so it jumps at every switch and
-    measures how far there is still to go. RMS over the steps of the episode (the states after
-    each step, crashed episodes up to their crash), final at its last step.
-settling time [s] (hover)
+    Distance of the vehicle from the goal: hover, the target; track, the reference position at
+    the step's time (``TrackTask.reference``: the tracking error); checkpoint, the current
+    checkpoint (the one being flown to, ``checkpoint_index`` after each step), so it jumps at
+    every switch and measures how far there is still to go. RMS over the steps of the episode
+    (the states after each step, crashed episodes up to their crash), final at its last step.
+settling time [s] (hover, track)
     The time after which the error stays within ``success_radius`` until the episode ends; mean
-    over the episodes that end within it without a crash (their count is reported).
+    over the episodes that end within it without a crash (their count is reported). On track:
+    the time the vehicle takes to lock onto the reference.
 completion time [s] (checkpoint)
     Time to success, mean over the successful episodes.
 control effort [rad/s]
@@ -60,6 +62,7 @@ from quadenv.config import check_count, check_number, from_mapping
 
 HOVER_ID = "quadenv/Hover-v0"
 CHECKPOINT_ID = "quadenv/Checkpoint-v0"
+TRACK_ID = "quadenv/Track-v0"
 # The parameters a suite's vehicle may change: those the env's action mapping does not read
 # (thrust range, mixer and rate loop use k, b, l, the inertia and the rotor-speed limits), so that
 # only the physics differs from what the controllers assume.
@@ -113,6 +116,8 @@ def default_suites() -> dict[str, SuiteConfig]:
         checkpoint_L=SuiteConfig(CHECKPOINT_ID),
         checkpoint_random=SuiteConfig(CHECKPOINT_ID, {"layout": "random"}),
         checkpoint_wind=SuiteConfig(CHECKPOINT_ID, {"disturbances": dict(WIND)}),
+        track=SuiteConfig(TRACK_ID),
+        track_wind=SuiteConfig(TRACK_ID, {"disturbances": dict(WIND)}),
     )
 
 
@@ -128,7 +133,7 @@ class BenchmarkConfig:
     only the keys it names (``kwargs`` and ``vehicle`` merged key by key), a new name adds a suite,
     ``null`` removes one. ``suite_names`` runs a selection (default: all)."""
 
-    policies: tuple[str, ...] = ("random", "pd_stabiliser", "cascade", "tracker", "agents")
+    policies: tuple[str, ...] = ("random", "pd_stabiliser", "cascade", "tracker", "track_pd", "agents")
     suites: dict = field(default_factory=default_suites)
     suite_names: tuple[str, ...] | None = None
     episodes: int = 100
@@ -246,27 +251,42 @@ def suite_env_kwargs(suite: SuiteConfig, policy_env_kwargs: Mapping) -> tuple[di
 
 
 def task_kind(env) -> str:
-    """How the benchmark scores the env's task: "hover" or "checkpoint" (``ValueError`` for
-    another task)."""
+    """How the benchmark scores the env's task: "hover", "checkpoint" or "track" (``ValueError``
+    for another task)."""
     from quadenv.tasks.checkpoint import CheckpointTask
     from quadenv.tasks.hover import HoverTask
+    from quadenv.tasks.track import TrackTask
 
-    if isinstance(env.task, HoverTask):
-        return "hover"
-    if isinstance(env.task, CheckpointTask):
-        return "checkpoint"
-    raise ValueError(f"the benchmark scores hover and checkpoint tasks, not {type(env.task).__name__}")
+    for kind, cls in (("hover", HoverTask), ("checkpoint", CheckpointTask), ("track", TrackTask)):
+        if isinstance(env.task, cls):
+            return kind
+    raise ValueError(
+        f"the benchmark scores hover, checkpoint and track tasks, not {type(env.task).__name__}"
+    )
 
 
 def _goals(env, seeds: list[int], obs: np.ndarray, info: dict) -> np.ndarray:
-    """The goal points of each env's first episode (N, K, 3): the hover target (K = 1) or the
-    course; a random course is drawn again from the env's seed as the env drew it (first of its
-    draws), and checked against the first observation where that is noise-free."""
+    """The goal points of each env's first episode (N, K, 3): the hover target (K = 1), the
+    course, or the track's points (its start, then its waypoints); a random course is drawn
+    again from the env's seed as the env drew it (first of its draws), and checked against the
+    first observation where that is noise-free."""
     from gymnasium.utils import seeding
 
-    task, n = env.task, env.num_envs
-    if task_kind(env) == "hover":
+    task, n, kind = env.task, env.num_envs, task_kind(env)
+    if kind == "hover":
         return np.broadcast_to(task.goals(), (n, 1, 3)).copy()
+    if kind == "track":
+        if task.trajectory != "random":
+            return np.broadcast_to(task.points(), (n, task.max_points, 3)).copy()
+        goals = np.stack([task.points(seeding.np_random(s)[0]) for s in seeds])
+        if env.disturbances.observation_noise_std == 0.0 and task.lookahead:
+            tau = max(task.lookahead)  # the reference tau ahead depends on the first leg
+            ahead = np.stack([task.reference(tau, g)[0:3] for g in goals])
+            column = task.lookahead.index(tau)
+            error = obs[:, env.observation_layout["lookahead_error"]][:, 3 * column : 3 * column + 3]
+            if not np.allclose(error + info["state"][:, 0:3], ahead, atol=1e-4):
+                raise RuntimeError("the random courses drawn again differ from the env's")
+        return goals
     if task.checkpoints is not None or task.layout != "random":
         return np.broadcast_to(task.goals(None), (n, task.max_checkpoints, 3)).copy()
     goals = np.stack([task.goals(seeding.np_random(s)[0]) for s in seeds])
@@ -288,7 +308,7 @@ class EpisodeRecord:
     effort: np.ndarray  # (N,) mean |omega - omega_hover| [rad/s]
     positions: np.ndarray  # (T + 1, n_keep, 3) of the first n_keep envs
     goals: np.ndarray  # (N, K, 3)
-    task: str  # "hover" or "checkpoint"
+    task: str  # "hover", "checkpoint" or "track"
     batch_steps: int
     wall_s: float
 
@@ -301,19 +321,29 @@ def run_batch(env, policy, seed: int, keep: int = 1) -> EpisodeRecord:
     seeds = [seed + i for i in range(n)]
     obs, info = env.reset(seed=seed)
     goals = _goals(env, seeds, obs, info)
-    is_checkpoint = task_kind(env) == "checkpoint"
+    kind = task_kind(env)
     rows = np.arange(n)
     hover_omega = env.params.hover_omega
+    limit = getattr(env, "max_episode_steps", None) or 10**6
+    if kind == "track":  # the reference position at every step's time, per env (T + 1, N, 3)
+        times = np.arange(limit + 1) * env.dt
+        if env.task.trajectory != "random":
+            path = env.task.reference(times, goals[0])[:, 0:3]
+            reference = np.broadcast_to(path[:, None, :], (limit + 1, n, 3))
+        else:
+            reference = np.stack([env.task.reference(times, g)[:, 0:3] for g in goals], axis=1)
 
-    def error(info) -> np.ndarray:
-        if is_checkpoint:
+    def error(info, step: int) -> np.ndarray:
+        if kind == "checkpoint":
             index = np.minimum(np.asarray(info["checkpoint_index"]), goals.shape[1] - 1)
             goal = goals[rows, index]
+        elif kind == "track":
+            goal = reference[min(step, limit)]
         else:
             goal = goals[:, 0]
         return np.linalg.norm(info["state"][:, 0:3] - goal, axis=1)
 
-    errors = [error(info)]
+    errors = [error(info, 0)]
     positions = [info["state"][:keep, 0:3].copy()]
     returns = np.zeros(n)
     effort = np.zeros(n)
@@ -323,7 +353,6 @@ def run_batch(env, policy, seed: int, keep: int = 1) -> EpisodeRecord:
     episode_start = np.ones(n, dtype=bool)
     autoreset = np.zeros(n, dtype=bool)  # the next step starts a new episode (NEXT_STEP mode)
     state = None
-    limit = getattr(env, "max_episode_steps", None) or 10**6
     steps = 0
     while running.any() and steps < limit + 1:
         action, state = policy.predict(obs, state=state, episode_start=episode_start, deterministic=True)
@@ -335,7 +364,7 @@ def run_batch(env, policy, seed: int, keep: int = 1) -> EpisodeRecord:
         omega = np.asarray(info["rotor_speeds"])
         effort += np.where(running, np.abs(omega - hover_omega).mean(axis=1), 0.0)
         lengths += running
-        errors.append(np.where(running, error(info), np.nan))
+        errors.append(np.where(running, error(info, steps), np.nan))
         positions.append(np.where(running[:keep, None], info["state"][:keep, 0:3], np.nan))
         ended = running & (terminated | truncated)
         if ended.any():
@@ -351,7 +380,7 @@ def run_batch(env, policy, seed: int, keep: int = 1) -> EpisodeRecord:
         effort=effort / np.maximum(lengths, 1),
         positions=np.array(positions),
         goals=goals,
-        task="checkpoint" if is_checkpoint else "hover",
+        task=kind,
         batch_steps=steps,
         wall_s=time.perf_counter() - start_time,
     )
@@ -456,14 +485,15 @@ def run_suite(
     name: str, suite: SuiteConfig, sources, config: BenchmarkConfig, log=print
 ) -> tuple[dict, dict, str]:
     """One suite for every policy that applies to it: (results, flights of the first episode,
-    the task: "hover" or "checkpoint")."""
+    the task: "hover", "checkpoint" or "track")."""
     import gymnasium as gym
 
     import quadenv  # noqa: F401  (registers the envs)
 
     results: dict[str, dict] = {}
     flights: dict[str, dict] = {}
-    task = "checkpoint" if suite.env_id == CHECKPOINT_ID else "hover"  # until an env says
+    # until an env says
+    task = {CHECKPOINT_ID: "checkpoint", TRACK_ID: "track"}.get(suite.env_id, "hover")
     for source in sources:
         if not source.applies_to(suite.env_id):
             results[source.name] = {"skipped": f"applies to {list(source.tasks)}, not {suite.env_id}"}
@@ -487,6 +517,9 @@ def run_suite(
         task = record.task
         length = int(record.lengths[0])
         flights[source.name] = {"positions": record.positions[: length + 1, 0], "goals": record.goals[0]}
+        if record.task == "track":  # the reference the first episode flew after
+            times = np.arange(length + 1) * env.dt
+            flights[source.name]["reference"] = env.task.reference(times, record.goals[0])[:, 0:3]
         log(
             f"  {source.name}: {metrics['env_steps']} env steps in {metrics['wall_s']:.2f} s,"
             f" success {100 * metrics['success_rate']:.0f} %, crash {100 * metrics['crash_rate']:.0f} %"
@@ -580,14 +613,19 @@ def write_plots(results: dict, flights: dict, out: Path) -> list[Path]:
     for suite_name, suite_flights in flights.items():
         fig = plt.figure(figsize=(7, 6))
         ax = fig.add_subplot(projection="3d")
-        goals = None
+        goals = reference = None
         for policy, flight in suite_flights.items():
             xyz = flight["positions"]
-            goals = flight["goals"]
+            goals, reference = flight["goals"], flight.get("reference")
             ax.plot(xyz[:, 0], xyz[:, 1], xyz[:, 2], color=colors[policy], label=policy, lw=1.2)
             ax.scatter(*xyz[0], color=colors[policy], marker="o", s=15)
             ax.scatter(*xyz[-1], color=colors[policy], marker="x", s=25)
-        if goals is not None:
+        if reference is not None:  # track: the reference path and its waypoints
+            ax.plot(reference[:, 0], reference[:, 1], reference[:, 2], "k--", lw=0.8,
+                    label="reference")  # fmt: skip
+            ax.scatter(goals[:, 0], goals[:, 1], goals[:, 2], color="k", marker="*", s=40,
+                       label="waypoints")  # fmt: skip
+        elif goals is not None:
             if len(goals) > 1:
                 ax.plot(goals[:, 0], goals[:, 1], goals[:, 2], "k--", lw=0.8, label="course")
                 for j, g in enumerate(goals):

@@ -239,10 +239,11 @@ def add_benchmark(subparsers) -> None:
     p = subparsers.add_parser(
         "benchmark",
         help="benchmark agents and baselines on fixed evaluation seeds (tables, JSON, plots)",
-        description="Run policies (the baselines random, pd_stabiliser, cascade, tracker and every"
-        " shipped agent by default) x suites (hover, wind, heavier and lighter vehicle, checkpoint"
-        " L, random and windy) on the same fixed seeds, each suite as one batch through the vector"
-        " env, and write benchmark.md, benchmark.json and PNG plots (quadenv.train.benchmark).",
+        description="Run policies (the baselines random, pd_stabiliser, cascade, tracker, track_pd"
+        " and every shipped agent by default) x suites (hover, wind, heavier and lighter vehicle,"
+        " checkpoint L, random and windy, track and windy) on the same fixed seeds, each suite as"
+        " one batch through the vector env, and write benchmark.md, benchmark.json and PNG plots"
+        " (quadenv.train.benchmark).",
     )
     add_config_arguments(p, "benchmark/default, benchmark/quick", BENCHMARK_SET_EXAMPLES)
     p.add_argument(
@@ -291,7 +292,8 @@ def add_record(subparsers) -> None:
         "--policy",
         required=True,
         metavar="NAME|PATH",
-        help="random, pd_stabiliser, cascade, tracker, a shipped agent's name or an agent's path",
+        help="random, pd_stabiliser, cascade, tracker, track_pd, a shipped agent's name or an"
+        " agent's path",
     )
     p.add_argument(
         "--env",

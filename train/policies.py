@@ -10,7 +10,8 @@ Names:
 * ``random``: actions sampled from the action space with a seeded generator;
 * ``pd_stabiliser``, ``cascade``, ``tracker``: :class:`~quadenv.baselines.PDStabiliserPolicy`,
   :class:`~quadenv.baselines.HoverCascadePolicy`, :class:`~quadenv.baselines.CheckpointTrackerPolicy`,
-  on hover and checkpoint;
+  on hover and checkpoint (``random`` on every task);
+* ``track_pd``: :class:`~quadenv.baselines.TrackPolicy`, on track;
 * ``agents``: every shipped agent (:func:`quadenv.train.agents.shipped_agents`);
 * anything else: a shipped agent's name or an agent's path (:func:`quadenv.train.agents.load_agent`).
 """
@@ -24,12 +25,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-BASELINE_TASKS = ("quadenv/Hover-v0", "quadenv/Checkpoint-v0")
+BASELINE_TASKS = ("quadenv/Hover-v0", "quadenv/Checkpoint-v0")  # the hover and checkpoint baselines
+TRACK_TASKS = ("quadenv/Track-v0",)
 # The env keywords that make an agent's interface: what it observes and how its actions are read.
 # Only these of an agent's training keywords reach the envs it is evaluated in; the others
 # (reward weights, disturbances, task settings) belong to the suite, the same for every policy.
 INTERFACE_KEYS = ("action_mode", "include_last_action", "rate_loop", "dt")
-BASELINES = ("random", "pd_stabiliser", "cascade", "tracker")
+BASELINES = ("random", "pd_stabiliser", "cascade", "tracker", "track_pd")
 ALL_AGENTS = "agents"  # the entry that stands for every shipped agent
 
 
@@ -112,11 +114,13 @@ def _random(env, params=None, seed=None):
     return RandomPolicy(space, seed)
 
 
+# name -> (the env ids it applies to, its builder)
 _BASELINE_BUILDERS = {
-    "random": _random,
-    "pd_stabiliser": _scripted("PDStabiliserPolicy"),
-    "cascade": _scripted("HoverCascadePolicy"),
-    "tracker": _scripted("CheckpointTrackerPolicy"),
+    "random": (BASELINE_TASKS + TRACK_TASKS, _random),
+    "pd_stabiliser": (BASELINE_TASKS, _scripted("PDStabiliserPolicy")),
+    "cascade": (BASELINE_TASKS, _scripted("HoverCascadePolicy")),
+    "tracker": (BASELINE_TASKS, _scripted("CheckpointTrackerPolicy")),
+    "track_pd": (TRACK_TASKS, _scripted("TrackPolicy")),
 }
 
 
@@ -158,7 +162,8 @@ def resolve(name: str) -> PolicySource:
     """The policy called ``name``: a baseline, a shipped agent or an agent's path; ``ValueError``
     listing the known names otherwise."""
     if name in _BASELINE_BUILDERS:
-        return PolicySource(name, "baseline", BASELINE_TASKS, _BASELINE_BUILDERS[name])
+        tasks, build = _BASELINE_BUILDERS[name]
+        return PolicySource(name, "baseline", tasks, build)
     try:
         agents = _agents_module()
     except ValueError as error:

@@ -2,16 +2,17 @@
 # Every key is optional: a file or `--set key=value` changes only what it names; a suite given
 # here overrides only the keys it names of the default suite of that name (null drops a suite).
 
-# Baselines by name (random, pd_stabiliser, cascade, tracker), `agents` for every shipped agent,
-# or a shipped agent's name or an agent's path. A policy runs on the suites of its task only
-# (baselines: hover and checkpoint; an agent: the env id it was trained on).
-policies: [random, pd_stabiliser, cascade, tracker, agents]
+# Baselines by name (random, pd_stabiliser, cascade, tracker, track_pd), `agents` for every
+# shipped agent, or a shipped agent's name or an agent's path. A policy runs on the suites of its
+# task only (random: every task; pd_stabiliser, cascade, tracker: hover and checkpoint; track_pd:
+# track; an agent: the env id it was trained on).
+policies: [random, pd_stabiliser, cascade, tracker, track_pd, agents]
 
 episodes: 100      # per suite, run as one batch (one env per episode)
 seed: 100000       # env i of every suite is seeded seed + i (training uses 0..999, its evaluation 10000..)
 out: out/benchmark # benchmark.md, benchmark.json and the PNG plots
 plots: true
-success_radius: 0.1  # m: hover success and settling: within this of the target ...
+success_radius: 0.1  # m: hover and track success and settling: within this of the target ...
 success_window: 1.0  # s: ... over the last second of the episode, without a crash
 suite_names: null    # run only these suites (default: all)
 
@@ -39,6 +40,15 @@ suites:
     kwargs: {layout: random}
   checkpoint_wind:  # the L course in hover_wind's wind and gusts
     env_id: quadenv/Checkpoint-v0
+    kwargs:
+      disturbances:
+        wind_velocity: [1.0, 0.5, 0.0]
+        gust_std: 0.5
+        gust_timescale: 1.0
+  track:  # follow Section 5's jounce legs through the L course (the tracking error to the reference)
+    env_id: quadenv/Track-v0
+  track_wind:  # the same in hover_wind's wind and gusts
+    env_id: quadenv/Track-v0
     kwargs:
       disturbances:
         wind_velocity: [1.0, 0.5, 0.0]
