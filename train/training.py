@@ -305,7 +305,10 @@ def _callbacks(config: TrainConfig, run_dir: Path, eval_env, started: float, on_
         def __init__(self, *args, seed: int, layout: dict, **kwargs) -> None:
             super().__init__(*args, **kwargs)
             self.seed_base = seed
-            self.goal = layout.get("target_error", layout.get("checkpoint_error"))
+            # the observation entry that is the goal minus the position: hover's target, the
+            # checkpoint's, the reference's on track
+            self.goal = next((layout[k] for k in ("target_error", "checkpoint_error", "position_error")
+                              if k in layout), None)  # fmt: skip
             self.history: list[dict] = []
 
         def _on_step(self) -> bool:
@@ -321,13 +324,14 @@ def _callbacks(config: TrainConfig, run_dir: Path, eval_env, started: float, on_
                     "timesteps": int(self.num_timesteps),
                     "wall_time_s": round(time.perf_counter() - started, 2),
                     "mean_return": float(self.last_mean_reward),
-                    "rms_position_error_m": float(rms.mean()),
+                    "rms_position_error_m": float(rms.mean()) if self.goal is not None else None,
                     "success_rate": float(np.mean(self._is_success_buffer))
                     if self._is_success_buffer
                     else None,
                 }
                 self.history.append(entry)
-                self.logger.record("eval/rms_position_error", entry["rms_position_error_m"])
+                if entry["rms_position_error_m"] is not None:
+                    self.logger.record("eval/rms_position_error", entry["rms_position_error_m"])
                 write_json(run_dir / "evaluations.json", self.history)
                 if on_evaluation is not None:
                     on_evaluation(dict(entry))
@@ -535,7 +539,9 @@ def plot_learning_curve(history: list[dict], path: Path, title: str = "") -> Non
     wall = np.array([e["wall_time_s"] for e in history])
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.6), constrained_layout=True)
     for ax, x, label in ((axes[0], steps, "env steps [millions]"), (axes[1], wall, "wall time [s]")):
-        ax.plot(x, [e["rms_position_error_m"] for e in history], "o-", color="C0")
+        rms = [np.nan if e["rms_position_error_m"] is None else e["rms_position_error_m"]
+               for e in history]  # fmt: skip
+        ax.plot(x, rms, "o-", color="C0")
         ax.set_xlabel(label)
         ax.set_ylabel("RMS position error [m]", color="C0")
         twin = ax.twinx()
