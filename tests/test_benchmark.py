@@ -328,3 +328,15 @@ def test_track_suites_score_the_tracking_error():
     results, _, _ = bm.run_suite("track_random", random_course, resolve_all(["track_pd"]), config,
                                  log=lambda *a: None)  # fmt: skip
     assert results["track_pd"]["rms_error_mean"] < 0.05
+
+
+def test_the_shipped_track_agent_follows_the_reference():
+    """ppo-track on the track suite's first episodes: no crash, within 35 mm RMS of the reference
+    (0.022 m over the benchmark's 100 episodes; random actions: 0.29 m, every episode crashed)."""
+    config = bm.BenchmarkConfig(episodes=4, plots=False)
+    suite = config.selected_suites()["track"]
+    results, _, _ = bm.run_suite("track", suite, resolve_all(["ppo-track"]), config,
+                                 log=lambda *a: None)  # fmt: skip
+    agent = results["ppo-track"]
+    assert agent["crash_rate"] == 0.0 and agent["success_rate"] == 1.0
+    assert agent["rms_error_mean"] < 0.035
