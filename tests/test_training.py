@@ -119,8 +119,8 @@ def test_ppo_trains_and_writes_its_run_folder(tmp_path):
 
 
 def test_track_evaluations_report_the_tracking_error(tmp_path):
-    """The evaluation's RMS position error on Track-v0 is the reference's distance (its
-    position_error entry), not zero for want of a target entry."""
+    """The evaluation's RMS position error on Track-v0 is the distance from the reference, read
+    from the observation's position_error entry."""
     result = train(tiny_config(tmp_path, "ppo", "env_id=quadenv/Track-v0"))
     history = json.loads((result.run_dir / "evaluations.json").read_text())
     assert history and all(e["rms_position_error_m"] > 0 for e in history)
