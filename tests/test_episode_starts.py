@@ -197,3 +197,24 @@ def test_a_pickled_vector_env_goes_on_drawing_the_same_starts():
     for i in range(3):
         theirs = clone._batch.generator(i).bit_generator.state
         assert venv.unwrapped._batch.generator(i).bit_generator.state == theirs
+
+
+def test_a_generator_python_took_back_goes_back_to_the_kernel_at_the_next_noisy_step():
+    # the kernel's row goes back to the generator (QuadBatch.generator), Python draws from it,
+    # and the next step's noise goes on from where Python left it, as in the single env
+    d = {"observation_noise_std": 0.01, "gust_std": 0.2}
+    venv = gym.make_vec("quadenv/Hover-v0", num_envs=2, disturbances=d)
+    single = gym.make("quadenv/Hover-v0", disturbances=d)
+    venv.reset(seed=5)
+    single.reset(seed=6)
+    act = np.zeros((2, 4), dtype=np.float32)
+    for _ in range(3):
+        venv.step(act)
+        single.step(act[1])
+    batch = venv.unwrapped._batch
+    assert batch.in_kernel.all()
+    batch.generator(1).random(3)
+    single.unwrapped.np_random.random(3)
+    for _ in range(3):
+        np.testing.assert_array_equal(venv.step(act)[0][1], single.step(act[1])[0])
+    assert batch.in_kernel.all()

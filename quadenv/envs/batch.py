@@ -288,6 +288,10 @@ class QuadBatch:
         self._per_step_draws = self._gusts or self._noise  # a step draws from the generators
         self._kernel_draws = False  # draw_in_kernel
         self.draws_per_step = self._per_step_draws  # the step uses the generators
+        # False once Python may hold an env's generator state (in_kernel 0): the steps that draw
+        # then look for those envs, else not (a pass over in_kernel's strided column costs a
+        # step ~3 % at N = 4096 and moves its cache lines away from the kernel's threads)
+        self._all_in_kernel = False
         self.threads = thread_count(n, num_threads)  # threads that step the batch
         # on its threads or on one, as measured (the default thread count), else on its threads
         self.thread_choice = ThreadChoice(adaptive=num_threads is None and self.threads > 1)
@@ -442,6 +446,7 @@ class QuadBatch:
         if self.rngs[i] is not rng:  # another generator: the last one's draws and state go
             self.rngs[i] = rng
             self.drawn[i] = self.in_kernel[i] = 0
+            self._all_in_kernel = False
         if plan is None:
             if self._kernel_draws:
                 if not self.in_kernel[i]:
@@ -475,6 +480,7 @@ class QuadBatch:
         if self.in_kernel[i]:
             pcg64.store(self.draws, i, rng)
             self.in_kernel[i] = 0
+            self._all_in_kernel = False
         return rng
 
     def draw_in_kernel(self) -> None:
@@ -490,11 +496,13 @@ class QuadBatch:
     def _generators_to_kernel(self) -> None:
         """Where the kernel draws each step's gusts or noise, every env's generator state in its
         row of ``draws`` (one that Python has taken back, :meth:`generator`, goes back)."""
-        if not self.in_kernel.all():
-            for i in np.flatnonzero(self.in_kernel == 0).tolist():
-                if self.rngs[i] is not None:
-                    pcg64.load(self.rngs[i], self.draws, i)
-                    self.in_kernel[i] = 1
+        if self._all_in_kernel:
+            return
+        for i in np.flatnonzero(self.in_kernel == 0).tolist():
+            if self.rngs[i] is not None:
+                pcg64.load(self.rngs[i], self.draws, i)
+                self.in_kernel[i] = 1
+        self._all_in_kernel = bool(self.in_kernel.all())
 
     def start_episodes(self, index: np.ndarray) -> None:
         """:meth:`start_episode` without options for the envs in ``index``, each with its own
