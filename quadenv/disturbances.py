@@ -15,7 +15,9 @@ Gusts
     ``g <- g exp(-dt / tau) + gust_std sqrt(1 - exp(-2 dt / tau)) N(0, 1)``.
 Observation noise
     Gaussian, standard deviation ``observation_noise_std`` (in the units of each entry), added to
-    every physical observation entry (not to ``last_action`` or ``checkpoint_progress``).
+    every physical observation entry (not to ``last_action`` or ``checkpoint_progress``): one of
+    numpy's float32 normals per entry and step (``standard_normal(dtype=numpy.float32)``, the
+    observation's precision) from the env's generator, times the standard deviation in float32.
 Motor lag
     ``motor_tau`` [s] overrides ``QuadParams.motor_tau`` of the simulated vehicle (None keeps it).
 Domain randomisation

@@ -92,6 +92,46 @@ def test_observation_noise_has_the_configured_spread():
     assert np.all(diffs[:, progress] == 0.0)
 
 
+def test_observation_noise_is_numpys_float32_normals_times_the_std():
+    # the reset's noise comes right after the start's draws: from the clean env's generator there,
+    # numpy's float32 normals times the std (float32) give the noisy observation exactly
+    std = 0.05
+    noisy = gym.make("quadenv/Checkpoint-v0", disturbances={"observation_noise_std": std})
+    clean = gym.make("quadenv/Checkpoint-v0")
+    mask = noisy.unwrapped._batch._noise_mask
+    assert not mask.all()  # checkpoint_progress is not measured
+    for seed in range(5):
+        obs, _ = noisy.reset(seed=seed)
+        clean_obs, _ = clean.reset(seed=seed)
+        z = clean.unwrapped.np_random.standard_normal(obs.size, dtype=np.float32)
+        np.testing.assert_array_equal(obs, clean_obs + np.where(mask, np.float32(std) * z, 0))
+
+
+@pytest.mark.parametrize(
+    ("env_id", "kwargs"),
+    [
+        ("quadenv/Track-v0", {}),  # 33 entries: a half buffered from one step to the next
+        ("quadenv/Hover-v0", {"include_last_action": True}),  # masked: last_action
+        ("quadenv/Checkpoint-v0", {"layout": "random"}),  # masked, the course drawn in the kernel
+    ],
+)
+def test_the_vector_envs_noise_is_the_single_envs(env_id, kwargs):
+    # the kernel draws the noise (two entries from each 64-bit output) between the gusts' double
+    # normals and the autoresets' starts: the numbers the single env's numpy draws
+    d = {"observation_noise_std": 0.02, "gust_std": 0.3}
+    n = 3
+    venv = gym.make_vec(env_id, num_envs=n, disturbances=d, max_episode_steps=7, **kwargs)
+    assert venv.unwrapped._batch._kernel_draws
+    singles = gym.vector.SyncVectorEnv(
+        [lambda: gym.make(env_id, disturbances=d, max_episode_steps=7, **kwargs)] * n,
+        autoreset_mode=gym.vector.AutoresetMode.NEXT_STEP,
+    )
+    np.testing.assert_array_equal(venv.reset(seed=3)[0], singles.reset(seed=3)[0])
+    actions = np.random.default_rng(0).uniform(-0.3, 0.3, (30, n, 4)).astype(np.float32)
+    for action in actions:
+        np.testing.assert_array_equal(venv.step(action)[0], singles.step(action)[0])
+
+
 def test_motor_lag_is_first_order_with_its_time_constant():
     tau = 0.05
     env = at_target_env(disturbances={"motor_tau": tau})

@@ -1,8 +1,9 @@
 """The kernel's PCG64 (quadenv.pcg64) gives numpy's numbers and leaves numpy's state.
 
-Facts from numpy itself: ``Generator.random``, ``Generator.standard_normal`` and
-``bit_generator.random_raw`` of a PCG64 generator, alone and interleaved, and its
-``bit_generator.state`` after those draws; the 128-bit product against Python's exact integers.
+Facts from numpy itself: ``Generator.random``, ``Generator.standard_normal`` (of doubles and of
+float32) and ``bit_generator.random_raw`` of a PCG64 generator, alone and interleaved, and its
+``bit_generator.state`` after those draws (the buffered 32-bit half included); the 128-bit product
+against Python's exact integers.
 The interpreted run of the normal draws happens in a subprocess with ``QUADENV_DISABLE_JIT=1``.
 """
 
@@ -171,6 +172,94 @@ def draw_counting_outputs(rows, i, out, outputs):
         outputs[k] = taken
 
 
+DOUBLE_, NORMAL_, SINGLE32, PAIR32 = range(4)  # the draws of draw_floats
+
+
+@_jit.njit
+def draw_floats(rows, i, kinds, out):
+    """Draw ``kinds[k]`` into row k of ``out`` (count, 2) from the state held in variables, as
+    the kernel's noise does: a double, a double normal, one float32 normal, or two (from one
+    output where no half is buffered, :func:`pcg64.normal32_pair`; the second column NaN for the
+    others)."""
+    high, low, inc_hi, inc_lo = rows[i, 0], rows[i, 1], rows[i, 2], rows[i, 3]
+    has, buffered = rows[i, pcg64.HAS_UINT32], rows[i, pcg64.UINTEGER]
+    for k in range(kinds.size):
+        out[k, 1] = np.nan
+        if kinds[k] == DOUBLE_:
+            r, high, low = pcg64.advance(high, low, inc_hi, inc_lo)
+            out[k, 0] = pcg64._double_of(r)
+        elif kinds[k] == NORMAL_:
+            out[k, 0], high, low = pcg64.normal_of_state(high, low, inc_hi, inc_lo)
+        elif kinds[k] == SINGLE32 or has:
+            out[k, 0], high, low, has, buffered = pcg64.normal32(high, low, inc_hi, inc_lo, has,
+                                                                 buffered)  # fmt: skip
+            if kinds[k] == PAIR32:
+                out[k, 1], high, low, has, buffered = pcg64.normal32(high, low, inc_hi, inc_lo,
+                                                                     has, buffered)  # fmt: skip
+        else:
+            x, y, pair, high, low, has, buffered = pcg64.normal32_pair(high, low, inc_hi, inc_lo)
+            if not pair:
+                y, high, low, has, buffered = pcg64.normal32(high, low, inc_hi, inc_lo, has,
+                                                             buffered)  # fmt: skip
+            out[k, 0], out[k, 1] = x, y
+    rows[i, 0], rows[i, 1] = high, low
+    rows[i, pcg64.HAS_UINT32], rows[i, pcg64.UINTEGER] = has, buffered
+
+
+def run_floats(rng, kinds):
+    rows = np.zeros((1, pcg64.ROW), dtype=np.uint64)
+    pcg64.load(rng, rows, 0)
+    out = np.empty((len(kinds), 2))
+    with np.errstate(**pcg64.WRAP):
+        draw_floats(rows, 0, np.asarray(kinds, dtype=np.int64), out)
+    return out, rows
+
+
+def numpy_floats(rng, kinds):
+    """numpy's numbers for draw_floats' ``kinds``."""
+    nan = np.nan
+    draws = {
+        DOUBLE_: lambda: (rng.random(), nan),
+        NORMAL_: lambda: (rng.standard_normal(), nan),
+        SINGLE32: lambda: (rng.standard_normal(dtype=np.float32), nan),
+        PAIR32: lambda: tuple(rng.standard_normal(2, dtype=np.float32)),
+    }
+    return np.array([draws[kind]() for kind in kinds], dtype=np.float64)
+
+
+def float_kinds(seed, count):
+    return np.random.default_rng(seed + 9).integers(0, 4, count)
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+@pytest.mark.parametrize("buffered", [False, True])
+def test_float32_normals_give_numpys_numbers_and_buffered_half(seed, buffered):
+    # float32 normals one at a time and in pairs, between doubles and double normals (which
+    # leave the buffered half alone); the generator starts with a half buffered or not
+    rng = np.random.default_rng(seed)
+    if buffered:
+        rng.standard_normal(dtype=np.float32)
+        assert rng.bit_generator.state["has_uint32"] == 1
+    kinds = float_kinds(seed, 20000 if _jit.ENABLED else 1000)
+    reference = np.random.default_rng(seed)
+    reference.bit_generator.state = rng.bit_generator.state
+    out, rows = run_floats(rng, kinds)
+    np.testing.assert_array_equal(out, numpy_floats(reference, kinds))
+    other = np.random.default_rng(seed + 1)
+    pcg64.store(rows, 0, other)
+    assert other.bit_generator.state == reference.bit_generator.state  # has_uint32, uinteger too
+
+
+@pytest.mark.skipif(not _jit.ENABLED, reason="a million draws want compiled code")
+def test_float32_pairs_through_the_tail_and_the_wedges_give_numpys_numbers():
+    count = 10**6  # pairs
+    out, _ = run_floats(np.random.default_rng(12), [PAIR32] * count)
+    expected = np.random.default_rng(12).standard_normal(2 * count, dtype=np.float32)
+    np.testing.assert_array_equal(out.ravel(), expected)
+    tail = np.abs(expected) > pcg64._NOR_R_F
+    assert 200 < tail.sum() < 1000  # about 2.6e-4 of the draws: the tail was drawn
+
+
 def counted_normals(seed, count):
     rows = np.zeros((1, pcg64.ROW), dtype=np.uint64)
     pcg64.load(np.random.default_rng(seed), rows, 0)
@@ -209,12 +298,17 @@ INTERPRETED = textwrap.dedent(
     import sys
     import numpy as np
     from quadenv import _jit
-    from tests.test_pcg64 import counted_normals, mixed_kinds, run_mixed
+    from tests.test_pcg64 import (
+        PAIR32, counted_normals, float_kinds, mixed_kinds, run_floats, run_mixed
+    )
 
     assert not _jit.ENABLED, "QUADENV_DISABLE_JIT=1 did not disable numba"
     seed = int(sys.argv[1])
     out, outputs = counted_normals(seed, 20000)
-    np.savez(sys.argv[2], normals=out, mixed=run_mixed(seed, mixed_kinds(seed, 1000))[0])
+    floats = run_floats(np.random.default_rng(seed), [PAIR32] * 10000)[0]
+    mixed_floats = run_floats(np.random.default_rng(seed), float_kinds(seed, 1000))[0]
+    np.savez(sys.argv[2], normals=out, mixed=run_mixed(seed, mixed_kinds(seed, 1000))[0],
+             floats=floats, mixed_floats=mixed_floats)
     """
 )
 
@@ -236,3 +330,8 @@ def test_interpreted_draws_equal_the_compiled_ones(seed, tmp_path):
     assert tail.any() and wedge.any()  # the interpreted run took both branches too
     np.testing.assert_array_equal(interpreted["normals"].view(np.uint64), compiled.view(np.uint64))
     np.testing.assert_array_equal(interpreted["mixed"], run_mixed(seed, mixed_kinds(seed, 1000))[0])
+    floats = run_floats(np.random.default_rng(seed), [PAIR32] * 10000)[0]
+    assert (np.abs(floats) > pcg64._NOR_R_F).any()  # the float32 tail, through libm's log1pf
+    np.testing.assert_array_equal(interpreted["floats"], floats)
+    mixed = run_floats(np.random.default_rng(seed), float_kinds(seed, 1000))[0]
+    np.testing.assert_array_equal(interpreted["mixed_floats"], mixed)

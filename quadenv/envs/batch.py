@@ -532,12 +532,12 @@ class QuadBatch:
     def _add_noise(self, index: np.ndarray) -> None:
         """Observation noise for the envs in ``index``, each from its own generator: the draws
         env by env (into one array), the arithmetic for all at once (the same numbers)."""
-        noise = np.empty((len(index), self.obs_size))
+        noise = np.empty((len(index), self.obs_size), dtype=np.float32)
         rngs = self.rngs
         for row, i in zip(noise, index.tolist()):
-            rngs[i].standard_normal(out=row)
-        noise *= self.disturbances.observation_noise_std
-        self.obs[index] += np.where(self._noise_mask, noise, 0.0).astype(np.float32)
+            rngs[i].standard_normal(out=row, dtype=np.float32)
+        noise *= np.float32(self.disturbances.observation_noise_std)
+        self.obs[index] += np.where(self._noise_mask, noise, np.float32(0.0))
 
     def _update_wind(self) -> None:
         """Where Python draws (not :meth:`draw_in_kernel`), advance the gusts of the envs about to

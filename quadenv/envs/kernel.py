@@ -172,7 +172,7 @@ AUTORESET_NONE, AUTORESET_PYTHON, AUTORESET_KERNEL = range(3)
 # layout of quadenv.pcg64), then the 12 uniforms of its next start where Python drew them
 # (IROW.drawn), each as the integer k of its value k * 2^-53 (exact both ways).
 DRAW_LAYOUT = Layout("draws", (
-    ("generator", pcg64.ROW, "PCG64 state and increment (quadenv.pcg64)"),
+    ("generator", pcg64.ROW, "PCG64 state, increment and buffered 32-bit half (quadenv.pcg64)"),
     ("uniforms", 12, "the next start's uniforms, as integers k of k * 2^-53"),
 ))  # fmt: skip
 DRAW = DRAW_LAYOUT.at
@@ -354,26 +354,55 @@ def _draw_gust(i, fbuf, fconf, draws):
         fbuf[i, ROW.gust + j] = fconf[CONF.gust_std] * pcg64.standard_normal(draws, i)
 
 
-@njit(nogil=True)
+@njit(nogil=True, _nrt=False)
 def _observation_noise(obs, i, fconf, draws, mask_at, masked):
-    """Gaussian noise on env i's observation, one draw per entry from its generator state, added
-    where the mask is 1.0 (elsewhere +0.0; ``masked``: some entry's is 0.0): the numbers of
-    ``QuadBatch._add_noise``."""
-    std = fconf[CONF.noise_std]
+    """Gaussian noise on env i's observation, one float32 normal per entry from its generator
+    state, two from each 64-bit output (:func:`pcg64.normal32_pair`), times the standard
+    deviation in float32 and added where the mask is 1.0 (elsewhere +0.0; ``masked``: some
+    entry's is 0.0): the numbers of ``QuadBatch._add_noise``. Without reference counting (its
+    helpers take arrays)."""
+    std = np.float32(fconf[CONF.noise_std])
     # the generator's state in variables for the entry's draws (in registers: the stores to obs
     # could alias its row for all the compiler knows)
-    high, low = draws[i, pcg64.STATE_HI], draws[i, pcg64.STATE_LO]
+    state = (draws[i, pcg64.STATE_HI], draws[i, pcg64.STATE_LO], draws[i, pcg64.HAS_UINT32],
+             draws[i, pcg64.UINTEGER])  # fmt: skip
     inc_hi, inc_lo = draws[i, pcg64.INC_HI], draws[i, pcg64.INC_LO]
     if masked:
-        for j in range(obs.shape[1]):
-            z, high, low = pcg64.normal_of_state(high, low, inc_hi, inc_lo)
-            obs[i, j] += np.float32(std * z) if fconf[mask_at + j] != 0.0 else np.float32(0.0)
-    else:  # every entry: no mask to read (20 % of the noise's time)
-        for j in range(obs.shape[1]):
-            z, high, low = pcg64.normal_of_state(high, low, inc_hi, inc_lo)
-            obs[i, j] += np.float32(std * z)
-    draws[i, pcg64.STATE_HI] = high
-    draws[i, pcg64.STATE_LO] = low
+        state = _noise_entries(obs, i, std, fconf, mask_at, True, state, inc_hi, inc_lo)
+    else:  # every entry: a loop that reads no mask
+        state = _noise_entries(obs, i, std, fconf, mask_at, False, state, inc_hi, inc_lo)
+    draws[i, pcg64.STATE_HI], draws[i, pcg64.STATE_LO] = state[0], state[1]
+    draws[i, pcg64.HAS_UINT32], draws[i, pcg64.UINTEGER] = state[2], state[3]
+
+
+@njit(inline="always")
+def _noise_entries(obs, i, std, fconf, mask_at, masked, state, inc_hi, inc_lo):
+    """:func:`_observation_noise`'s draws into env i's entries from the generator ``state``
+    (state_hi, state_lo, has, buffered): returns the state after them. ``masked`` is a constant
+    at each call, so that each gets a loop of its own. The indices are unsigned: no sign check."""
+    high, low, has, buffered = state
+    size, j, one = np.uint64(obs.shape[1]), np.uint64(0), np.uint64(1)
+    while j < size:
+        if has == 0 and j + one < size:  # two entries from one output
+            x, y, pair, high, low, has, buffered = pcg64.normal32_pair(high, low, inc_hi, inc_lo)
+            if pair:  # (98.6 % of pairs)
+                obs[i, j] += _noise_value(std, x, fconf, mask_at, j, masked)
+                obs[i, j + one] += _noise_value(std, y, fconf, mask_at, j + one, masked)
+                j += np.uint64(2)
+                continue
+        else:  # the buffered half, or the last entry
+            x, high, low, has, buffered = pcg64.normal32(high, low, inc_hi, inc_lo, has, buffered)
+        obs[i, j] += _noise_value(std, x, fconf, mask_at, j, masked)
+        j += one
+    return high, low, has, buffered
+
+
+@njit(inline="always")
+def _noise_value(std, x, fconf, mask_at, j, masked):
+    """Entry j's noise std * x (float32); +0.0 where ``masked`` and its mask is 0.0."""
+    if masked and fconf[mask_at + np.int64(j)] == 0.0:
+        return np.float32(0.0)
+    return std * x
 
 
 @njit(nogil=True)
