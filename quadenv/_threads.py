@@ -31,7 +31,6 @@ from __future__ import annotations
 import math
 import os
 import threading
-from time import perf_counter
 
 # A batch at least this large is split over the threads (below it, starting the threads costs
 # more than the work they take over).
@@ -96,7 +95,10 @@ class ThreadChoice:
     does; one thread's steps keep their time. A probe whose mean over its first ``PROBE`` steps
     or more is over twice the kept way's mean stops there (one slow step, the machine's hiccup,
     does not end it). The interval starts at ``INTERVAL``
-    seconds and doubles, up to ``MAX_INTERVAL``, with every probe that changes nothing; and where
+    seconds and doubles, up to ``MAX_INTERVAL``, with every probe that changes nothing; it counts
+    the batch's own timed steps (the seconds :meth:`record` is given), not the clock on the wall,
+    so that what a process does between steps (a training loop's gradient steps, other envs)
+    brings no probe nearer and the probes cost a bounded share of the stepping; and where
     the threads are kept and ``SLOWER`` steps in a row take over twice their mean (another process
     took a core), the next probe comes at once. ``adaptive=False``: always the threads."""
 
@@ -115,7 +117,8 @@ class ThreadChoice:
         self._counts = [0, 0]  # and their measured steps
         self._kept_time = math.inf  # the kept way's mean step at the last probe
         self._interval = self.INTERVAL
-        self._next = 0.0  # perf_counter() of the next probe
+        self._stepped = 0.0  # [s] of timed steps so far: the probes' clock
+        self._next = 0.0  # the probes' clock at the next probe
         self._slow = 0  # consecutive kept-way steps over twice its time
 
     def use_parallel(self) -> bool:
@@ -127,10 +130,11 @@ class ThreadChoice:
         if not self.adaptive:
             return
         phase, k = self._phase, self._k
+        self._stepped += seconds
         if phase == 0:
             if self.parallel:  # the threads are what another process slows down
                 self._slow = self._slow + 1 if seconds > 2.0 * self._kept_time else 0
-            if self._slow >= self.SLOWER or perf_counter() >= self._next:
+            if self._slow >= self.SLOWER or self._stepped >= self._next:
                 self._phase, self._k, self._slow = 1, 0, 0
             return
         on_threads = self.parallel != (phase == 1)
@@ -160,4 +164,4 @@ class ThreadChoice:
         self._interval = self.INTERVAL if switched else min(2.0 * self._interval, self.MAX_INTERVAL)
         self._sums, self._counts = [0.0, 0.0], [0, 0]
         self._phase, self._k = 0, 0
-        self._next = perf_counter() + self._interval
+        self._next = self._stepped + self._interval

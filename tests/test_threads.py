@@ -85,21 +85,41 @@ def test_threads_sharing_a_core_with_another_process_lose_to_one_thread(monkeypa
     """With another process on one of two cores, the threads' steps take their quiet time or the
     scheduler's time slice, in runs (as measured at N = 4096: 0.25 ms or 8 ms, ~15 and ~9 steps):
     their fastest step beats one thread's 0.6 ms, their mean (3.2 ms) does not. Over a minute of
-    steps on a simulated clock, the choice steps near one thread's rate."""
-    import quadenv._threads as threads_module
-
-    clock = [0.0]
-    monkeypatch.setattr(threads_module, "perf_counter", lambda: clock[0])
+    steps (the choice's clock is the steps' own time), the choice steps near one thread's rate."""
     choice = ThreadChoice(adaptive=True)
     pattern = [0.25e-3] * 15 + [8e-3] * 9  # the threads' steps, in turn
-    steps = 0
-    while clock[0] < 60.0:
+    steps, clock = 0, 0.0
+    while clock < 60.0:
         seconds = pattern[steps % len(pattern)] if choice.use_parallel() else 0.6e-3
-        clock[0] += seconds
+        clock += seconds
         steps += 1
         choice.record(seconds)
     assert not choice.parallel
     assert 60.0 / steps < 1.05 * 0.6e-3
+
+
+def test_time_between_steps_brings_no_probe_nearer(monkeypatch):
+    """A training loop steps its env between other work (gradient steps, other envs): the probes
+    come after the batch's own stepping time, so their share of its steps stays what it is in a
+    loop of steps alone. Here 1 s of other work follows every step, on a busy core (one thread
+    kept): over a minute of stepping, the probes' steps stay a small share."""
+    import quadenv._threads as threads_module
+
+    wall = [0.0]  # a simulated wall clock, for a choice that would read one
+    monkeypatch.setattr(threads_module, "perf_counter", lambda: wall[0], raising=False)
+    choice = choose(parallel_s=16e-3, serial_s=0.6e-3)
+    assert not choice.parallel
+    probing, steps, stepped = 0, 0, 0.0
+    while stepped < 60.0:
+        parallel = choice.use_parallel()
+        seconds = 16e-3 if parallel else 0.6e-3
+        probing += parallel
+        stepped += seconds
+        steps += 1
+        wall[0] += seconds + 1.0  # the step, then the loop's other work
+        choice.record(seconds)
+    assert not choice.parallel
+    assert probing < 0.01 * steps
 
 
 def test_one_slow_step_does_not_end_a_probe(monkeypatch):
