@@ -218,3 +218,15 @@ def test_a_generator_python_took_back_goes_back_to_the_kernel_at_the_next_noisy_
     for _ in range(3):
         np.testing.assert_array_equal(venv.step(act)[0][1], single.step(act[1])[0])
     assert batch.in_kernel.all()
+
+
+def test_an_env_pickled_with_other_row_layouts_is_refused():
+    # rows laid out by another quadenv version (here: generator rows without numpy's buffered
+    # half, 16 values) would be read past their ends; unpickling says so instead
+    import pickle
+
+    venv = kernel_drawn_vector_env(2, 3, 2)
+    batch = venv.unwrapped._batch
+    batch.draws = batch.draws[:, :16].copy()
+    with pytest.raises(ValueError, match="another version of quadenv: its draws rows hold 16"):
+        pickle.loads(pickle.dumps(venv.unwrapped))

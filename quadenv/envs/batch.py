@@ -328,6 +328,15 @@ class QuadBatch:
         return state
 
     def __setstate__(self, state: dict) -> None:
+        # rows laid out by another version of quadenv would be read past their ends by the kernel
+        task = state["task"]
+        for name, size in (("fbuf", task.float_fields.size), ("ibuf", task.int_fields.size),
+                           ("draws", kn.DRAW_LAYOUT.size)):  # fmt: skip
+            if state[name].shape[1] != size:
+                raise ValueError(
+                    f"this env was pickled by another version of quadenv: its {name} rows hold "
+                    f"{state[name].shape[1]} values, this version's {size}"
+                )
         self.__dict__.update(state)
         self._bind_views()
         self._action0 = self.action[0]
