@@ -62,6 +62,7 @@ from typing import Any
 import numpy as np
 
 from quadenv.config import check_count, check_number, from_mapping
+from quadenv.train.policies import ALL_AGENTS, BASELINES
 
 HOVER_ID = "quadenv/Hover-v0"
 CHECKPOINT_ID = "quadenv/Checkpoint-v0"
@@ -136,7 +137,7 @@ class BenchmarkConfig:
     only the keys it names (``kwargs`` and ``vehicle`` merged key by key), a new name adds a suite,
     ``null`` removes one. ``suite_names`` runs a selection (default: all)."""
 
-    policies: tuple[str, ...] = ("random", "pd_stabiliser", "cascade", "tracker", "track_pd", "agents")
+    policies: tuple[str, ...] = (*BASELINES, ALL_AGENTS)
     suites: dict = field(default_factory=default_suites)
     suite_names: tuple[str, ...] | None = None
     episodes: int = 100
@@ -858,7 +859,7 @@ def run_benchmark(config: BenchmarkConfig, policies: Sequence | None = None, log
     ``policies`` (names, loaded agents or :class:`~quadenv.train.policies.PolicySource`\\ s)
     replaces ``config.policies``."""
     from quadenv.train.config import to_dict
-    from quadenv.train.policies import ALL_AGENTS, one_torch_thread, resolve_all, shipped_agent_names
+    from quadenv.train.policies import one_torch_thread, resolve_all, shipped_agent_names
 
     start = time.perf_counter()
     names = config.policies if policies is None else policies

@@ -36,7 +36,7 @@ TRACK_TASKS = ("quadenv/Track-v0",)
 # Only these of an agent's training keywords reach the envs it is evaluated in; the others
 # (reward weights, disturbances, task settings) belong to the suite, the same for every policy.
 INTERFACE_KEYS = ("action_mode", "include_last_action", "rate_loop", "dt")
-BASELINES = ("random", "pd_stabiliser", "cascade", "tracker", "track_pd")
+BASELINES = ("random", "pd_stabiliser", "cascade", "tracker", "track_pd", "lqr", "mpc")
 ALL_AGENTS = "agents"  # the entry that stands for every shipped agent
 
 

@@ -2,11 +2,12 @@
 # Every key is optional: a file or `--set key=value` changes only what it names; a suite given
 # here overrides only the keys it names of the default suite of that name (null drops a suite).
 
-# Baselines by name (random, pd_stabiliser, cascade, tracker, track_pd), `agents` for every
-# shipped agent, or a shipped agent's name or an agent's path. A policy runs on the suites of its
-# task only (random: every task; pd_stabiliser, cascade, tracker: hover and checkpoint; track_pd:
-# track; an agent: the env id it was trained on).
-policies: [random, pd_stabiliser, cascade, tracker, track_pd, agents]
+# Baselines by name (random, pd_stabiliser, cascade, tracker, track_pd, lqr, mpc), `agents` for
+# every shipped agent, or a shipped agent's name or an agent's path. A policy runs on the suites of
+# its task only (random, lqr, mpc: every task; pd_stabiliser, cascade, tracker: hover and
+# checkpoint; track_pd: track; an agent: the env id it was trained on). lqr and mpc need the
+# `optimal` extra (scipy, OSQP).
+policies: [random, pd_stabiliser, cascade, tracker, track_pd, lqr, mpc, agents]
 
 episodes: 100      # per suite, run as one batch (one env per episode)
 seed: 100000       # env i of every suite is seeded seed + i (training uses 0..999, its evaluation 10000..)
