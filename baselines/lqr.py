@@ -11,6 +11,13 @@ finite differences of the env's step). Its state is the 12-state relative to the
 the units of the ``thrust_torque`` action (thrust over half its range, torques over their spans),
 so that the weights of the inputs compare.
 
+Where the vehicle has a motor lag (``params.motor_tau`` > 0: the Crazyflie preset's 72 ms) the
+rotors do not follow the command at once, and the model carries their speeds as four more states
+(:func:`discretise_lagged`): the env's step with the exact first-order lag that its integrator
+evaluates at each stage, linearised at hover, the input the commanded wrench through the mixer.
+No observation gives the rotor speeds; the policy estimates them from its own commands
+(:class:`LinearPolicy`).
+
 :class:`LQRPolicy` closes the loop on the observation as the other baselines do
 (:mod:`quadenv.baselines.policies`), in every action mode: ``wrench = hover - K x`` (plus the
 reference's feed-forward on Track), saturated to the rotor-speed box by the env's own mixer
@@ -28,6 +35,7 @@ import numpy as np
 from quadenv.baselines.inversion import attitude_and_thrust, drag_compensated
 from quadenv.baselines.policies import Estimate, ScriptedPolicy
 from quadenv.params import QuadParams
+from quadenv.rotors import lag_factors, rotor_lag
 
 STATE_NAMES = ("x", "y", "z", "phi", "theta", "psi", "vx", "vy", "vz", "p", "q", "r")
 INTEGRATORS = ("rk4", "euler")
@@ -47,18 +55,27 @@ def _scipy_linalg():
 class LinearModel:
     """The env's control step linearised at hover: ``x' = A x + B u`` (module docstring).
 
-    ``A`` (12, 12), ``B`` (12, 4); ``input_scale`` (4,): the wrench [N, N m] of a unit of each input;
-    ``hover_wrench`` (4,): the wrench at the equilibrium [N, N m]."""
+    ``A`` (n, n), ``B`` (n, 4): n = 12, or 16 where the vehicle has a motor lag (``motor_tau`` [s]
+    > 0; the last four states are the rotor speeds minus the hover speed [rad/s]);
+    ``input_scale`` (4,): the wrench [N, N m] of a unit of each input; ``hover_wrench`` (4,): the
+    wrench at the equilibrium [N, N m]; ``hover_omega``: the rotor speed there [rad/s]."""
 
     A: np.ndarray
     B: np.ndarray
     input_scale: np.ndarray
     hover_wrench: np.ndarray
     dt: float
+    motor_tau: float = 0.0
+    hover_omega: float = 0.0
 
     @property
     def num_states(self) -> int:
         return self.A.shape[0]
+
+    @property
+    def lagged(self) -> bool:
+        """Whether the rotor speeds are states (a motor lag)."""
+        return self.motor_tau > 0.0
 
     def wrench(self, u) -> np.ndarray:
         """The wrench [N, N m] of inputs u (..., 4)."""
@@ -120,15 +137,100 @@ def input_scale(params: QuadParams) -> np.ndarray:
     return np.concatenate([[0.5 * (t_max - t_min)], torque_max(params)])
 
 
-def hover_model(params: QuadParams | None = None, dt: float = 0.01, substeps: int = 1,
-                integrator: str = "rk4", drag: bool = True) -> LinearModel:  # fmt: skip
-    """The env's control step linearised at hover (:class:`LinearModel`)."""
-    params = params or QuadParams()
+def _python(function):
+    """The Python source of a compiled per-env function, to run it on numpy arrays or floats."""
+    return getattr(function, "py_func", function)
+
+
+def rotor_jacobian(params: QuadParams) -> np.ndarray:
+    """``d wrench / d omega`` (4, 4) at hover, every rotor at ``hover_omega``: Eqs. 7-8 with E2
+    (the thrust, roll, pitch and yaw torque per rotor speed [N s, N m s])."""
+    k, l, b = params.k, params.l, params.b
+    per_rotor = np.array([[k, k, k, k], [0.0, -l * k, 0.0, l * k], [-l * k, 0.0, l * k, 0.0],
+                          [-b, b, -b, b]])  # fmt: skip
+    return 2.0 * params.hover_omega * per_rotor
+
+
+def lagged_jacobians(params: QuadParams, drag: bool = True):
+    """``(A_c, B_w, B_wdot)``: the Newton-Euler model at hover (:func:`continuous_jacobians`) with
+    the rotor speeds [rad/s] and their accelerations [rad/s^2] as inputs, (12, 12), (12, 4),
+    (12, 4). The accelerations enter through the rotors' yaw reaction ``I_M w_dot`` of Eq. 6 (E2's
+    spins); the gyroscopic torque stays second order (``omega_Gamma = 0`` at hover)."""
     A_c, B_c = continuous_jacobians(params, drag)
+    B_w = B_c @ rotor_jacobian(params)
+    B_wdot = np.outer(B_c[:, 3], params.I_M * np.array([-1.0, 1.0, -1.0, 1.0]))
+    return A_c, B_w, B_wdot
+
+
+def discretise_lagged(A_c, B_w, B_wdot, motor_tau: float, dt: float, substeps: int = 1,
+                      integrator: str = "rk4"):  # fmt: skip
+    """The env's step with a motor lag of ``motor_tau`` [s] > 0, linearised at hover: ``(A, B)``
+    of ``[x; dw]' = A [x; dw] + B dw_cmd``, (16, 16) and (16, 4): the 12 rigid-body states x, the
+    rotor speeds dw, the rotor command dw_cmd held over dt (both relative to hover [rad/s]).
+
+    As the env's step (:func:`quadenv.dynamics.advance_work`): in each physics step of ``h = dt /
+    substeps`` the rotors follow the exact lag ``w(t) = w_cmd + (w_0 - w_cmd) e_t``, ``w_dot(t) =
+    (w_cmd - w(t)) / motor_tau``, ``e_t = exp(-t / motor_tau)`` at each stage's own time
+    (:func:`quadenv.rotors.lag_factors`: 0, h/2, h for RK4, 0 for Euler), and the rigid body takes
+    the integrator's stages ``k = A_c x + B_w dw(t) + B_wdot dw_dot(t)`` (:func:`lagged_jacobians`).
+    Each stage is linear in ``(x, dw_0, dw_cmd)`` at hover, so composing the stages gives the
+    step's exact Jacobian; the rotors end the step at ``e_h dw_0 + (1 - e_h) dw_cmd``."""
+    if integrator not in INTEGRATORS:
+        raise ValueError(f"integrator must be one of {INTEGRATORS}, got {integrator!r}")
+    h = dt / substeps
+    _, e_half, e_end, inv_tau = _python(lag_factors)(motor_tau, h)
+
+    def stage(X, e):  # the derivative k = A_c x + B_w w(t) + B_wdot w_dot(t) on z = (x, dw_0, dw_cmd)
+        rotors = np.hstack([np.zeros((12, 12)), e * B_w - e * inv_tau * B_wdot,
+                            (1.0 - e) * B_w + e * inv_tau * B_wdot])  # fmt: skip
+        return A_c @ X + rotors
+
+    X = np.hstack([np.eye(12), np.zeros((12, 8))])
+    if integrator == "rk4":
+        k1 = stage(X, 1.0)
+        k2 = stage(X + 0.5 * h * k1, e_half)
+        k3 = stage(X + 0.5 * h * k2, e_half)
+        k4 = stage(X + h * k3, e_end)
+        X_next = X + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    else:
+        X_next = X + h * stage(X, 1.0)
+    A_h = np.zeros((16, 16))
+    A_h[:12] = X_next[:, :16]
+    A_h[12:, 12:] = e_end * np.eye(4)
+    B_h = np.zeros((16, 4))
+    B_h[:12] = X_next[:, 16:]
+    B_h[12:] = (1.0 - e_end) * np.eye(4)
+    A, B = np.eye(16), np.zeros((16, 4))
+    for _ in range(substeps):
+        A, B = A_h @ A, A_h @ B + B_h
+    return A, B
+
+
+def hover_model(params: QuadParams | None = None, dt: float = 0.01, substeps: int = 1,
+                integrator: str = "rk4", drag: bool = True,
+                motor_tau: float | None = None) -> LinearModel:  # fmt: skip
+    """The env's control step linearised at hover (:class:`LinearModel`). ``motor_tau`` [s]: the
+    motor lag the model assumes (default ``params.motor_tau``); where it is positive the rotor
+    speeds are four more states (:func:`discretise_lagged`) and the input, the commanded wrench,
+    reaches their command through the mixer linearised at hover (``rotor_jacobian^-1``, exact:
+    Eq. 24 inverts Eqs. 7-8). ``ValueError`` naming ``motor_tau`` unless it is a finite number
+    >= 0."""
+    params = params or QuadParams()
+    tau = params.motor_tau if motor_tau is None else motor_tau
+    real = isinstance(tau, (int, float, np.integer, np.floating)) and not isinstance(tau, bool)
+    if not (real and math.isfinite(tau) and tau >= 0.0):
+        raise ValueError(f"motor_tau must be a non-negative number of seconds, got {motor_tau!r}")
+    tau = float(tau)
     scale = input_scale(params)
-    A, B = discretise(A_c, B_c * scale, dt, substeps, integrator)
     hover = np.array([params.m * params.g, 0.0, 0.0, 0.0])
-    return LinearModel(A=A, B=B, input_scale=scale, hover_wrench=hover, dt=float(dt))
+    if tau == 0.0:
+        A_c, B_c = continuous_jacobians(params, drag)
+        A, B = discretise(A_c, B_c * scale, dt, substeps, integrator)
+    else:
+        A, B_cmd = discretise_lagged(*lagged_jacobians(params, drag), tau, dt, substeps, integrator)
+        B = B_cmd @ (np.linalg.inv(rotor_jacobian(params)) * scale)
+    return LinearModel(A=A, B=B, input_scale=scale, hover_wrench=hover, dt=float(dt), motor_tau=tau,
+                       hover_omega=params.hover_omega)  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -136,8 +238,9 @@ class LQRWeights:
     """Diagonal weights of the LQR cost ``sum_k x_k^T Q x_k + u_k^T R u_k`` per control step.
 
     Q per state group, in SI units: ``position`` [1/m^2], ``angle`` (roll and pitch) and ``yaw``
-    [1/rad^2], ``velocity`` [s^2/m^2], ``rate`` [s^2/rad^2]; R per input in action units:
-    ``thrust`` and ``torque``."""
+    [1/rad^2], ``velocity`` [s^2/m^2], ``rate`` [s^2/rad^2] and, where the model has a motor lag,
+    ``rotor`` on the rotor speeds [s^2/rad^2]; R per input in action units: ``thrust`` and
+    ``torque``."""
 
     position: float = 30.0
     angle: float = 0.01
@@ -146,6 +249,7 @@ class LQRWeights:
     rate: float = 0.1
     thrust: float = 0.1
     torque: float = 10.0
+    rotor: float = 0.0
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -160,9 +264,18 @@ class LQRWeights:
 
     @property
     def Q(self) -> np.ndarray:
+        """Q of the 12 rigid-body states (12, 12)."""
         q = np.repeat([self.position, self.angle, self.velocity, self.rate], 3)
         q[5] = self.yaw
         return np.diag(q)
+
+    def state_cost(self, num_states: int = 12) -> np.ndarray:
+        """Q of a model's states: the 12 of :attr:`Q`, or 16 with the rotor speeds (a lag)."""
+        if num_states == 12:
+            return self.Q
+        if num_states != 16:
+            raise ValueError(f"num_states must be 12 or 16 (a hover model's), got {num_states!r}")
+        return np.diag(np.concatenate([np.diag(self.Q), np.full(4, self.rotor)]))
 
     @property
     def R(self) -> np.ndarray:
@@ -171,7 +284,23 @@ class LQRWeights:
 
 CHECKPOINT_POSITION_ERROR = 1.0  # [m]: the default saturation of the position error on Checkpoint
 DEFAULT_WEIGHTS = LQRWeights()
-"""The shipped weights (docs/baselines.md: a sweep on training seeds 0-99)."""
+"""The shipped weights of Table 1's vehicle (docs/baselines.md: a sweep on training seeds 0-99)."""
+
+CRAZYFLIE21_WEIGHTS = LQRWeights(position=14.0, velocity=0.6, rate=0.126, thrust=0.015, rotor=1e-7)
+"""The shipped weights of the Crazyflie preset (``QuadParams.preset("crazyflie21")``), for the
+model with its 72 ms motor lag (docs/baselines.md: a sweep on training seeds 0-99 of the hover suite
+on that vehicle, ``benchmarks/lqr_crazyflie21.py``)."""
+
+VEHICLE_WEIGHTS = {"luukkonen2011": DEFAULT_WEIGHTS, "crazyflie21": CRAZYFLIE21_WEIGHTS}
+"""The shipped weights of each vehicle preset (:data:`quadenv.params.PRESETS`)."""
+
+
+def vehicle_weights(params: QuadParams | None = None) -> LQRWeights:
+    """The shipped weights of the vehicle ``params``: its preset's, else Table 1's
+    (:data:`DEFAULT_WEIGHTS`), as :func:`~quadenv.baselines.controllers.integrated_pd_gains`."""
+    from quadenv.baselines.controllers import preset_name
+
+    return VEHICLE_WEIGHTS.get(preset_name(params), DEFAULT_WEIGHTS)
 
 
 def lqr_gain(model: LinearModel, Q, R) -> tuple[np.ndarray, np.ndarray]:
@@ -207,14 +336,55 @@ def design_settings(env, substeps=None, integrator=None, drag=None) -> dict:
     return {k: (v if v is not None else kwargs.get(k, defaults[k])) for k, v in given.items()}
 
 
+def commanded_rotor_speeds(action, action_mode: str, params: QuadParams, rate_loop, nu) -> np.ndarray:
+    """The rotor command (N, 4) [rad/s] that the env derives from ``action`` (N, 4): the action
+    clipped to [-1, 1] as the env clips it, its mode's mapping on the nominal ``params``
+    (:mod:`quadenv.actions`), then the mixer (:func:`quadenv.rotors.mix`); in ``thrust_rates``
+    mode the rate loop (:class:`quadenv.actions.RateLoop`) at the body rates ``nu`` (N, 3), which
+    the env evaluates at each physics step (one per control step at ``substeps = 1``)."""
+    from quadenv.actions import thrust_range, torque_max
+    from quadenv.rotors import mix
+
+    a = np.clip(np.asarray(action, dtype=np.float64).reshape(-1, 4), -1.0, 1.0)
+    if action_mode == "rotor_speeds":
+        return params.omega_min + 0.5 * (a + 1.0) * (params.omega_max - params.omega_min)
+    t_min, t_max = thrust_range(params)
+    wrench = np.empty_like(a)
+    wrench[:, 0] = t_min + 0.5 * (a[:, 0] + 1.0) * (t_max - t_min)
+    if action_mode == "thrust_torque":
+        wrench[:, 1:] = a[:, 1:] * torque_max(params)
+    else:  # the inner loop of quadenv.actions.RateLoop
+        nu = np.asarray(nu, dtype=np.float64).reshape(-1, 3)
+        inertia = params.inertia
+        set_point = a[:, 1:] * np.asarray(rate_loop.rate_max)
+        wrench[:, 1:] = inertia * np.asarray(rate_loop.gain) * (set_point - nu)
+        wrench[:, 1:] += np.cross(nu, inertia * nu)
+    return mix(wrench, params)
+
+
 class LinearPolicy(ScriptedPolicy):
     """What the LQR and the MPC share: the design model, the error state from the observation,
-    the feed-forward on Track, saturation."""
+    the rotor-speed estimate where the vehicle has a motor lag, the feed-forward on Track,
+    saturation.
 
-    def __init__(self, env=None, *, weights: LQRWeights = DEFAULT_WEIGHTS,
+    With a motor lag (the nominal vehicle's ``params.motor_tau``, which a flight controller knows
+    as it knows the rest of the nominal vehicle; ``motor_tau`` [s] overrides it, 0 designs without
+    one) the model's last four states are the rotor speeds, which no observation gives
+    (``last_action`` is the last command, not the speeds it has spun the rotors to). The lag is
+    a known filter of the commands, and the policy sent them: it keeps, per env, the rotor speeds
+    that its own commands give (:func:`commanded_rotor_speeds` of each action it returns, through
+    the lag of :func:`quadenv.rotors.rotor_lag` over each physics step of the control step),
+    starting at the hover speed at which the envs start every episode. The estimate is the env's
+    rotor speeds (to rounding) while the policy alone commands the vehicle, the simulated lag is
+    the nominal one and, in ``thrust_rates`` mode, ``substeps = 1``; pass ``episode_start`` so
+    that it restarts with each episode (``rotor_estimate`` holds it, (N, 4) [rad/s])."""
+
+    def __init__(self, env=None, *, weights: LQRWeights | None = None,
                  max_position_error: float | None = None, substeps: int | None = None,
-                 integrator: str | None = None, drag: bool | None = None, **spec) -> None:  # fmt: skip
+                 integrator: str | None = None, drag: bool | None = None,
+                 motor_tau: float | None = None, **spec) -> None:  # fmt: skip
         super().__init__(env, **spec)
+        weights = vehicle_weights(self.params) if weights is None else weights
         if not isinstance(weights, LQRWeights):
             raise ValueError(f"weights must be an LQRWeights, got {weights!r}")
         if max_position_error is not None and not (
@@ -226,18 +396,43 @@ class LinearPolicy(ScriptedPolicy):
             max_position_error = CHECKPOINT_POSITION_ERROR
         self.max_position_error = None if max_position_error is None else float(max_position_error)
         self.design = design_settings(env, substeps, integrator, drag)
-        self.model = hover_model(self.params, self.dt, **self.design)
-        self.K, self.P = lqr_gain(self.model, weights.Q, weights.R)
+        self.model = hover_model(self.params, self.dt, **self.design, motor_tau=motor_tau)
+        self.Q, self.R = weights.state_cost(self.model.num_states), weights.R
+        self.K, self.P = lqr_gain(self.model, self.Q, self.R)
         self.track = "position_error" in self.observation_layout
+        # the lag over one physics step (quadenv.rotors.lag_factors): e_h and 1 / motor_tau
+        h = self.dt / self.design["substeps"]
+        self._lag = _python(lag_factors)(self.model.motor_tau, h)[2:]
+        self.rotor_estimate = np.zeros((0, 4))
+
+    def _allocate(self, n: int) -> None:
+        self.rotor_estimate = np.full((n, 4), self.model.hover_omega)
+
+    def _restart(self, mask: np.ndarray) -> None:
+        self.rotor_estimate[mask] = self.model.hover_omega
+
+    def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
+        action, state = super().predict(observation, state, episode_start, deterministic)
+        if self.model.lagged:  # the rotor speeds at the next call: the lag of this command
+            obs = np.asarray(observation, dtype=np.float64).reshape(-1, self.obs_dim)
+            nu = obs[:, self.observation_layout["rates"]]
+            command = commanded_rotor_speeds(action, self.action_mode, self.params, self.rate_loop, nu)
+            w, command = tuple(self.rotor_estimate.T), tuple(command.T)
+            for _ in range(self.design["substeps"]):  # the command held over the control step
+                w = _python(rotor_lag)(w, command, *self._lag)[0]
+            self.rotor_estimate = np.stack(w, axis=-1)
+        return action, state
 
     def error_state(self, est: Estimate) -> tuple[np.ndarray, np.ndarray]:
-        """``(x, wrench_ff)``: the error state (N, 12) and the feed-forward wrench (N, 4).
+        """``(x, wrench_ff)``: the error state (N, 12, or 16 with a motor lag) and the
+        feed-forward wrench (N, 4).
 
         Hover and Checkpoint: relative to the goal at rest (the position error saturated to
         ``max_position_error`` where set), the hover wrench. Track: relative to the reference's
         present point, velocity and the attitude and thrust that fly its acceleration (Eqs. 26-27;
         the reference's body rates and torques are taken as zero, which the observation does not
-        give)."""
+        give). With a motor lag, then the estimated rotor speeds (``rotor_estimate``) relative
+        to those of the feed-forward wrench (the hover speed but on Track)."""
         n = est.position.shape[0]
         position = est.position
         if self.max_position_error is not None:
@@ -255,18 +450,31 @@ class LinearPolicy(ScriptedPolicy):
             velocity = velocity - v_ref
             ff[:, 0] = thrust
         eta[:, 2] = np.remainder(eta[:, 2] + np.pi, 2.0 * np.pi) - np.pi
-        return np.concatenate([position, eta, velocity, est.rates], axis=1), ff
+        parts = [position, eta, velocity, est.rates]
+        if self.model.lagged:
+            if self.rotor_estimate.shape[0] != n:  # error_state called before any predict
+                self._allocate(n)
+            reference = self.model.hover_omega
+            if self.track:
+                from quadenv.rotors import mixer_inverse
+
+                reference = np.sqrt(np.maximum(mixer_inverse(ff, self.params), 0.0))
+            parts.append(self.rotor_estimate - reference)
+        return np.concatenate(parts, axis=1), ff
 
 
 class LQRPolicy(LinearPolicy):
     """LQR on the env's control step linearised at hover (module docstring).
 
-    ``wrench = wrench_ff - K x`` (``K`` of :func:`lqr_gain` for ``weights``), saturated to the
-    rotor-speed box by the env's mixer. ``x`` is the error state of :meth:`error_state`: on Hover
-    relative to the target, on Checkpoint to the current checkpoint with the position error
-    saturated at ``max_position_error`` [m] (default :data:`CHECKPOINT_POSITION_ERROR`; elsewhere
-    none), on Track relative to the reference with its feed-forward. ``substeps``, ``integrator``
-    and ``drag`` of the design model default to the env's (its ``spec.kwargs``). Memoryless."""
+    ``wrench = wrench_ff - K x`` (``K`` of :func:`lqr_gain` for ``weights``, by default the
+    vehicle's: :func:`vehicle_weights`), saturated to the rotor-speed box by the env's mixer.
+    ``x`` is the error state of :meth:`error_state`: on Hover relative to the target, on
+    Checkpoint to the current checkpoint with the position error saturated at
+    ``max_position_error`` [m] (default :data:`CHECKPOINT_POSITION_ERROR`; elsewhere none), on
+    Track relative to the reference with its feed-forward; with a motor lag, the rotor speeds
+    too. ``substeps``, ``integrator`` and ``drag`` of the design model default to the env's (its
+    ``spec.kwargs``), ``motor_tau`` to the nominal vehicle's (``params.motor_tau``). Memoryless
+    without a motor lag; with one it keeps its estimate of the rotor speeds (:class:`LinearPolicy`)."""
 
     def _wrench(self, est: Estimate) -> np.ndarray:
         x, ff = self.error_state(est)

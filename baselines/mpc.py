@@ -35,7 +35,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from quadenv.baselines.lqr import DEFAULT_WEIGHTS, LinearPolicy, LQRWeights, saturate
+from quadenv.baselines.lqr import LinearPolicy, LQRWeights, saturate
 from quadenv.baselines.policies import Estimate
 
 OSQP_SETTINGS = {
@@ -93,11 +93,13 @@ class MPCPolicy(LinearPolicy):
     pitch; ``rate_limit``: whether to constrain the rate set-point (default: in ``thrust_rates``
     mode); ``osqp_settings`` update :data:`OSQP_SETTINGS`. Other keywords as
     :class:`quadenv.baselines.lqr.LQRPolicy`. ``last_plan`` holds the last call's inputs U (N_env,
-    N, 4) and predicted states x_1 .. x_N (N_env, N, 12) relative to the goal, ``last_slack`` the
-    slacks of its soft limits (N_env, rows: roll and pitch per step, then the rate set-points per
-    step; 0 where the limits held), and ``qp_solves`` counts the QPs solved."""
+    N, 4) and predicted states x_1 .. x_N (N_env, N, n) relative to the goal (n = 12, or 16 with
+    the rotor speeds of a motor lag), ``last_slack`` the slacks of its soft limits (N_env, rows:
+    roll and pitch per step, then the rate set-points per step; 0 where the limits held), and
+    ``qp_solves`` counts the QPs solved. With a motor lag the rotor box bounds the commanded
+    rotor speeds, which the lag then follows."""
 
-    def __init__(self, env=None, *, weights: LQRWeights = DEFAULT_WEIGHTS, horizon: int = 10,
+    def __init__(self, env=None, *, weights: LQRWeights | None = None, horizon: int = 10,
                  tilt_max_deg: float = 45.0, rate_limit: bool | None = None,
                  osqp_settings: dict | None = None, **kwargs) -> None:  # fmt: skip
         super().__init__(env, weights=weights, **kwargs)
@@ -112,8 +114,8 @@ class MPCPolicy(LinearPolicy):
         self.osqp_settings = {**OSQP_SETTINGS, **(osqp_settings or {})}
         model = self.model
         n = model.num_states
-        self.Phi, self.Gamma, self.H, self.F = condensed(model.A, model.B, weights.Q, weights.R,
-                                                         self.P, N)  # fmt: skip
+        self.Phi, self.Gamma, self.H, self.F = condensed(model.A, model.B, self.Q, self.R, self.P,
+                                                         N)  # fmt: skip
         self.G = -np.linalg.solve(self.H, self.F)  # the unconstrained optimum U = G x_0
         # the constraint rows on U and the parts of their bounds that move with x_0 (C_x x_0)
         from quadenv.rotors import mixer_inverse
@@ -165,6 +167,7 @@ class MPCPolicy(LinearPolicy):
         self.qp_solves = 0
 
     def _allocate(self, n: int) -> None:
+        super()._allocate(n)
         self._solvers = [None] * n
 
     def bounds(self, x, ff, eta_ref=None) -> tuple[np.ndarray, np.ndarray]:
