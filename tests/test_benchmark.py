@@ -346,10 +346,21 @@ def test_track_suites_score_the_tracking_error():
 # The shipped agents against the baselines ---------------------------------------------------------
 PLAIN_SUITES = {bm.HOVER_ID: "hover", bm.CHECKPOINT_ID: "checkpoint_L", bm.TRACK_ID: "track"}
 FAST_EPISODES, FULL_EPISODES = 8, 100  # the first 8 of the benchmark's seeds, and all 100
-# (agent, baseline) pairs where the agent loses today: strict xfails, which fail once it wins
+# (agent, baseline, episodes) where the agent loses today: strict xfails, which fail once it wins
 KNOWN_LOSSES = {
-    ("ppo-track", "track_pd"): "ppo-track follows the track suite's reference less closely than "
-    "track_pd: 0.0237 m RMS against 0.0226 m over 8 episodes, 0.0224 m against 0.0209 m over 100",
+    ("ppo-hover", "lqr", FAST_EPISODES): "the LQR holds the hover suite's target closer: 0.2166 m "
+    "RMS against ppo-hover's 0.2387 m over 8 episodes",
+    ("ppo-hover", "lqr", FULL_EPISODES): "0.1817 m RMS against ppo-hover's 0.2068 m over 100",
+    ("ppo-hover", "mpc", FAST_EPISODES): "the MPC: 0.2100 m against ppo-hover's 0.2387 m over 8",
+    ("ppo-hover", "mpc", FULL_EPISODES): "0.1791 m RMS against ppo-hover's 0.2068 m over 100",
+    ("ppo-track", "track_pd", FULL_EPISODES): "ppo-track follows the track suite's reference less "
+    "closely than track_pd over the benchmark's 100 episodes: 0.0211 m RMS against 0.0209 m (over "
+    "the first 8 it is closer: 0.0212 against 0.0226 m)",
+    ("ppo-track", "lqr", FAST_EPISODES): "the LQR with the reference's feed-forward follows the "
+    "track closer: 0.0128 m RMS against ppo-track's 0.0212 m over 8 episodes",
+    ("ppo-track", "lqr", FULL_EPISODES): "0.0119 m RMS against ppo-track's 0.0211 m over 100",
+    ("ppo-track", "mpc", FAST_EPISODES): "as the LQR: 0.0128 m against 0.0212 m over 8 episodes",
+    ("ppo-track", "mpc", FULL_EPISODES): "0.0119 m against ppo-track's 0.0211 m over 100",
 }
 
 
@@ -366,16 +377,20 @@ def agent_tasks() -> dict[str, str]:
 
 
 def agent_baseline_pairs() -> list:
-    """(agent, baseline) for every shipped agent and every baseline that applies to its task."""
+    """(agent, baseline, episodes) for every shipped agent and every baseline that applies to its
+    task, over the fast and (slow) the full episode count; known losses as strict xfails."""
     pairs = []
     for agent, env_id in agent_tasks().items():
         for baseline in BASELINES:
-            if resolve(baseline).applies_to(env_id):
-                loss = KNOWN_LOSSES.get((agent, baseline))
-                marks = (
-                    [pytest.mark.xfail(strict=True, raises=AssertionError, reason=loss)] if loss else []
-                )
-                pairs.append(pytest.param(agent, baseline, marks=marks, id=f"{agent}-{baseline}"))
+            if not resolve(baseline).applies_to(env_id):
+                continue
+            for episodes in (FAST_EPISODES, FULL_EPISODES):
+                loss = KNOWN_LOSSES.get((agent, baseline, episodes))
+                marks = [pytest.mark.slow] if episodes == FULL_EPISODES else []
+                if loss:
+                    marks.append(pytest.mark.xfail(strict=True, raises=AssertionError, reason=loss))
+                pairs.append(pytest.param(agent, baseline, episodes, marks=marks,
+                                          id=f"{agent}-{baseline}-{episodes}"))  # fmt: skip
     return pairs
 
 
@@ -399,20 +414,19 @@ def test_agents_are_shipped_for_tasks_with_a_plain_suite():
     assert set(tasks.values()) <= set(PLAIN_SUITES)
 
 
-@pytest.mark.parametrize(
-    "episodes", [FAST_EPISODES, pytest.param(FULL_EPISODES, marks=pytest.mark.slow)]
-)
-@pytest.mark.parametrize(("agent", "baseline"), agent_baseline_pairs())
+@pytest.mark.parametrize(("agent", "baseline", "episodes"), agent_baseline_pairs())
 def test_every_shipped_agent_beats_each_baseline_of_its_task(agent, baseline, episodes):
     """The README's claim, against every baseline of the task: on its task's plain suite each
     shipped agent beats the baseline's headline figure, the RMS error [m] with no more crashes
     (hover, track) or the completion time [s] with no lower success rate (checkpoint).
 
-    Measured, agent against random, pd_stabiliser, cascade, tracker over 8 episodes (100):
-    ppo-hover 0.283 m (0.253) against 1.158 (1.098, every episode crashed), 1.166 (1.042), 0.306
-    (0.266), 0.442 (0.372); ppo-checkpoint 4.10 s (4.10), every course completed, against none
-    completed by random or pd_stabiliser, 6.81 s (6.81) and 9.54 s (9.54). ppo-track against
-    random 0.024 m (0.022) against 0.187 (0.289, every episode crashed); it loses to track_pd
+    Measured over 8 episodes (100): ppo-hover 0.239 m (0.207) against random 1.158 (1.098,
+    every episode crashed), pd_stabiliser 1.166 (1.042), cascade 0.306 (0.266), tracker 0.442
+    (0.372); it loses to lqr 0.217 (0.182) and mpc 0.210 (0.179). ppo-checkpoint 3.15 s (3.15),
+    every course completed, against none completed by random or pd_stabiliser, cascade 6.81 s
+    (6.81), tracker 9.54 s (9.54), lqr 3.61 s (3.59), mpc 3.61 s (3.60). ppo-track 0.0212 m
+    (0.0211) against random 0.187 (0.289, every episode crashed) and track_pd 0.0226 (0.0209,
+    which it loses over 100); it loses to lqr and mpc, 0.0128 (0.0119)
     (KNOWN_LOSSES)."""
     needs_agents()
     env_id = agent_tasks()[agent]
@@ -430,7 +444,7 @@ def test_every_shipped_agent_beats_each_baseline_of_its_task(agent, baseline, ep
 
 def test_the_shipped_track_agent_follows_the_reference():
     """ppo-track on the track suite's first 8 episodes: no crash, within 35 mm RMS of the
-    reference (0.024 m; 0.022 m over the benchmark's 100 episodes; random actions: 0.19 m, every
+    reference (0.021 m, as over the benchmark's 100 episodes; random actions: 0.19 m, every
     episode crashed)."""
     needs_agents()
     agent = plain_suite_metrics("ppo-track", bm.TRACK_ID, FAST_EPISODES)

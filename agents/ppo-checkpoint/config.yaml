@@ -3,13 +3,16 @@ env_kwargs:
   action_mode: thrust_rates
   include_last_action: true
   layout: random
+  disturbances:
+    mass_range: 0.25
+    inertia_range: 0.25
+    k_range: 0.05
+    b_range: 0.05
+    gust_std: 0.7
+    gust_timescale: 3.0
+    observation_noise_std: 0.005
   reward:
-    alive: 0.0
-    crash: 50.0
-    attitude: 0.2
-    rates: 0.01
-    approach: 10.0
-    proximity_scale: 0.2
+    attitude: 0.5
 algo: ppo
 hyperparams:
   n_steps: 128
@@ -17,9 +20,11 @@ hyperparams:
   n_epochs: 5
   gamma: 0.99
   gae_lambda: 0.95
-  learning_rate: lin_3e-4
+  learning_rate: lin_1.5e-3
   clip_range: 0.2
   ent_coef: 0.0
+  use_sde: true
+  sde_sample_freq: 8
   policy_kwargs:
     net_arch:
       pi:
@@ -28,10 +33,10 @@ hyperparams:
       vf:
       - 64
       - 64
-    log_std_init: -1.0
+    log_std_init: -3.0
 num_envs: 64
 seed: 0
-timesteps: 12000000
+timesteps: 5000000
 time_limit_s: null
 normalize:
   obs: false
@@ -39,11 +44,10 @@ normalize:
   clip_obs: 10.0
   clip_reward: 10.0
 eval:
-  freq: 1000000
-  episodes: 32
+  freq: 500000
+  episodes: 64
   seed: 10000
-checkpoint_freq: 2000000
+checkpoint_freq: 1000000
 torch_threads: 1
 progress_bar: false
-out: /tmp/runs2
-name: null
+out: runs

@@ -2,6 +2,14 @@ env_id: quadenv/Track-v0
 env_kwargs:
   action_mode: thrust_rates
   include_last_action: true
+  disturbances:
+    mass_range: 0.2
+    inertia_range: 0.2
+    k_range: 0.05
+    b_range: 0.05
+    gust_std: 0.5
+    gust_timescale: 3.0
+    observation_noise_std: 0.005
 algo: ppo
 hyperparams:
   n_steps: 128
@@ -9,9 +17,11 @@ hyperparams:
   n_epochs: 5
   gamma: 0.99
   gae_lambda: 0.95
-  learning_rate: lin_3e-4
+  learning_rate: lin_5e-4
   clip_range: 0.2
   ent_coef: 0.0
+  use_sde: true
+  sde_sample_freq: 8
   policy_kwargs:
     net_arch:
       pi:
@@ -20,7 +30,7 @@ hyperparams:
       vf:
       - 64
       - 64
-    log_std_init: -1.0
+    log_std_init: -3.0
 num_envs: 64
 seed: 0
 timesteps: 3000000
@@ -31,11 +41,10 @@ normalize:
   clip_obs: 10.0
   clip_reward: 10.0
 eval:
-  freq: 250000
-  episodes: 32
+  freq: 500000
+  episodes: 64
   seed: 10000
 checkpoint_freq: 1000000
 torch_threads: 1
 progress_bar: false
-out: /tmp/q/ship
-name: ppo-track
+out: runs

@@ -4,7 +4,7 @@
 #       --eval-env-kwargs action_mode:"'thrust_rates'" include_last_action:True
 # rl-zoo3 (>= 2.8) builds its training envs with env_kwargs below but its evaluation env with the
 # command line's --env-kwargs or --eval-env-kwargs only: give them (as above), or --eval-freq -1.
-# The values are those of configs/train/ppo-hover.yaml (the shipped agent's; docs/training.md).
+# The values are those of configs/train/ppo-hover-plain.yaml (PPO without gSDE; docs/training.md).
 quadenv/Hover-v0:
   # many envs and large batches keep the optimiser's share of the wall time low
   n_envs: 64
@@ -21,7 +21,7 @@ quadenv/Hover-v0:
   learning_rate: lin_3e-4  # decays linearly to 0: a fixed rate regresses late
   clip_range: 0.2  # SB3's default
   ent_coef: 0.0  # exploration comes from the start std below
-  # small networks are fast on 2 cores; a start std of exp(-1) ~ 0.37 of the action range [-1, 1]
+  # small networks are fast on 2 cores; a start std of exp(-1) = 0.37: 18 % of the range [-1, 1]
   policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), log_std_init=-1.0)"
   env_kwargs:
     action_mode: thrust_rates  # collective thrust and body rates: trained best (docs/training.md)

@@ -1,6 +1,6 @@
 # The shipped PPO hover config over five seeds: the mean and 95 % interval of its final RMS error
 # (quadenv sweep --config sweep/ppo-hover-seeds), how RL results are to be reported.
-base: train/ppo-hover                # the shipped config as it is
+base: train/ppo-hover-plain          # PPO without gSDE on the nominal vehicle (docs/scaling.md)
 overrides:
   - checkpoint_freq=0                # nothing is resumed from a seed run's checkpoints
 space:

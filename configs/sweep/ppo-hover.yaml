@@ -1,6 +1,6 @@
 # PPO on quadenv/Hover-v0 around the shipped agent's config (quadenv sweep --config sweep/ppo-hover).
 # docs/scaling.md: running it here or on a cluster, and what a trial costs.
-base: train/ppo-hover                # every trial is this training config plus its draws
+base: train/ppo-hover-plain          # every trial is this training config plus its draws
 overrides:                           # the same for every trial
   - timesteps=3000000                # the shipped budget: draws compete on what ships (~3 min a trial)
   - checkpoint_freq=0                # trials are short and ASHA stops many: checkpoints only cost disk
