@@ -1,8 +1,11 @@
-"""Builds the ahead-of-time compiled env step, ``quadenv._step_aot`` (see quadenv/_aot.py);
-everything else about the package is in pyproject.toml.
+"""Builds what the install compiles ahead of time (see quadenv/_aot.py): the env step of a single
+env, ``quadenv._step_aot``, and numba's cache files of the vector envs' steps for this machine,
+``quadenv/_kernels``; everything else about the package is in pyproject.toml.
 
-Where it cannot be built (no C compiler, a numba without ``numba.pycc``), the install goes on
-without it and the envs compile their kernel with numba's JIT at first use instead.
+Where they cannot be built (no C compiler, a numba without ``numba.pycc``), the install goes on
+without them and the envs compile their step with numba's JIT at first use instead. An editable
+install (``pip install -e .``) builds the extension module only: a checkout's sources change, and
+its JIT cache lies beside them (``quadenv/_jit.py``).
 """
 
 import os
@@ -30,8 +33,16 @@ class BuildAOT(build_ext):
             _aot.build(path)
         except Exception as exc:  # the JIT does the same work at first use
             print(f"quadenv: {ext.name} not built ({type(exc).__name__}: {exc}); the envs compile"
-                  " their kernel with numba's JIT at first use", file=sys.stderr)  # fmt: skip
+                  " their step with numba's JIT at first use", file=sys.stderr)  # fmt: skip
             self.extensions = [e for e in self.extensions if e is not ext]
+        if self.inplace:  # an editable install: the checkout's own cache serves it
+            return
+        kernels = os.path.join(os.path.dirname(path), "_kernels")
+        try:
+            _aot.build_cache(kernels, os.path.dirname(os.path.abspath(__file__)))
+        except Exception as exc:  # the JIT compiles them at first use
+            print(f"quadenv: the vector envs' steps not compiled at install ({exc}); they compile"
+                  " with numba's JIT at first use", file=sys.stderr)  # fmt: skip
 
 
 setup(

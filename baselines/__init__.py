@@ -3,7 +3,7 @@
 Blocks (each with one interface, as plant, controller and trajectory generator are kept apart):
 
 * :mod:`quadenv.baselines.trajectory` - the jounce trajectory of Section 5.1 (Eq. 28, E9), closed form
-  (computed by :mod:`quadenv.trajectory`, which the Track env's kernel compiles);
+  (computed by :mod:`quadenv.sim.trajectory`, which the Track env's kernel compiles);
 * :mod:`quadenv.baselines.inversion` - the feed-forward of Section 5 (Eqs. 25-27 with E7 and E8);
 * :mod:`quadenv.baselines.controllers` - the PD stabiliser (Eq. 23) and the integrated PD (Eqs. 29-30),
   with the gains of Table 2, Table 3 and :data:`SHIPPED`;
@@ -18,7 +18,7 @@ Blocks (each with one interface, as plant, controller and trajectory generator a
 * :mod:`quadenv.baselines.open_loop` - the Section 3 rotor-speed schedule;
 * :mod:`quadenv.baselines.reproduce` - the paper's figures and numbers (``quadenv reproduce``).
 
-Controllers output a thrust and torques; only :mod:`quadenv.rotors` knows rotor speeds.
+Controllers output a thrust and torques; only :mod:`quadenv.sim.rotors` knows rotor speeds.
 """
 
 from quadenv.baselines.controllers import (

@@ -1,9 +1,9 @@
 """The paper's controllers: the PD stabiliser (Eq. 23) and the integrated PD (Eqs. 29-30).
 
 Both output a wrench ``[T, tau_phi, tau_theta, tau_psi]`` (thrust [N] along body z, body torques
-[N m]); :func:`quadenv.rotors.mix` turns it into rotor speeds (Eq. 24). Every function takes a
+[N m]); :func:`quadenv.sim.rotors.mix` turns it into rotor speeds (Eq. 24). Every function takes a
 leading batch axis; angles in radians, Euler-angle rates ``eta_dot`` [rad/s] (obtain them from body
-rates with :func:`quadenv.lagrange.W_eta_inv`).
+rates with :func:`quadenv.sim.lagrange.W_eta_inv`).
 
 Gains are frozen dataclasses: :data:`TABLE2` (Section 4), :data:`TABLE3` (Section 5.2, verbatim)
 and :data:`SHIPPED`, the integrated-PD gains for the corrected phi formula (erratum E12: with the
@@ -20,7 +20,7 @@ from dataclasses import dataclass, fields
 import numpy as np
 
 from quadenv.baselines.inversion import attitude_and_thrust, check_phi_formula
-from quadenv.params import PRESETS, QuadParams
+from quadenv.sim.params import PRESETS, QuadParams
 
 
 def _triple(owner: str, name: str, value) -> tuple[float, float, float]:
@@ -105,7 +105,7 @@ CRAZYFLIE21 = IntegratedPDGains(
 """Integrated-PD gains for the Crazyflie preset (``QuadParams.preset("crazyflie21")``), found
 by the same search on that vehicle and rounded the same way (docs/paper-reproduction.md)."""
 
-# The gains of each vehicle preset (quadenv.params.PRESETS). Table 2 serves both: Eq. 23
+# The gains of each vehicle preset (quadenv.sim.params.PRESETS). Table 2 serves both: Eq. 23
 # multiplies its gains by the vehicle's mass and inertia, so the same gains give the same closed
 # loop on any vehicle (docs/paper-reproduction.md).
 STABILISER_GAINS = {"luukkonen2011": TABLE2, "crazyflie21": TABLE2}
@@ -286,7 +286,7 @@ class IntegratedPD:
         return np.concatenate([thrust[:, None], tau], axis=-1)
 
     def _hover_model_acceleration(self, eta, velocity):
-        from quadenv.dynamics import rotation_matrix
+        from quadenv.sim.dynamics import rotation_matrix
 
         p = self.params
         b3 = rotation_matrix(eta)[..., :, 2]

@@ -15,8 +15,8 @@ For a wanted trajectory xi(t) and yaw psi:
 3. the Euler-angle rates and accelerations, here analytic: the jounce profile gives d, its first
    and second derivatives in closed form (jerk and jounce), and the chain rule does the rest;
 4. the body torque from the Euler-Lagrange form with the generalised-force correction E7,
-   ``tau_B = W_eta^-T (J eta_ddot + C eta_dot)`` (:func:`quadenv.lagrange.body_torque`);
-5. rotor speeds by Eq. 24 (:func:`quadenv.rotors.mix`), the only place that knows rotors.
+   ``tau_B = W_eta^-T (J eta_ddot + C eta_dot)`` (:func:`quadenv.sim.lagrange.body_torque`);
+5. rotor speeds by Eq. 24 (:func:`quadenv.sim.rotors.mix`), the only place that knows rotors.
 
 The yaw psi is held constant along the trajectory, as in the paper's examples.
 """
@@ -27,9 +27,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from quadenv.dynamics import rotation_from_sincos_array
-from quadenv.lagrange import body_torque
-from quadenv.params import QuadParams
+from quadenv.sim.dynamics import rotation_from_sincos_array
+from quadenv.sim.lagrange import body_torque
+from quadenv.sim.params import QuadParams
 
 PHI_FORMULAS = ("corrected", "paper")
 
@@ -121,7 +121,7 @@ def feedforward(reference, params: QuadParams | None = None, psi: float = 0.0, p
     """Thrust, attitude and body torques that fly ``reference`` (a TrajectorySample, fields (..., 3)).
 
     Eqs. 25-27 with the corrected phi (E8) and the body torque of E7; angle rates and accelerations
-    analytic. Turn the wrench into rotor speeds with :func:`quadenv.rotors.mix` (Eq. 24).
+    analytic. Turn the wrench into rotor speeds with :func:`quadenv.sim.rotors.mix` (Eq. 24).
     """
     params = params or QuadParams()
     drag = params.drag / params.m
@@ -142,7 +142,7 @@ def feedforward(reference, params: QuadParams | None = None, psi: float = 0.0, p
 
 def feedforward_rotor_speeds(reference, params: QuadParams | None = None, psi: float = 0.0):
     """Rotor speeds [rad/s] of the feed-forward (Eq. 24 via the mixer), shape (..., 4)."""
-    from quadenv.rotors import mix
+    from quadenv.sim.rotors import mix
 
     params = params or QuadParams()
     wrench = feedforward(reference, params, psi).wrench

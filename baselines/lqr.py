@@ -14,7 +14,7 @@ so that the weights of the inputs compare.
 :class:`LQRPolicy` closes the loop on the observation as the other baselines do
 (:mod:`quadenv.baselines.policies`), in every action mode: ``wrench = hover - K x`` (plus the
 reference's feed-forward on Track), saturated to the rotor-speed box by the env's own mixer
-(:func:`quadenv.rotors.mix`, roll and pitch kept first), then encoded for the env's action mode.
+(:func:`quadenv.sim.rotors.mix`, roll and pitch kept first), then encoded for the env's action mode.
 docs/baselines.md says how the weights were chosen and what the policy flies.
 """
 
@@ -27,7 +27,7 @@ import numpy as np
 
 from quadenv.baselines.inversion import attitude_and_thrust, drag_compensated
 from quadenv.baselines.policies import Estimate, ScriptedPolicy
-from quadenv.params import QuadParams
+from quadenv.sim.params import QuadParams
 
 STATE_NAMES = ("x", "y", "z", "phi", "theta", "psi", "vx", "vy", "vz", "p", "q", "r")
 INTEGRATORS = ("rk4", "euler")
@@ -71,7 +71,7 @@ class LinearModel:
 
 def continuous_jacobians(params: QuadParams, drag: bool = True) -> tuple[np.ndarray, np.ndarray]:
     """``(A_c, B_c)`` of the Newton-Euler model at hover (level, yaw 0, at rest, T = m g), for the
-    state of :mod:`quadenv.conventions` and the wrench [N, N m] as input.
+    state of :mod:`quadenv.sim.conventions` and the wrench [N, N m] as input.
 
     At hover ``W_eta = I``, ``R e_3 = e_3`` with ``d(R e_3) / d theta = e_x``, ``d(R e_3) / d phi =
     -e_y``; the gyroscopic torque ``I_M (q, -p, 0) omega_Gamma`` and Euler's ``nu x I nu`` vanish
@@ -113,8 +113,8 @@ def discretise(A_c, B_c, dt: float, substeps: int = 1, integrator: str = "rk4"):
 
 def input_scale(params: QuadParams) -> np.ndarray:
     """The wrench of a unit of each ``thrust_torque`` action entry: ``(T_max - T_min) / 2`` and
-    the torque spans (:mod:`quadenv.actions`)."""
-    from quadenv.actions import thrust_range, torque_max
+    the torque spans (:mod:`quadenv.sim.actions`)."""
+    from quadenv.sim.actions import thrust_range, torque_max
 
     t_min, t_max = thrust_range(params)
     return np.concatenate([[0.5 * (t_max - t_min)], torque_max(params)])
@@ -186,7 +186,7 @@ def lqr_gain(model: LinearModel, Q, R) -> tuple[np.ndarray, np.ndarray]:
 def saturate(wrench, params: QuadParams) -> np.ndarray:
     """The wrench the rotor-speed box realises for ``wrench`` (..., 4): the env's mixer and its
     saturation policy (roll and pitch first, then yaw, then thrust), then Eqs. 7-8."""
-    from quadenv.rotors import mix, rotor_wrench
+    from quadenv.sim.rotors import mix, rotor_wrench
 
     wrench = np.asarray(wrench, dtype=np.float64)
     flat = wrench.reshape(-1, 4)
@@ -222,13 +222,13 @@ class LinearPolicy(ScriptedPolicy):
         ):
             raise ValueError(f"max_position_error must be a positive number, got {max_position_error!r}")
         self.weights = weights
-        if max_position_error is None and "checkpoint_error" in self.observation_layout:
+        if max_position_error is None and self.evaluation.goal_switch is not None:  # a course
             max_position_error = CHECKPOINT_POSITION_ERROR
         self.max_position_error = None if max_position_error is None else float(max_position_error)
         self.design = design_settings(env, substeps, integrator, drag)
         self.model = hover_model(self.params, self.dt, **self.design)
         self.K, self.P = lqr_gain(self.model, weights.Q, weights.R)
-        self.track = "position_error" in self.observation_layout
+        self.track = self.evaluation.moving_goal
 
     def error_state(self, est: Estimate) -> tuple[np.ndarray, np.ndarray]:
         """``(x, wrench_ff)``: the error state (N, 12) and the feed-forward wrench (N, 4).

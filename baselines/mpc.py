@@ -17,7 +17,7 @@ rotor box bounds the thrust to [T_min, T_max] and the torques to what the rotors
 together with it; ``Mix`` is the exact Eq. 24 (:func:`quadenv.mixer_inverse`), ``S`` the input
 scale, ``ff`` the feed-forward wrench (hover, or the reference's thrust on Track). The tilt limit
 keeps the plan where the linear model holds; the rate limit is the ``thrust_rates`` mode's
-saturation of its set-point (the inner loop of :class:`quadenv.actions.RateLoop`, linearised).
+saturation of its set-point (the inner loop of :class:`quadenv.sim.actions.RateLoop`, linearised).
 Both are soft: each row has a slack ``eps >= 0`` priced ``SLACK_WEIGHT eps^2 / 2``, so that a
 plan exists where the vehicle is already past a limit; the rotor box is hard.
 
@@ -116,7 +116,7 @@ class MPCPolicy(LinearPolicy):
                                                          self.P, N)  # fmt: skip
         self.G = -np.linalg.solve(self.H, self.F)  # the unconstrained optimum U = G x_0
         # the constraint rows on U and the parts of their bounds that move with x_0 (C_x x_0)
-        from quadenv.rotors import mixer_inverse
+        from quadenv.sim.rotors import mixer_inverse
 
         mix = mixer_inverse(np.eye(4), self.params).T  # squared speeds = mix @ wrench
         self._mix = mix

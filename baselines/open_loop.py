@@ -30,8 +30,8 @@ from importlib import resources
 
 import numpy as np
 
-from quadenv.dynamics import hover_state, step
-from quadenv.params import QuadParams
+from quadenv.sim.dynamics import hover_state, step
+from quadenv.sim.params import QuadParams
 
 SEGMENT = 0.5  # length of each manoeuvre [s]
 DURATION = 4 * SEGMENT  # the whole flight [s]
@@ -101,11 +101,11 @@ def simulate_section3(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Fly the Section 3 schedule from hover at the origin for 2 s.
 
-    The rotor speeds at each step's start are held over the step (``quadenv.dynamics.step``).
+    The rotor speeds at each step's start are held over the step (``quadenv.sim.dynamics.step``).
     Defaults: the paper's explicit Euler at 0.1 ms.
 
     Returns:
-        t (K,) [s], states (K, 12) (layout of :mod:`quadenv.conventions`) and omegas (K, 4), the
+        t (K,) [s], states (K, 12) (layout of :mod:`quadenv.sim.conventions`) and omegas (K, 4), the
         rotor speeds applied from each t on; K = 2 s / dt + 1.
     """
     if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):

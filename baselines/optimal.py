@@ -13,7 +13,7 @@ vehicle can do, so it is allowed), from the episode's exact start state (``env.r
                 |xi_k - xi_target| <= arena_half_extent - ARENA_MARGIN  (per axis)
 
 ``F`` is the env's step written again in CasADi: the Newton-Euler derivative of
-:func:`quadenv.dynamics.derivative` (drag and gyroscopic switches, the simulated vehicle's
+:func:`quadenv.sim.dynamics.derivative` (drag and gyroscopic switches, the simulated vehicle's
 parameters) under ``substeps`` steps of RK4 (or explicit Euler) with the rotor command held over
 the control step, from the ``rotor_speeds`` action ``omega = omega_min + (a + 1) / 2 (omega_max
 - omega_min)``. The sum is ``N * RMS^2`` of the benchmark's metric (the distance to the target of
@@ -55,7 +55,7 @@ from pathlib import Path
 
 import numpy as np
 
-from quadenv.params import QuadParams
+from quadenv.sim.params import QuadParams
 
 HOVER_ID = "quadenv/Hover-v0"
 CACHE = Path(__file__).resolve().parent / "data" / "optimal_bound.json"
@@ -156,7 +156,7 @@ def bound_settings(suite) -> BoundSettings | None:
     import gymnasium as gym
 
     import quadenv  # noqa: F401  (registers the envs)
-    from quadenv.disturbances import Disturbances
+    from quadenv.sim.disturbances import Disturbances
 
     env_id, kwargs, vehicle = _suite_parts(suite)
     if env_id != HOVER_ID:
@@ -199,7 +199,7 @@ def bound_settings(suite) -> BoundSettings | None:
 
 # The model in CasADi ------------------------------------------------------------------------------
 def derivative(ca, s, w, p: QuadParams, drag: bool = True, gyroscopic: bool = True):
-    """The Newton-Euler derivative of :func:`quadenv.dynamics.derivative` (no external force or
+    """The Newton-Euler derivative of :func:`quadenv.sim.dynamics.derivative` (no external force or
     torque, no motor lag) as a CasADi expression of the state s (12) and rotor speeds w (4)."""
     s_phi, c_phi = ca.sin(s[3]), ca.cos(s[3])
     s_the, c_the = ca.sin(s[4]), ca.cos(s[4])

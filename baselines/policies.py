@@ -5,22 +5,27 @@ state)``, for one observation (obs_dim,) or a batch (N, obs_dim), so that the be
 and baselines alike (SB3's ``evaluate_policy`` included). Each policy is built from an env
 (``gymnasium.make``, ``gymnasium.make_vec``, or an SB3 ``VecEnv`` over them) and reads from it only
 the configuration a flight controller knows: the nominal ``params``, ``action_mode``,
-``rate_loop``, ``dt`` and ``observation_layout``. Every decision uses the observation alone:
+``rate_loop``, ``dt``, ``observation_layout`` and the task's declared ``evaluation``
+(:class:`quadenv.tasks.base.Evaluation`), which names the observation entries it reads. Every
+decision uses the observation alone:
 
-* position relative to the goal: ``-target_error`` (Hover), ``-checkpoint_error`` (Checkpoint) or
-  ``-position_error`` (Track, relative to the reference's present point, whose velocity
-  ``velocity_error + velocity`` and acceleration ``reference_acceleration`` are observed too);
+* position relative to the goal: minus the entry ``evaluation.goal_error`` (``target_error`` on
+  Hover, ``checkpoint_error`` on Checkpoint, ``position_error`` on Track: relative to the
+  reference's present point, whose velocity and acceleration the entries
+  ``evaluation.reference_entries`` give, ``velocity_error + velocity`` and
+  ``reference_acceleration``);
 * Euler angles from ``rotation`` exactly (Z-Y-X); Euler rates ``W_eta^-1 nu`` from ``rates``;
 * the present acceleration (Eq. 29) as the difference quotient of the observed velocity.
 
 Each controller produces a wrench ``[T, tau_phi, tau_theta, tau_psi]``, which
-:func:`quadenv.actions.encode_wrench` turns into the action of the env's mode (through the mixer
+:func:`quadenv.sim.actions.encode_wrench` turns into the action of the env's mode (through the mixer
 for ``rotor_speeds``, through the inverse rate loop for ``thrust_rates``).
 
 Policies with memory keep it per env inside the policy and return ``state`` unchanged (``None``):
 pass ``episode_start`` (the previous step's ``terminated | truncated``, as ``evaluate_policy``
 does) so that an env's memory is cleared when its episode restarts. The checkpoint tracker also
-replans by itself whenever ``checkpoint_progress`` changes, a new episode included. A batch of
+replans by itself whenever the entry ``evaluation.goal_switch`` changes (``checkpoint_progress``),
+a new episode included. A batch of
 another size than the last call's starts every env afresh.
 """
 
@@ -30,7 +35,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from quadenv.actions import RateLoop, check_mode, encode_wrench
 from quadenv.baselines.controllers import (
     IntegratedPD,
     IntegratedPDGains,
@@ -41,18 +45,16 @@ from quadenv.baselines.controllers import (
 )
 from quadenv.baselines.inversion import check_phi_formula, drag_compensated
 from quadenv.baselines.trajectory import TrajectorySample, leg_reference
-from quadenv.lagrange import W_eta_inv
-from quadenv.params import QuadParams
+from quadenv.sim.actions import RateLoop, check_mode, encode_wrench
+from quadenv.sim.lagrange import W_eta_inv
+from quadenv.sim.params import QuadParams
 
-SPEC_NAMES = ("params", "action_mode", "rate_loop", "dt", "observation_layout")
-# The entry that gives the position relative to the goal, per task (Hover, Checkpoint, Track).
-GOAL_ENTRIES = ("target_error", "checkpoint_error", "position_error")
-TRACK_ENTRIES = ("position_error", "velocity_error", "reference_acceleration")
+SPEC_NAMES = ("params", "action_mode", "rate_loop", "dt", "observation_layout", "evaluation")
 
 
 def env_spec(env) -> dict:
     """The controller-side configuration of an env: ``params``, ``action_mode``, ``rate_loop``,
-    ``dt`` and ``observation_layout``.
+    ``dt``, ``observation_layout`` and ``evaluation``.
 
     Works with a single env (read from ``env.unwrapped``), quadenv's native vector env and vector
     envs that offer ``get_attr`` (Gymnasium's ``SyncVectorEnv``, SB3's ``VecEnv``).
@@ -87,31 +89,44 @@ class Estimate:
     eta: np.ndarray  # Euler angles [rad]
     eta_dot: np.ndarray  # Euler-angle rates [rad/s]
     rates: np.ndarray  # body rates nu [rad/s]
-    progress: np.ndarray | None  # checkpoint_progress (N,), None on Hover
-    reference_velocity: np.ndarray | None = None  # v_ref [m/s] (Track only)
-    reference_acceleration: np.ndarray | None = None  # a_ref [m/s^2] (Track only)
+    progress: np.ndarray | None  # the goal switch entry (N,) (checkpoint_progress), or None
+    reference_velocity: np.ndarray | None = None  # v_ref [m/s] (a moving reference only)
+    reference_acceleration: np.ndarray | None = None  # a_ref [m/s^2] (a moving reference only)
 
 
-def estimate(observation: np.ndarray, layout: dict) -> Estimate:
-    """The :class:`Estimate` of a batch of observations (N, obs_dim)."""
-    goal = next((name for name in GOAL_ENTRIES if name in layout), GOAL_ENTRIES[1])
-    for name in (goal, "velocity", "rotation", "rates"):
+def check_entries(layout: dict, evaluation) -> None:
+    """``ValueError`` unless the observation ``layout`` has every entry the task's ``evaluation``
+    names and the body entries (velocity, rotation, rates)."""
+    if evaluation is None:
+        raise ValueError(
+            "a scripted policy reads the observation entries the task's evaluation names; the"
+            " task declares none (Task.evaluation), and none was given (evaluation=)"
+        )
+    for name in (*evaluation.entries(), "velocity", "rotation", "rates"):
         if name not in layout:
-            raise ValueError(f"observation_layout has no {name!r} entry: {sorted(layout)}")
+            raise ValueError(
+                f"observation_layout has no {name!r} entry (named by the task's evaluation):"
+                f" {sorted(layout)}"
+            )
+
+
+def estimate(observation: np.ndarray, layout: dict, evaluation) -> Estimate:
+    """The :class:`Estimate` of a batch of observations (N, obs_dim), reading the entries the
+    task's ``evaluation`` names (:class:`quadenv.tasks.base.Evaluation`)."""
+    check_entries(layout, evaluation)
     obs = np.asarray(observation, dtype=np.float64)
     eta = euler_from_rotation(obs[:, layout["rotation"]])
     rates = obs[:, layout["rates"]]
-    progress = obs[:, layout["checkpoint_progress"]][:, 0] if "checkpoint_progress" in layout else None
+    switch = evaluation.goal_switch
+    progress = obs[:, layout[switch]][:, 0] if switch is not None else None
     velocity = obs[:, layout["velocity"]]
     reference_velocity = reference_acceleration = None
-    if goal == "position_error":
-        for name in TRACK_ENTRIES:
-            if name not in layout:
-                raise ValueError(f"observation_layout has no {name!r} entry: {sorted(layout)}")
-        reference_velocity = obs[:, layout["velocity_error"]] + velocity
-        reference_acceleration = obs[:, layout["reference_acceleration"]]
+    if evaluation.reference_entries is not None:
+        velocity_error, acceleration = evaluation.reference_entries
+        reference_velocity = obs[:, layout[velocity_error]] + velocity
+        reference_acceleration = obs[:, layout[acceleration]]
     return Estimate(
-        position=-obs[:, layout[goal]],
+        position=-obs[:, layout[evaluation.goal_error]],
         velocity=velocity,
         eta=eta,
         eta_dot=np.einsum("nij,nj->ni", W_eta_inv(eta), rates),
@@ -126,7 +141,9 @@ class ScriptedPolicy:
     """Shared machinery: configuration, observation parsing, batching, action encoding.
 
     ``env`` supplies the configuration (:func:`env_spec`); keywords override it or, without an
-    env, give it (``params``, ``action_mode``, ``rate_loop``, ``dt``, ``observation_layout``).
+    env, give it (``params``, ``action_mode``, ``rate_loop``, ``dt``, ``observation_layout``,
+    ``evaluation``: the task's declared :class:`~quadenv.tasks.base.Evaluation`, e.g.
+    ``HoverTask.evaluation``).
     """
 
     def __init__(self, env=None, **spec) -> None:
@@ -136,7 +153,7 @@ class ScriptedPolicy:
         merged = env_spec(env) if env is not None else {}
         merged.update({k: v for k, v in spec.items() if v is not None})
         missing = [name for name in SPEC_NAMES if name not in merged]
-        if missing and set(missing) - {"params", "rate_loop", "action_mode"}:
+        if missing and set(missing) - {"params", "rate_loop", "action_mode", "evaluation"}:
             raise ValueError(f"without an env, pass {missing}")
         params = merged.get("params") or QuadParams()
         self.params: QuadParams = QuadParams.preset(params) if isinstance(params, str) else params
@@ -147,6 +164,8 @@ class ScriptedPolicy:
         if not (np.isfinite(self.dt) and self.dt > 0.0):
             raise ValueError(f"dt must be a positive number of seconds, got {merged['dt']!r}")
         self.observation_layout = dict(merged["observation_layout"])
+        self.evaluation = merged.get("evaluation")
+        check_entries(self.observation_layout, self.evaluation)
         self.obs_dim = max(s.stop for s in self.observation_layout.values())
         self.num_envs = 0
 
@@ -170,7 +189,7 @@ class ScriptedPolicy:
                 raise ValueError(f"episode_start must have {n} entries, got {np.shape(episode_start)}")
             if starts.any():
                 self._restart(starts)
-        est = estimate(obs, self.observation_layout)
+        est = estimate(obs, self.observation_layout, self.evaluation)
         wrench = self._wrench(est)
         action = encode_wrench(wrench, self.action_mode, self.params, self.rate_loop, est.rates)
         return (action[0] if single else action), state
@@ -316,9 +335,11 @@ class TrackPolicy(_IntegratedPDPolicy):
     def __init__(self, env=None, *, gains: IntegratedPDGains | None = None,
                  phi_formula: str = "corrected", feedforward: bool = True, **spec) -> None:  # fmt: skip
         super().__init__(env, gains=gains, phi_formula=phi_formula, **spec)
-        missing = [name for name in TRACK_ENTRIES if name not in self.observation_layout]
-        if missing:
-            raise ValueError(f"TrackPolicy needs a Track observation; the layout lacks {missing}")
+        if not self.evaluation.moving_goal:
+            raise ValueError(
+                "TrackPolicy flies a moving reference; the task's evaluation declares a goal that"
+                " holds still (no reference_entries)"
+            )
         if not isinstance(feedforward, (bool, np.bool_)):
             raise ValueError(f"feedforward must be True or False, got {feedforward!r}")
         self.feedforward = bool(feedforward)

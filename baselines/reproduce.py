@@ -36,10 +36,10 @@ from quadenv.baselines.controllers import (
 )
 from quadenv.baselines.inversion import feedforward
 from quadenv.baselines.trajectory import JounceLeg, JounceProfile, TrajectorySample
-from quadenv.dynamics import step
-from quadenv.lagrange import W_eta_inv
-from quadenv.params import QuadParams
-from quadenv.rotors import mix
+from quadenv.sim.dynamics import step
+from quadenv.sim.lagrange import W_eta_inv
+from quadenv.sim.params import QuadParams
+from quadenv.sim.rotors import mix
 
 DEFAULT_OUT = Path("out/reproduction")
 PROFILE = JounceProfile(a=1.0, b=0.5, c=2.0)  # Figures 10-13 and the references of 15-17

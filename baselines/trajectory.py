@@ -20,7 +20,7 @@ Every piece's jounce is ``A sin(w tau)`` on its own clock tau, so position, velo
 and jerk are closed-form polynomials plus sines; the values at the start of each piece are the
 closed-form values at the end of the one before. Nothing is integrated numerically.
 
-The profile itself is computed by :mod:`quadenv.trajectory` (the one implementation, compiled for
+The profile itself is computed by :mod:`quadenv.sim.trajectory` (the one implementation, compiled for
 the Track env's kernel); this module gives it the dataclass and numpy interface of the baselines.
 """
 
@@ -31,9 +31,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from quadenv import trajectory as _reference
+from quadenv.sim import trajectory as _reference
 
-# The maths lives in quadenv.trajectory, compiled for the env kernel; these are its numpy views.
+# The maths lives in quadenv.sim.trajectory, compiled for the env kernel; these are its numpy views.
 # _piece is the plain-Python form of the same function, which also takes arrays.
 _piece = getattr(_reference.piece, "py_func", _reference.piece)
 _amplitude = getattr(_reference.amplitude_for_distance, "py_func", _reference.amplitude_for_distance)

@@ -3,7 +3,7 @@
 
 The closed loop is the integrated PD (:class:`~quadenv.baselines.controllers.IntegratedPD`) sampled every
 ``dt`` with its rotor speeds held (the env's zero-order hold), the model of
-:func:`quadenv.dynamics.step` in between and, where the plant has one, the first-order motor lag
+:func:`quadenv.sim.dynamics.step` in between and, where the plant has one, the first-order motor lag
 that the env simulates. Its state is the vehicle's 12-state, the controller's memory (previous
 velocity, previous commanded roll and pitch) and, with a motor lag, the four rotor speeds.
 :func:`hover_jacobian` linearises one control period of that loop at hover by central differences;
@@ -22,7 +22,7 @@ import numpy as np
 
 from quadenv.baselines.controllers import IntegratedPD, IntegratedPDGains
 from quadenv.baselines.trajectory import TrajectorySample
-from quadenv.conventions import (
+from quadenv.sim.conventions import (
     ETA,
     PHI,
     POS,
@@ -41,10 +41,10 @@ from quadenv.conventions import (
     Y,
     Z,
 )
-from quadenv.dynamics import step
-from quadenv.lagrange import W_eta_inv
-from quadenv.params import PRESETS, QuadParams
-from quadenv.rotors import lag_factors, mix, rotor_inertia_yaw_torque, rotor_lag
+from quadenv.sim.dynamics import step
+from quadenv.sim.lagrange import W_eta_inv
+from quadenv.sim.params import PRESETS, QuadParams
+from quadenv.sim.rotors import lag_factors, mix, rotor_inertia_yaw_torque, rotor_lag
 
 # Indices of each block in the loop state [s (12), v_prev (3), eta_c_prev (2), rotor combinations].
 _BLOCKS = {
@@ -99,7 +99,7 @@ def closed_loop_step(controller, state, rotor, reference, plant: QuadParams, sub
     if plant.motor_tau <= 0.0:
         return step(state, command, controller.dt, plant, substeps=substeps), command, saturated
     rigid = plant.replace(motor_tau=0.0)  # step() holds rotor speeds; the lag is applied here
-    # The env's motor lag (quadenv.rotors.lag_factors, rotor_lag, rotor_inertia_yaw_torque, run
+    # The env's motor lag (quadenv.sim.rotors.lag_factors, rotor_lag, rotor_inertia_yaw_torque, run
     # here on columns of arrays), discretised differently on purpose: step() holds the rotor
     # speeds, so each substep holds the lag's mid-step speeds and reaction torque, and the rotors
     # then move on exactly to the end of the substep.

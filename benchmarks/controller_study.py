@@ -42,7 +42,6 @@ import gymnasium as gym
 import numpy as np
 
 import quadenv
-from quadenv.actions import ACTION_MODES
 from quadenv.baselines.controllers import CRAZYFLIE21, SHIPPED, TABLE3
 from quadenv.baselines.policies import (
     CheckpointTrackerPolicy,
@@ -57,7 +56,8 @@ from quadenv.baselines.reproduce import (
     simulate_section5_2,
 )
 from quadenv.baselines.tuning import _BLOCKS, decay_rates, hover_jacobian, plant_variants, step_test
-from quadenv.params import QuadParams
+from quadenv.sim.actions import ACTION_MODES
+from quadenv.sim.params import QuadParams
 
 HOVER, CHECKPOINT = "quadenv/Hover-v0", "quadenv/Checkpoint-v0"
 DT = 0.01  # the environments' control period [s]

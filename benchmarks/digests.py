@@ -5,7 +5,9 @@ this script on the old commit (built in a worktree) and on the new one and compa
 (``diff``). Each configuration runs a single env and a vector env with autoreset for a few hundred
 steps of seeded random actions, resetting where episodes end, and hashes every observation,
 reward, terminated and truncated flag, and the info entries (state, rotor speeds, reward terms,
-termination reasons, checkpoint index, success, wind force).
+termination reasons, checkpoint index, success, wind force); the disturbed cases' vector envs
+also run in SAME_STEP mode (their final observations and infos hashed too) and with 300 envs,
+which step on threads.
 
     python benchmarks/digests.py > digests.txt
 """
@@ -18,6 +20,7 @@ import itertools
 
 import gymnasium as gym
 import numpy as np
+from gymnasium.vector import AutoresetMode
 
 import quadenv  # noqa: F401  (registers the envs)
 
@@ -28,6 +31,7 @@ DISTURBED = {
     "k_range": 0.1, "b_range": 0.1,
 }  # fmt: skip
 RANDOMISED = {"mass_range": 0.2, "inertia_range": 0.2, "k_range": 0.1, "b_range": 0.1}
+START = (0.2, -0.1, 1.1, 0.05, -0.05, 0.1, 0.1, 0.0, -0.1, 0.0, 0.1, 0.0)  # a reset option's state
 # (name, env id, keyword arguments, reset options)
 CASES = (
     ("hover", "quadenv/Hover-v0", {}, None),
@@ -40,7 +44,17 @@ CASES = (
     ("checkpoint-course", "quadenv/Checkpoint-v0", {}, {"checkpoints": [(0.5, 0, 1), (0.5, 0.5, 1)]}),
     ("checkpoint-disturbed", "quadenv/Checkpoint-v0",
      {"disturbances": DISTURBED, "task": {"layout": "random"}, "include_last_action": True}, None),
+    ("hover-state", "quadenv/Hover-v0", {"disturbances": DISTURBED}, {"state": START}),
+    ("checkpoint-random-state", "quadenv/Checkpoint-v0",
+     {"disturbances": RANDOMISED, "task": {"layout": "random"}}, {"state": START}),
+    ("track", "quadenv/Track-v0", {}, None),
+    ("track-random", "quadenv/Track-v0", {"task": {"trajectory": "random"}}, None),
+    ("track-disturbed", "quadenv/Track-v0",
+     {"disturbances": DISTURBED, "task": {"trajectory": "random"}, "include_last_action": True}, None),
 )  # fmt: skip
+# the cases whose vector env also runs in SAME_STEP mode and at a size that steps on threads
+MORE_VECTOR = ("hover-disturbed", "checkpoint-disturbed", "track-disturbed")
+THREADED_N = 300
 
 
 def _update(sha, *arrays) -> None:
@@ -79,10 +93,12 @@ def single(env_id: str, kwargs: dict, options, steps: int, seed: int) -> str:
     return sha.hexdigest()[:16]
 
 
-def vector(env_id: str, kwargs: dict, options, steps: int, seed: int, n: int) -> str:
+def vector(env_id: str, kwargs: dict, options, steps: int, seed: int, n: int,
+           autoreset_mode: str = "NextStep") -> str:  # fmt: skip
     sha = hashlib.sha256()
     env = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point",
-                       max_episode_steps=60, **kwargs)  # fmt: skip
+                       max_episode_steps=60, autoreset_mode=AutoresetMode(autoreset_mode),
+                       **kwargs)  # fmt: skip
     rng = np.random.default_rng(seed)
     obs, info = env.reset(seed=seed, options=options)
     _update(sha, obs)
@@ -91,7 +107,10 @@ def vector(env_id: str, kwargs: dict, options, steps: int, seed: int, n: int) ->
         action = (rng.uniform(-1.0, 1.0, (n, 4)) * 0.5).astype(np.float32)
         obs, reward, terminated, truncated, info = env.step(action)
         _update(sha, obs, reward, terminated, truncated)
-        _info(sha, info)
+        _info(sha, {k: v for k, v in info.items() if k not in ("final_obs", "final_info")})
+        if "final_info" in info:
+            _update(sha, np.stack([o for o in info["final_obs"] if o is not None]))
+            _info(sha, info["final_info"])
     return sha.hexdigest()[:16]
 
 
@@ -104,7 +123,12 @@ def main() -> None:
         kw = {**kwargs, "action_mode": mode}
         s = single(env_id, kw, options, args.steps, seed=7)
         v = vector(env_id, kw, options, args.steps // 2, seed=11, n=args.num_envs)
-        print(f"{name:22s} {mode:14s} single {s}  vector {v}", flush=True)
+        line = f"{name:24s} {mode:14s} single {s}  vector {v}"
+        if name in MORE_VECTOR:
+            same = vector(env_id, kw, options, args.steps // 2, 11, args.num_envs, "SameStep")
+            threaded = vector(env_id, kw, options, args.steps // 4, 13, THREADED_N)
+            line += f"  same-step {same}  threaded {threaded}"
+        print(line, flush=True)
 
 
 if __name__ == "__main__":

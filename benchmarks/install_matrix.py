@@ -54,7 +54,7 @@ import importlib.metadata, json, sys
 import numpy as np
 import gymnasium as gym
 import quadenv
-from quadenv import _aot
+from quadenv import _jit
 assert getattr(quadenv, "__file__", None), f"quadenv is a namespace package: {quadenv.__path__}"
 p = quadenv.QuadParams()
 wrench = quadenv.rotor_wrench(np.full(4, p.hover_omega), p)  # a compiled function: numba's cache
@@ -70,7 +70,7 @@ if "--vector" in sys.argv:
         o, *_ = envs.step(envs.action_space.sample())
     assert np.all(np.isfinite(o))
 print(json.dumps({"file": quadenv.__file__, "version": importlib.metadata.version("quadenv"),
-                  "aot": _aot.status()}))
+                  "aot": _jit.aot_status()}))
 """
 VERSIONS = """
 import sys

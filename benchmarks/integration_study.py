@@ -4,19 +4,19 @@ Two flights of 5 s, each a batch of vehicles, with rotor speeds held over every 
 (as an environment holds an action):
 
 (a) closed loop: the PD of Eq. 23 with Table 2's gains, computed every 10 ms from the simulated
-    state and turned into rotor speeds by the Eq. 24 mixer (``quadenv.rotors.mix``); the paper's
+    state and turned into rotor speeds by the Eq. 24 mixer (``quadenv.sim.rotors.mix``); the paper's
     Section 4 start (xi = [0, 0, 1] m, eta = [10, 10, 10] deg) and 31 random starts;
 (b) open loop: random rotor commands, a new draw every 10 ms (collective +-5 % of hover, each rotor
     a further +-0.5 %), 32 sequences;
 (c) the first sequence of (b) with a motor lag of 30 ms (``motor_tau``), flown by the Hover
     environment itself (``action_mode="rotor_speeds"``): its physics step follows the lag exactly
-    at each integrator stage's own time (``quadenv.rotors.rotor_lag``), with the ``I_M w_dot``
+    at each integrator stage's own time (``quadenv.sim.rotors.rotor_lag``), with the ``I_M w_dot``
     yaw reaction; the reference is the same env at 1,000 substeps, so both see the same float32
     actions.
 
 Each integrator is run over both; the error is measured against RK4 at 10 us (1,000 steps per
 control period), itself checked against RK4 at 5 us. Cost is derivative evaluations per second of
-simulated time and measured wall time of one ``quadenv.dynamics.step`` call per control period for
+simulated time and measured wall time of one ``quadenv.sim.dynamics.step`` call per control period for
 a batch of 1 and of 1,024 vehicles.
 
     python benchmarks/integration_study.py
@@ -36,11 +36,11 @@ import quadenv
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))  # the sibling helper module
 from machine import cpu_name
 
-from quadenv import lagrange
-from quadenv.actions import encode_rotor_speeds
-from quadenv.dynamics import step
-from quadenv.params import QuadParams
-from quadenv.rotors import mix
+from quadenv.sim import lagrange
+from quadenv.sim.actions import encode_rotor_speeds
+from quadenv.sim.dynamics import step
+from quadenv.sim.params import QuadParams
+from quadenv.sim.rotors import mix
 
 CONTROL_DT = 0.01  # [s]
 DURATION = 5.0  # [s]

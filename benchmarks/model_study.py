@@ -2,7 +2,7 @@
 that cite them), printed as one JSON object:
 
 * ``newton_euler_vs_euler_lagrange``: the largest relative difference between the Euler-angle
-  accelerations of the two forms (``quadenv.dynamics`` through Eq. 12, ``quadenv.lagrange``'s
+  accelerations of the two forms (``quadenv.sim.dynamics`` through Eq. 12, ``quadenv.sim.lagrange``'s
   Eq. 20 with errata E4-E7) over ``tests/test_lagrange.py``'s 1,000 random states and rotor
   speeds, for Table 1 and for a body with Ixx != Iyy;
 * ``luukkonen2011`` and ``crazyflie21``: each preset's hover rotor speed, thrust and weight,
@@ -33,10 +33,10 @@ import sys
 import numpy as np
 
 import quadenv
-from quadenv import lagrange as lg
-from quadenv.dynamics import rotation_matrix, state_derivative, step
-from quadenv.params import QuadParams
-from quadenv.rotors import rotor_wrench
+from quadenv.sim import lagrange as lg
+from quadenv.sim.dynamics import rotation_matrix, state_derivative, step
+from quadenv.sim.params import QuadParams
+from quadenv.sim.rotors import rotor_wrench
 
 RPM = 2.0 * math.pi / 60.0  # rad/s per rpm
 PWM_RPM_PER_COUNT, PWM_RPM_AT_ZERO, PWM_MAX = 0.2685, 4070.3, 65535  # Foerster's map

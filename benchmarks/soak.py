@@ -24,7 +24,7 @@ import gymnasium as gym
 import numpy as np
 
 import quadenv  # noqa: F401
-from quadenv.actions import ACTION_MODES
+from quadenv.sim.actions import ACTION_MODES
 
 DISTURBANCES = {
     "wind_velocity": (3.0, -2.0, 0.5),

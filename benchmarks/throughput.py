@@ -8,7 +8,7 @@ Measured in one run, so that the ratios compare like with like on the same machi
 * the unwrapped single env (``env.unwrapped``: no TimeLimit, OrderEnforcing or PassiveEnvChecker);
 * the native vector env ``gymnasium.make_vec("quadenv/Hover-v0", num_envs=N)``, N in
   {1, 64, 1024, 4096, 16384} (env-steps/s = N x vector steps/s; autoreset inside);
-* the raw batched integration kernel alone: ``quadenv.dynamics.integrate_batch`` and
+* the raw batched integration kernel alone: ``quadenv.sim.dynamics.integrate_batch`` and
   ``integrate_batch_parallel``, one RK4 step of 10 ms per call for 4096 vehicles in preallocated
   arrays; the faster of the two is the "fused integration kernel" reference;
 * the references ``CartPole-v1`` through ``gymnasium.make`` (and unwrapped), and PyFlyt's
@@ -52,7 +52,7 @@ import gymnasium as gym
 import numpy as np
 
 import quadenv
-from quadenv import _aot
+from quadenv import _jit
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))  # the sibling helper module
 from machine import cpu_name
@@ -208,7 +208,7 @@ def vector_case(
     env.reset(seed=0)
     env.action_space.seed(0)
     if near_hover:
-        from quadenv.actions import encode_thrust_torque
+        from quadenv.sim.actions import encode_thrust_torque
 
         p = quadenv.QuadParams()
         hover = encode_thrust_torque([p.hover_thrust, 0.0, 0.0, 0.0], p)
@@ -358,7 +358,7 @@ def kernel_case(parallel: bool) -> Case:
     Every vehicle flies torque-free (equal rotor speeds near hover, a small random attitude, no
     body rates), so the state stays finite however long the benchmark runs.
     """
-    from quadenv import dynamics
+    from quadenv.sim import dynamics
 
     params = quadenv.QuadParams()
     rng = np.random.default_rng(0)
@@ -547,7 +547,7 @@ def print_machine(pyflyt_version: str | None) -> None:
     if pyflyt_version:
         versions += f", PyFlyt {pyflyt_version}"
     print(versions)
-    print(f"env step compiled at install (quadenv._aot): {_aot.status()}")
+    print(f"env step compiled at install (quadenv._aot): {_jit.aot_status()}")
     if os.environ.get("QUADENV_DISABLE_JIT", "0") not in ("", "0"):
         print("note: QUADENV_DISABLE_JIT is set, so the physics runs as plain Python")
     if os.cpu_count() != 2:

@@ -66,16 +66,19 @@ def evaluate(policy_name: str, env_id: str, env_kwargs: dict, episodes: int, see
     try:
         with one_torch_thread():
             record = bm.run_batch(env, source.build(env, None, seed), seed)
-        return bm.episode_metrics(record, checkpoint=record.task == "checkpoint", dt=env.dt,
-                                  time_limit=env.max_episode_steps, radius=0.1, window=1.0)  # fmt: skip
+        return bm.episode_metrics(record, dt=env.dt, time_limit=env.max_episode_steps, radius=0.1,
+                                  window=1.0)  # fmt: skip
     finally:
         env.close()
 
 
 def headline(metrics: dict, env_id: str) -> float | None:
-    """The headline figure: completion time on checkpoint, the RMS error otherwise."""
-    return metrics["completion_time_mean"] if SUITES[env_id].startswith("checkpoint") \
-        else metrics["rms_error_mean"]  # fmt: skip
+    """The headline figure, by the task's declared evaluation: the completion time where it ranks
+    by it (checkpoint), the RMS error otherwise."""
+    from quadenv.envs import task_class
+
+    completion = task_class(env_id).evaluation.headline == "completion_time"
+    return metrics["completion_time_mean"] if completion else metrics["rms_error_mean"]
 
 
 def run_one(config_name: str, seed: int, overrides: Sequence[str], out: Path) -> dict:

@@ -18,39 +18,37 @@ from __future__ import annotations
 
 from importlib import import_module
 
-from quadenv import conventions
-from quadenv.params import QuadParams
+from quadenv.shipped import SHIPPED_TASKS, env_name
+from quadenv.sim import conventions
+from quadenv.sim.params import QuadParams
 
 __version__ = "0.1.0"
 
+# the model functions, loaded on first use (their modules import numba)
 _LAZY = {
-    "state_derivative": "quadenv.dynamics",
-    "step": "quadenv.dynamics",
-    "rotation_matrix": "quadenv.dynamics",
-    "hover_state": "quadenv.dynamics",
-    "rotor_wrench": "quadenv.rotors",
-    "mix": "quadenv.rotors",
-    "mixer_inverse": "quadenv.rotors",
+    "state_derivative": "quadenv.sim.dynamics",
+    "step": "quadenv.sim.dynamics",
+    "rotation_matrix": "quadenv.sim.dynamics",
+    "hover_state": "quadenv.sim.dynamics",
+    "rotor_wrench": "quadenv.sim.rotors",
+    "mix": "quadenv.sim.rotors",
+    "mixer_inverse": "quadenv.sim.rotors",
 }
 
 __all__ = ["ENV_IDS", "QuadParams", "__version__", "conventions", "register_envs", *_LAZY]
 
-# id -> (class name in quadenv.envs, episode steps at the default 100 Hz)
-_ENVS = {
-    "quadenv/Hover-v0": ("Hover", 1000),
-    "quadenv/Checkpoint-v0": ("Checkpoint", 2000),
-    "quadenv/Track-v0": ("Track", 2500),
-}
-ENV_IDS = tuple(_ENVS)
+ENV_IDS = tuple(env_id for env_id, _, _ in SHIPPED_TASKS)
 
 
 def register_envs() -> None:
-    """Register the environments with Gymnasium (done on import; repeated calls do nothing)."""
+    """Register the shipped tasks' env ids with Gymnasium (done on import; repeated calls do
+    nothing); their env classes are made in :mod:`quadenv.envs` when an env is first made."""
     from gymnasium.envs.registration import register, registry
 
-    for env_id, (name, steps) in _ENVS.items():
+    for env_id, task, steps in SHIPPED_TASKS:
         if env_id in registry:
             continue
+        name = env_name(task)
         register(
             id=env_id,
             entry_point=f"quadenv.envs:{name}Env",

@@ -1,4 +1,4 @@
-"""The action mappings of the kernel are the inverses of quadenv.actions' encoders, mode by mode."""
+"""The action mappings of the kernel are the inverses of quadenv.sim.actions' encoders, mode by mode."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import pytest
 
 import quadenv
 from quadenv import QuadParams
-from quadenv.actions import (
+from quadenv.sim.actions import (
     RateLoop,
     encode_rotor_speeds,
     encode_thrust_rates,

@@ -11,9 +11,11 @@ import numpy as np
 import pytest
 
 import quadenv  # noqa: F401  (registers the envs)
-from quadenv import _aot
+from quadenv import _aot, _jit
+from quadenv.envs.batch import installed_kernel, task_kernels
 from quadenv.tasks.checkpoint import CheckpointTask
 from quadenv.tasks.hover import HoverTask
+from quadenv.tasks.track import TrackTask
 
 pytest.importorskip("numba")
 
@@ -28,28 +30,30 @@ CASES = [
     ("quadenv/Hover-v0", {"integrator": "euler", "include_last_action": True}),
     ("quadenv/Checkpoint-v0", {"action_mode": "thrust_torque", "disturbances": DISTURBANCES}),
     ("quadenv/Checkpoint-v0", {"action_mode": "thrust_rates"}),
+    ("quadenv/Track-v0", {"disturbances": {**DISTURBANCES, "observation_noise_std": 0.01}}),
 ]
+TASKS = {"quadenv/Hover-v0": HoverTask, "quadenv/Checkpoint-v0": CheckpointTask,
+         "quadenv/Track-v0": TrackTask}  # fmt: skip
 
 
 @pytest.fixture
 def built():
     """The ahead-of-time kernel, built and up to date; CI must have it (setup.py builds it)."""
-    from quadenv import _jit
-
     if not _jit.ENABLED:
         pytest.skip("interpreted run: nothing compiled")
-    kernel = _aot.kernel(HoverTask)
+    kernel = installed_kernel(HoverTask)
     if kernel is None:
+        status = _jit.aot_status()
         if os.environ.get("CI", "").lower() == "true" and "QUADENV_DISABLE_AOT" not in os.environ:
-            pytest.fail(f"CI installs quadenv with its ahead-of-time kernel, but it is {_aot.status()}")
-        pytest.skip(f"ahead-of-time kernel {_aot.status()} (reinstall: pip install -e .)")
+            pytest.fail(f"CI installs quadenv with its ahead-of-time kernel, but it is {status}")
+        pytest.skip(f"ahead-of-time kernel {status} (reinstall: pip install -e .)")
     return kernel
 
 
 @pytest.fixture
 def reload(monkeypatch):
     """Look for the extension module again, with what the test patched."""
-    monkeypatch.setattr(_aot, "_loaded", None)  # the cached answer comes back afterwards
+    monkeypatch.setattr(_jit, "_aot_loaded", None)  # the cached answer comes back afterwards
 
 
 def rollout(env_id, kwargs, expected_kernel):
@@ -71,11 +75,11 @@ def rollout(env_id, kwargs, expected_kernel):
 
 @pytest.mark.parametrize(("env_id", "kwargs"), CASES)
 def test_single_env_steps_alike_compiled_ahead_of_time_and_by_the_jit(built, reload, env_id, kwargs):
-    task = HoverTask if "Hover" in env_id else CheckpointTask
-    ahead = rollout(env_id, kwargs, _aot.kernel(task))
-    assert _aot.kernel(task) is not None
-    _aot._loaded = (None, "off: this test")
-    jit = rollout(env_id, kwargs, task.kernels().step_blocks)
+    task = TASKS[env_id]
+    ahead = rollout(env_id, kwargs, installed_kernel(task))
+    assert installed_kernel(task) is not None
+    _jit._aot_loaded = (None, "off: this test")
+    jit = rollout(env_id, kwargs, task_kernels(task).step_blocks)
     np.testing.assert_allclose(ahead, jit, rtol=1e-12, atol=1e-12)
 
 
@@ -84,7 +88,7 @@ def test_signature_is_the_types_a_batch_binds():
     from numba.core import sigutils
 
     args, ret = sigutils.normalize_signature(_aot.SIGNATURE)
-    for env_id in ("quadenv/Hover-v0", "quadenv/Checkpoint-v0"):
+    for env_id in TASKS:
         batch = gym.make(env_id).unwrapped._batch
         assert tuple(numba.typeof(a) for a in batch._args) == tuple(args)
     assert ret == numba.int64
@@ -99,47 +103,49 @@ def serial_kernel(num_envs=None):
 def test_only_a_batch_of_one_steps_ahead_of_time(built):
     assert serial_kernel() is built
     assert serial_kernel(1) is built
-    assert serial_kernel(2) is HoverTask.kernels().step_blocks
+    assert serial_kernel(2) is task_kernels(HoverTask).step_blocks
 
 
 def test_a_stale_build_is_not_used(reload, monkeypatch):
     fake = types.ModuleType("quadenv._step_aot")
-    fake.step_blocks_HoverTask = HoverTask.kernels().step_blocks  # a stand-in: only its digest is read
-    fake.source_digest = lambda: _aot.source_digest() ^ 1  # built from other sources
+    # a stand-in: only its digest is read
+    fake.step_blocks_HoverTask = task_kernels(HoverTask).step_blocks
+    fake.source_digest = lambda: _jit.source_digest() ^ 1  # built from other sources
     monkeypatch.setitem(__import__("sys").modules, "quadenv._step_aot", fake)
     monkeypatch.delenv("QUADENV_DISABLE_AOT", raising=False)
-    assert _aot.kernel(HoverTask) is None
-    assert _aot.status().startswith("stale")
-    _aot._loaded = None
-    fake.source_digest = _aot.source_digest  # built from these sources
-    assert _aot.kernel(HoverTask) is fake.step_blocks_HoverTask
+    assert installed_kernel(HoverTask) is None
+    assert _jit.aot_status().startswith("stale")
+    _jit._aot_loaded = None
+    fake.source_digest = _jit.source_digest  # built from these sources
+    assert installed_kernel(HoverTask) is fake.step_blocks_HoverTask
 
-    class Elsewhere(HoverTask):  # a task quadenv does not ship has no kernel built at install
+    class HoverTask2(HoverTask):  # a task quadenv does not ship has no kernel built at install
         pass
 
-    assert _aot.kernel(Elsewhere) is None
+    HoverTask2.__name__ = "HoverTask"  # not even one of a shipped task's name
+    HoverTask2.__module__ = __name__
+    assert installed_kernel(HoverTask2) is None
 
 
 def test_disabled_by_the_environment(built, reload, monkeypatch):
     monkeypatch.setenv("QUADENV_DISABLE_AOT", "1")
-    assert _aot.kernel(HoverTask) is None
-    assert serial_kernel() is HoverTask.kernels().step_blocks
-    assert "QUADENV_DISABLE_AOT" in _aot.status()
+    assert installed_kernel(HoverTask) is None
+    assert serial_kernel() is task_kernels(HoverTask).step_blocks
+    assert "QUADENV_DISABLE_AOT" in _jit.aot_status()
 
 
-def test_source_digest_follows_every_source_path_and_byte(tmp_path, monkeypatch):
+def test_source_digest_follows_every_source_path_and_byte(tmp_path):
     (tmp_path / "envs").mkdir()
     (tmp_path / "a.py").write_text("x = 1\n")
     (tmp_path / "envs" / "b.py").write_text("y = 2\n")
     (tmp_path / "notes.txt").write_text("not a source\n")
-    monkeypatch.setattr(_aot, "_PACKAGE", tmp_path)
-    digests = [_aot.source_digest()]
+    digests = [_jit.source_digest(str(tmp_path))]
     (tmp_path / "notes.txt").write_text("still not a source\n")
-    assert _aot.source_digest() == digests[0]
+    assert _jit.source_digest(str(tmp_path)) == digests[0]
     (tmp_path / "envs" / "b.py").write_text("y = 3\n")
-    digests.append(_aot.source_digest())
+    digests.append(_jit.source_digest(str(tmp_path)))
     (tmp_path / "envs" / "b.py").rename(tmp_path / "envs" / "c.py")
-    digests.append(_aot.source_digest())
+    digests.append(_jit.source_digest(str(tmp_path)))
     (tmp_path / "d.py").write_text("")
-    digests.append(_aot.source_digest())
+    digests.append(_jit.source_digest(str(tmp_path)))
     assert len(set(digests)) == len(digests)

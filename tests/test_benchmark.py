@@ -10,6 +10,8 @@ import os
 import numpy as np
 import pytest
 
+from quadenv.envs import task_class
+from quadenv.tasks import HoverTask
 from quadenv.train import benchmark as bm
 from quadenv.train.agents import shipped_agents
 from quadenv.train.cli import main
@@ -114,7 +116,7 @@ def test_agent_runs_with_its_interface_and_is_skipped_elsewhere(quick_run):
     assert hover["rms_error_mean"] == pytest.approx(cascade["rms_error_mean"], rel=1e-3)
     assert "skipped" in results["suites"]["checkpoint_L"]["policies"]["stand_in"]
     table = (out / "benchmark.md").read_text().split("### checkpoint_L")[1]
-    assert "| stand_in | - | - |" in table
+    assert "| stand_in | skipped: applies to ['quadenv/Hover-v0'], not quadenv/Checkpoint-v0 |" in table
     assert results["policies"]["stand_in"]["env_kwargs"] == {
         "action_mode": "thrust_rates",
         "include_last_action": True,
@@ -165,9 +167,9 @@ def test_metric_definitions_on_a_made_up_record():
     record = bm.EpisodeRecord(
         returns=np.array([10.0, 2.0]), lengths=np.array([300, 249]), reasons=["truncated", "tilt"],
         errors=errors, effort=np.array([1.0, 3.0]), positions=np.zeros((n_steps + 1, 1, 3)),
-        goals=np.zeros((2, 1, 3)), task="hover", batch_steps=300, wall_s=0.1,
+        goals=np.zeros((2, 1, 3)), evaluation=HoverTask.evaluation, batch_steps=300, wall_s=0.1,
     )  # fmt: skip
-    m = bm.episode_metrics(record, checkpoint=False, dt=dt, time_limit=300, radius=0.1, window=1.0)
+    m = bm.episode_metrics(record, dt=dt, time_limit=300, radius=0.1, window=1.0)
     assert m["success_rate"] == 0.5 and m["crash_rate"] == 0.5 and m["crash_reasons"] == {"tilt": 1}
     assert m["settling_time_mean"] == pytest.approx(1.51) and m["settling_time_count"] == 1
     rms0 = np.sqrt((150 * 0.25 + 150 * 0.0025) / 300)
@@ -176,7 +178,7 @@ def test_metric_definitions_on_a_made_up_record():
     assert m["return_mean"] == 6.0 and m["return_std"] == 4.0
     assert m["env_steps"] == 600
     errors[250, 0] = 0.2  # out of the radius within the last second: no success
-    m = bm.episode_metrics(record, checkpoint=False, dt=dt, time_limit=300, radius=0.1, window=1.0)
+    m = bm.episode_metrics(record, dt=dt, time_limit=300, radius=0.1, window=1.0)
     assert m["success_rate"] == 0.0 and m["settling_time_mean"] == pytest.approx(2.51)
 
 
@@ -243,7 +245,7 @@ def test_cli_quick_config_runs_every_suite(tmp_path, capsys):
     data = json.loads((tmp_path / "benchmark.json").read_text())
     assert list(data["suites"]) == list(bm.default_suites())
     for name, suite in data["suites"].items():
-        baseline = "track_pd" if suite["task"] == "track" else "cascade"  # each task's own
+        baseline = "track_pd" if suite["task"] == "TrackTask" else "cascade"  # each task's own
         assert suite["policies"][baseline]["crash_rate"] == 0.0, name
         assert (tmp_path / f"trajectory_{name}.png").is_file()
     out = capsys.readouterr().out
@@ -305,22 +307,37 @@ def test_agents_stands_for_every_shipped_agent(monkeypatch):
     assert sources[1].tasks == ("quadenv/Hover-v0",) and sources[1].build(None) is loaded["a_agent"]
 
 
-def test_the_task_is_told_by_the_env_not_by_its_infos():
+def test_a_suite_is_scored_by_its_task_s_declared_evaluation():
     import types
 
     import gymnasium as gym
 
-    from quadenv.train.benchmark import task_kind
+    from quadenv.tasks import CheckpointTask, HoverTask, TrackTask
 
-    kinds = {}
-    for env_id in ("quadenv/Hover-v0", "quadenv/Checkpoint-v0", "quadenv/Track-v0"):
+    for env_id, task in (("quadenv/Hover-v0", HoverTask), ("quadenv/Checkpoint-v0", CheckpointTask),
+                         ("quadenv/Track-v0", TrackTask)):  # fmt: skip
         env = gym.make_vec(env_id, num_envs=2)
-        kinds[env_id] = task_kind(env)
+        assert bm.suite_evaluation(env) is task.evaluation
         env.close()
-    assert kinds == {"quadenv/Hover-v0": "hover", "quadenv/Checkpoint-v0": "checkpoint",
-                     "quadenv/Track-v0": "track"}  # fmt: skip
-    with pytest.raises(ValueError, match="not object"):
-        task_kind(types.SimpleNamespace(task=object()))
+    with pytest.raises(ValueError, match="object declares none"):
+        bm.suite_evaluation(types.SimpleNamespace(task=object(), evaluation=None))
+    # the default suites are the tasks' declared ones, under the ids they are registered as
+    suites = bm.default_suites()
+    assert [n for n in suites if suites[n].env_id == "quadenv/Track-v0"] == list(
+        TrackTask.evaluation.suites
+    )
+    assert suites["hover_heavy"] == bm.SuiteConfig("quadenv/Hover-v0", vehicle={"m": 1.2})
+
+
+def test_a_skipped_policy_says_why_and_random_runs_everywhere():
+    config = bm.BenchmarkConfig(episodes=2, plots=False)
+    results, _, scoring = bm.run_suite(
+        "track", config.suites["track"], resolve_all(["cascade"]), config, log=lambda *a: None
+    )
+    assert "flies to a goal that holds still" in results["cascade"]["skipped"]
+    assert scoring == {"task": "TrackTask", "headline": "rms_error", "time_metric": "settling_time",
+                       "reference_policy": "track_pd"}  # fmt: skip
+    assert all(resolve("random").applies_to(env_id) for env_id in PLAIN_SUITES)
 
 
 def test_track_suites_score_the_tracking_error():
@@ -329,9 +346,9 @@ def test_track_suites_score_the_tracking_error():
     each env's seed (checked against the first observation)."""
     config = bm.BenchmarkConfig(episodes=4, plots=False, suite_names=("track",))
     suite = config.selected_suites()["track"]
-    results, flights, task = bm.run_suite("track", suite, resolve_all(["random", "track_pd"]), config,
-                                          log=lambda *a: None)  # fmt: skip
-    assert task == "track"
+    results, flights, scoring = bm.run_suite("track", suite, resolve_all(["random", "track_pd"]),
+                                             config, log=lambda *a: None)  # fmt: skip
+    assert scoring["task"] == "TrackTask"
     pd, random = results["track_pd"], results["random"]
     assert pd["success_rate"] == 1.0 and pd["crash_rate"] == 0.0
     assert pd["rms_error_mean"] < 0.03 and pd["settling_time_mean"] < 1.0
@@ -344,7 +361,8 @@ def test_track_suites_score_the_tracking_error():
 
 
 # The shipped agents against the baselines ---------------------------------------------------------
-PLAIN_SUITES = {bm.HOVER_ID: "hover", bm.CHECKPOINT_ID: "checkpoint_L", bm.TRACK_ID: "track"}
+PLAIN_SUITES = {"quadenv/Hover-v0": "hover", "quadenv/Checkpoint-v0": "checkpoint_L",
+                "quadenv/Track-v0": "track"}  # fmt: skip
 FAST_EPISODES, FULL_EPISODES = 8, 100  # the first 8 of the benchmark's seeds, and all 100
 # (agent, baseline) pairs where the agent loses today: strict xfails, which fail once it wins
 KNOWN_LOSSES = {
@@ -418,7 +436,7 @@ def test_every_shipped_agent_beats_each_baseline_of_its_task(agent, baseline, ep
     env_id = agent_tasks()[agent]
     ours = plain_suite_metrics(agent, env_id, episodes)
     theirs = plain_suite_metrics(baseline, env_id, episodes)
-    if env_id == bm.CHECKPOINT_ID:
+    if task_class(env_id).evaluation.headline == "completion_time":
         assert ours["success_rate"] >= theirs["success_rate"]
         assert ours["completion_time_mean"] is not None
         if theirs["completion_time_mean"] is not None:  # none where no course was completed
@@ -433,7 +451,7 @@ def test_the_shipped_track_agent_follows_the_reference():
     reference (0.024 m; 0.022 m over the benchmark's 100 episodes; random actions: 0.19 m, every
     episode crashed)."""
     needs_agents()
-    agent = plain_suite_metrics("ppo-track", bm.TRACK_ID, FAST_EPISODES)
+    agent = plain_suite_metrics("ppo-track", "quadenv/Track-v0", FAST_EPISODES)
     assert agent["crash_rate"] == 0.0 and agent["success_rate"] == 1.0
     assert agent["rms_error_mean"] < 0.035
 

@@ -98,7 +98,7 @@ def test_help_is_light():
         "except SystemExit:\n"
         "    pass\n"
         # the CLI lives in quadenv.train, so the light `import quadenv` (registration) is paid
-        "heavy = ('numba', 'torch', 'stable_baselines3', 'quadenv.envs', 'quadenv.dynamics')\n"
+        "heavy = ('numba', 'torch', 'stable_baselines3', 'quadenv.envs', 'quadenv.sim.dynamics')\n"
         "print([m for m in heavy if m in sys.modules])\n"
     )
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)

@@ -24,10 +24,10 @@ from quadenv.baselines.controllers import (
 )
 from quadenv.baselines.trajectory import TrajectorySample
 from quadenv.baselines.tuning import decay_rates, hover_jacobian, plant_variants, step_test
-from quadenv.dynamics import rotation_matrix, state_derivative
-from quadenv.lagrange import W_eta_inv
-from quadenv.params import QuadParams
-from quadenv.rotors import mix
+from quadenv.sim.dynamics import rotation_matrix, state_derivative
+from quadenv.sim.lagrange import W_eta_inv
+from quadenv.sim.params import QuadParams
+from quadenv.sim.rotors import mix
 
 P = QuadParams()
 

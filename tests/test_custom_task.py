@@ -21,7 +21,7 @@ from gymnasium.utils.env_checker import check_env
 from gymnasium.vector import AutoresetMode
 
 from quadenv import QuadParams
-from quadenv.actions import encode_thrust_torque
+from quadenv.sim.actions import encode_thrust_torque
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "docs" / "examples" / "land_on_pad.py"
 ENV_ID = "landing/LandOnPad-v0"

@@ -8,8 +8,8 @@ import pytest
 
 import quadenv  # noqa: F401
 from quadenv import QuadParams
-from quadenv.actions import encode_rotor_speeds
-from quadenv.disturbances import Disturbances
+from quadenv.sim.actions import encode_rotor_speeds
+from quadenv.sim.disturbances import Disturbances
 
 P = QuadParams()
 DT = 0.01
@@ -98,7 +98,8 @@ def test_observation_noise_is_numpys_float32_normals_times_the_std():
     std = 0.05
     noisy = gym.make("quadenv/Checkpoint-v0", disturbances={"observation_noise_std": std})
     clean = gym.make("quadenv/Checkpoint-v0")
-    mask = noisy.unwrapped._batch._noise_mask
+    entries = noisy.unwrapped.task.observation_entries(False)
+    mask = np.repeat([e.noisy for e in entries], [e.size for e in entries])
     assert not mask.all()  # checkpoint_progress is not measured
     for seed in range(5):
         obs, _ = noisy.reset(seed=seed)
@@ -117,11 +118,10 @@ def test_observation_noise_is_numpys_float32_normals_times_the_std():
 )
 def test_the_vector_envs_noise_is_the_single_envs(env_id, kwargs):
     # the kernel draws the noise (two entries from each 64-bit output) between the gusts' double
-    # normals and the autoresets' starts: the numbers the single env's numpy draws
+    # normals and the autoresets' starts, for the single envs as for the vector env
     d = {"observation_noise_std": 0.02, "gust_std": 0.3}
     n = 3
     venv = gym.make_vec(env_id, num_envs=n, disturbances=d, max_episode_steps=7, **kwargs)
-    assert venv.unwrapped._batch._kernel_draws
     singles = gym.vector.SyncVectorEnv(
         [lambda: gym.make(env_id, disturbances=d, max_episode_steps=7, **kwargs)] * n,
         autoreset_mode=gym.vector.AutoresetMode.NEXT_STEP,

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import pytest
 
-from quadenv.params import QuadParams
+from quadenv.sim.params import QuadParams
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "docs" / "results"

@@ -10,9 +10,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from quadenv.dynamics import hover_state, rotation_matrix, state_derivative, step
-from quadenv.params import MODEL_SIZE, QuadParams
-from quadenv.rotors import rotor_wrench
+from quadenv.sim.dynamics import hover_state, rotation_matrix, state_derivative, step
+from quadenv.sim.params import MODEL_SIZE, QuadParams
+from quadenv.sim.rotors import rotor_wrench
 
 P = QuadParams()
 H = P.hover_omega

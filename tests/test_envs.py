@@ -13,7 +13,7 @@ from gymnasium.utils.passive_env_checker import env_render_passive_checker
 
 import quadenv
 from quadenv import QuadParams
-from quadenv.actions import ACTION_MODES, encode_rotor_speeds, encode_thrust_torque
+from quadenv.sim.actions import ACTION_MODES, encode_rotor_speeds, encode_thrust_torque
 
 P = QuadParams()
 

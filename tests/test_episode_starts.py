@@ -1,11 +1,9 @@
 """Episode starts: what each env's generator draws, and in which order.
 
-Each start of the fixed course takes the 12 uniforms of one ``Generator.random(12)``. A vector env
-whose generators draw nothing but start states draws them in the kernel, from each generator's
-state (quadenv.pcg64): the starts must be exactly those of one draw per start, and the generator,
-back in Python, exactly where the draws left it. Where a generator also draws vehicle parameters,
-gusts or observation noise, Python draws per start, in the order course, start state, vehicle
-parameters, gusts.
+Each start of the fixed course takes the 12 uniforms of one ``Generator.random(12)``, drawn by the
+step from the generator's state (quadenv.sim.pcg64) in the single env and the vector env alike:
+the starts must be exactly those of numpy's draws, numpy's Generator, brought up to date, exactly
+where the draws left it, and the order course, start state, vehicle parameters, gusts.
 """
 
 from __future__ import annotations
@@ -19,12 +17,17 @@ from gymnasium.vector import AutoresetMode
 import quadenv  # noqa: F401
 
 
+def start_of(rng, task) -> np.ndarray:
+    """numpy's start of a Hover task: its centre plus the half-widths times 2 u - 1."""
+    return task.start_center() + task.start.half_widths * (2.0 * rng.random(12) - 1.0)
+
+
 def one_draw_per_start(seed: int, count: int, task, after_start=None) -> list[np.ndarray]:
     """The start states of ``count`` episodes from a generator seeded like the env's."""
     rng, _ = seeding.np_random(seed)
     starts = []
     for _ in range(count):
-        starts.append(task.sample_start(rng, task.goals()))
+        starts.append(start_of(rng, task))
         if after_start is not None:
             after_start(rng)
     return starts
@@ -41,8 +44,6 @@ def starts_of(env, seed: int, count: int) -> list[np.ndarray]:
 
 def test_single_env_starts_are_one_draw_per_start():
     env = gym.make("quadenv/Hover-v0")
-    batch = env.unwrapped._batch
-    assert batch._kernel_drawable and not batch._kernel_draws  # the single env draws in Python
     count = 40
     expected = one_draw_per_start(7, count, env.unwrapped.task)
     np.testing.assert_array_equal(starts_of(env, 7, count), expected)
@@ -57,7 +58,6 @@ def test_single_env_starts_are_one_draw_per_start():
 def test_per_start_draws_keep_their_order_under_domain_randomisation():
     env = gym.make("quadenv/Hover-v0", disturbances={"mass_range": 0.2})
     batch = env.unwrapped._batch
-    assert batch._kernel_drawable  # a vector env's kernel would draw the vehicles too
     masses = []
 
     def draw_parameters(rng):  # the vehicle parameters follow each start state
@@ -80,17 +80,13 @@ RANDOMISED = {"mass_range": 0.3, "inertia_range": 0.2, "k_range": 0.1, "b_range"
 
 
 @pytest.mark.parametrize(
-    ("disturbances", "in_kernel"),
-    [(None, True), (RANDOMISED, True), ({"gust_std": 0.2, "observation_noise_std": 0.01}, True)],
+    "disturbances", [None, RANDOMISED, {"gust_std": 0.2, "observation_noise_std": 0.01}]
 )
-def test_vector_autoresets_start_the_episodes_a_single_env_would(disturbances, in_kernel):
-    # every env ends its episode at every other step: many starts, drawn by the kernel (gusts and
-    # noise included) with the numbers the single env's Python draws
+def test_vector_autoresets_start_the_episodes_a_single_env_would(disturbances):
+    # every env ends its episode at every other step: many starts (gusts and noise included),
+    # the single env's numbers
     n = 3
     venv = gym.make_vec("quadenv/Hover-v0", num_envs=n, max_episode_steps=1, disturbances=disturbances)
-    assert venv.unwrapped._batch._kernel_draws == in_kernel
-    drawn_courses = gym.make_vec("quadenv/Checkpoint-v0", num_envs=2, layout="random")
-    assert drawn_courses.unwrapped._batch._kernel_draws  # the task's kernel draws each course
     singles = [gym.make("quadenv/Hover-v0", disturbances=disturbances) for _ in range(n)]
     vobs, _ = venv.reset(seed=20)
     for i, env in enumerate(singles):
@@ -118,7 +114,7 @@ def test_a_reset_with_options_between_plain_resets():
     task = env.unwrapped.task
     rng, _ = seeding.np_random(4)
     env.reset(seed=4)
-    first = task.sample_start(rng, task.goals())
+    first = start_of(rng, task)
     np.testing.assert_array_equal(env.unwrapped.state, first)
     start = np.zeros(12)
     start[2] = 0.25
@@ -126,7 +122,7 @@ def test_a_reset_with_options_between_plain_resets():
     np.testing.assert_array_equal(info["state"], start)
     np.testing.assert_allclose(obs[0:3], [0.0, 0.0, 0.25], rtol=0, atol=1e-7)  # target error
     env.reset()
-    np.testing.assert_array_equal(env.unwrapped.state, task.sample_start(rng, task.goals()))
+    np.testing.assert_array_equal(env.unwrapped.state, start_of(rng, task))
     # and the plain reset is back on the configured target
     np.testing.assert_allclose(info["state"][2], 0.25)
     assert env.unwrapped._batch.goals[0, 0].tolist() == list(task.goals()[0])
@@ -134,9 +130,8 @@ def test_a_reset_with_options_between_plain_resets():
 
 def kernel_drawn_vector_env(n: int, seed: int, steps: int, **kwargs):
     """A vector env whose episodes end at every other step, after ``steps`` steps: 1 + steps // 2
-    starts per env, drawn by the kernel."""
+    starts per env, drawn by the step."""
     venv = gym.make_vec("quadenv/Hover-v0", num_envs=n, max_episode_steps=1, **kwargs)
-    assert venv.unwrapped._batch._kernel_draws
     venv.reset(seed=seed)
     act = np.zeros((n, 4), dtype=np.float32)
     for _ in range(steps):
@@ -148,21 +143,20 @@ def test_kernel_draws_leave_each_generator_where_python_draws_would():
     n, steps = 4, 41
     venv = kernel_drawn_vector_env(n, 30, steps)
     batch = venv.unwrapped._batch
-    assert batch.in_kernel.all()
     for i in range(n):
         rng, _ = seeding.np_random(30 + i)
         rng.random(12 * (1 + steps // 2))
         assert batch.generator(i).bit_generator.state == rng.bit_generator.state
-        assert not batch.in_kernel[i]  # Python's from here on
+        assert venv.unwrapped.env_np_random(i).bit_generator.state == rng.bit_generator.state
 
 
 @pytest.mark.parametrize("autoreset_mode", [AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP])
 def test_a_vector_reset_with_options_between_kernel_drawn_starts(autoreset_mode):
-    # the options reset takes the generators back to Python; the plain starts after it go on
-    # from where they are, drawn by the kernel again
+    # the options reset draws from the generators in Python; the plain starts after it go on
+    # from where they are, drawn by the step again
     venv = gym.make_vec("quadenv/Hover-v0", num_envs=2, max_episode_steps=1,
                         autoreset_mode=autoreset_mode)  # fmt: skip
-    batch, task = venv.unwrapped._batch, venv.unwrapped.task
+    task = venv.unwrapped.task
     rngs = [seeding.np_random(9 + i)[0] for i in range(2)]
     venv.reset(seed=9)
     act = np.zeros((2, 4), dtype=np.float32)
@@ -175,13 +169,12 @@ def test_a_vector_reset_with_options_between_kernel_drawn_starts(autoreset_mode)
     start[2] = 0.2
     venv.reset(options={"state": start})
     np.testing.assert_array_equal(venv.unwrapped.state, [start, start])
-    assert batch.in_kernel.all()  # back to the kernel for the next starts
     venv.step(act)  # truncated
     obs, *_ = venv.step(act)  # NEXT_STEP: the autoreset; SAME_STEP: one more start
     if autoreset_mode == AutoresetMode.SAME_STEP:
         for rng in rngs:
             rng.random(12)
-    expected = [task.sample_start(rng, task.goals()) for rng in rngs]
+    expected = [start_of(rng, task) for rng in rngs]
     np.testing.assert_array_equal(venv.unwrapped.state, expected)
 
 
@@ -199,9 +192,9 @@ def test_a_pickled_vector_env_goes_on_drawing_the_same_starts():
         assert venv.unwrapped._batch.generator(i).bit_generator.state == theirs
 
 
-def test_a_generator_python_took_back_goes_back_to_the_kernel_at_the_next_noisy_step():
-    # the kernel's row goes back to the generator (QuadBatch.generator), Python draws from it,
-    # and the next step's noise goes on from where Python left it, as in the single env
+def test_a_generator_python_drew_from_goes_on_in_the_step():
+    # the Generator follows the step's row (QuadBatch.generator, the single env's np_random),
+    # Python draws from it, and the next step's noise goes on from where Python left it
     d = {"observation_noise_std": 0.01, "gust_std": 0.2}
     venv = gym.make_vec("quadenv/Hover-v0", num_envs=2, disturbances=d)
     single = gym.make("quadenv/Hover-v0", disturbances=d)
@@ -212,21 +205,43 @@ def test_a_generator_python_took_back_goes_back_to_the_kernel_at_the_next_noisy_
         venv.step(act)
         single.step(act[1])
     batch = venv.unwrapped._batch
-    assert batch.in_kernel.all()
     batch.generator(1).random(3)
     single.unwrapped.np_random.random(3)
     for _ in range(3):
         np.testing.assert_array_equal(venv.step(act)[0][1], single.step(act[1])[0])
-    assert batch.in_kernel.all()
+    assert not batch._lent  # the rows follow the Generators again
+
+
+def test_np_random_is_up_to_date_and_drawn_from_by_the_next_step():
+    """The single env's np_random after steps is where numpy's own draws would leave it (a
+    reset's 12 uniforms, then each step's gust and observation noise), and what Python draws
+    from it the next steps do not draw again."""
+    d = {"observation_noise_std": 0.01}
+    env = gym.make("quadenv/Hover-v0", disturbances=d)
+    twin = gym.make("quadenv/Hover-v0", disturbances=d)
+    env.reset(seed=2)
+    twin.reset(seed=2)
+    act = np.zeros(4, dtype=np.float32)
+    for _ in range(4):
+        env.step(act)
+        twin.step(act)
+    rng, _ = seeding.np_random(2)
+    rng.random(12)
+    for _ in range(5):  # the first observation's noise, then four steps' (float32 normals)
+        rng.standard_normal(env.observation_space.shape[0], dtype=np.float32)
+    assert env.unwrapped.np_random.bit_generator.state == rng.bit_generator.state
+    drawn = env.unwrapped.np_random.random(5)
+    np.testing.assert_array_equal(drawn, twin.unwrapped.np_random.random(5))
+    np.testing.assert_array_equal(env.step(act)[0], twin.step(act)[0])
 
 
 def test_an_env_pickled_with_other_row_layouts_is_refused():
-    # rows laid out by another quadenv version (here: generator rows without numpy's buffered
-    # half, 16 values) would be read past their ends; unpickling says so instead
+    # rows laid out by another quadenv version (here: generator rows with 16 values) would be
+    # read past their ends; unpickling says so instead
     import pickle
 
     venv = kernel_drawn_vector_env(2, 3, 2)
     batch = venv.unwrapped._batch
-    batch.draws = batch.draws[:, :16].copy()
+    batch.draws = np.zeros((2, 16), dtype=np.uint64)
     with pytest.raises(ValueError, match="another version of quadenv: its draws rows hold 16"):
         pickle.loads(pickle.dumps(venv.unwrapped))

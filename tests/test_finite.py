@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 
 import quadenv  # noqa: F401
 from quadenv import QuadParams
-from quadenv.actions import ACTION_MODES
+from quadenv.sim.actions import ACTION_MODES
 
 TABLE1 = QuadParams()
 

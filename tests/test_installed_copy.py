@@ -1,4 +1,4 @@
-"""What an installed copy of quadenv does apart from a checkout (quadenv._jit, quadenv._aot): where
+"""What an installed copy of quadenv does apart from a checkout (quadenv._jit): where
 numba's cache lives, the digest that keeps the install-built kernel in use, and data read from the
 installed package rather than from the checkout.
 
@@ -113,9 +113,7 @@ def test_no_writable_cache_directory_compiles_uncached_with_a_warning(tmp_path):
     assert cache_files(root) == []
 
 
-def test_an_installed_copy_has_the_checkout_s_source_digest(tmp_path, monkeypatch):
-    from quadenv import _aot
-
+def test_an_installed_copy_has_the_checkout_s_source_digest(tmp_path):
     # the install puts baselines/ and train/ inside the package; the built kernel records the
     # digest of the checkout it was built from
     installed = tmp_path / "quadenv"
@@ -123,9 +121,7 @@ def test_an_installed_copy_has_the_checkout_s_source_digest(tmp_path, monkeypatc
     shutil.copytree(REPOSITORY / "quadenv", installed, ignore=skip)
     shutil.copytree(REPOSITORY / "baselines", installed / "baselines", ignore=skip)
     shutil.copytree(REPOSITORY / "train", installed / "train", ignore=skip)
-    checkout = _aot.source_digest()
-    monkeypatch.setattr(_aot, "_PACKAGE", installed)
-    assert _aot.source_digest() == checkout
+    assert _jit.source_digest(str(installed)) == _jit.source_digest()
 
 
 def test_the_baselines_read_their_data_from_their_own_package(monkeypatch):

@@ -14,7 +14,7 @@ import math
 import numpy as np
 import pytest
 
-from quadenv.dynamics import hover_state, step
+from quadenv.sim.dynamics import hover_state, step
 
 DURATION = 1.0
 OMEGA = np.array([624.0, 612.0, 621.0, 630.0])  # rad/s
@@ -95,7 +95,7 @@ def test_substeps_are_more_accurate(reference):
 
 def test_rk4_stays_fourth_order_with_the_motor_lag():
     """The environments integrate the first-order motor lag exactly at each RK4 stage's time
-    (quadenv.rotors.lag_factors); a lag taken at the step's start instead would cut the order to
+    (quadenv.sim.rotors.lag_factors); a lag taken at the step's start instead would cut the order to
     one. Rotor commands away from hover, a lag of 50 ms, 0.5 s of flight, substeps halving h."""
     import gymnasium as gym
 

@@ -18,10 +18,10 @@ from quadenv.baselines.inversion import (
     feedforward_rotor_speeds,
 )
 from quadenv.baselines.trajectory import JounceLeg, TrajectorySample
-from quadenv.dynamics import rotation_matrix, state_derivative
-from quadenv.lagrange import C_matrix, J_matrix, W_eta, eta_ddot_from_body
-from quadenv.params import QuadParams
-from quadenv.rotors import mix
+from quadenv.sim.dynamics import rotation_matrix, state_derivative
+from quadenv.sim.lagrange import C_matrix, J_matrix, W_eta, eta_ddot_from_body
+from quadenv.sim.params import QuadParams
+from quadenv.sim.rotors import mix
 
 P = QuadParams()
 

@@ -19,17 +19,17 @@ import pytest
 pytest.importorskip("numba")
 
 from quadenv import _jit
-from quadenv.dynamics import state_derivative, step
-from quadenv.params import QuadParams
-from quadenv.rotors import mix, rotor_wrench
+from quadenv.sim.dynamics import state_derivative, step
+from quadenv.sim.params import QuadParams
+from quadenv.sim.rotors import mix, rotor_wrench
 
 SCRIPT = textwrap.dedent(
     """
     import sys
     import numpy as np
     from quadenv import _jit
-    from quadenv.dynamics import state_derivative, step
-    from quadenv.rotors import mix, rotor_wrench
+    from quadenv.sim.dynamics import state_derivative, step
+    from quadenv.sim.rotors import mix, rotor_wrench
 
     assert not _jit.ENABLED, "QUADENV_DISABLE_JIT=1 did not disable numba"
     inputs = np.load(sys.argv[1])
@@ -85,7 +85,7 @@ def make_inputs(n=64, seed=0):
 
 @pytest.mark.skipif(not _jit.ENABLED, reason="numba is disabled in this process")
 def test_compiled_equals_interpreted(tmp_path):
-    from quadenv import dynamics
+    from quadenv.sim import dynamics
 
     assert hasattr(dynamics.derivative_batch, "py_func")  # really compiled here
     inputs = make_inputs()

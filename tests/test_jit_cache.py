@@ -54,13 +54,14 @@ import json
 import gymnasium as gym
 import numpy as np
 import quadenv
+from quadenv.envs.batch import task_kernels
 from quadenv.tasks.hover import HoverTask
 env = gym.make("quadenv/Hover-v0")
 obs, _ = env.reset(seed=0)
 for _ in range(20):
     obs, *_ = env.step(np.zeros(env.action_space.shape, env.action_space.dtype))
 print(json.dumps({"file": quadenv.__file__, "obs": obs.tolist(),
-                  "hits": sum(HoverTask.kernels().step_blocks.stats.cache_hits.values())}))
+                  "hits": sum(task_kernels(HoverTask).step_blocks.stats.cache_hits.values())}))
 """
 
 

@@ -6,10 +6,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from quadenv import lagrange as lg
-from quadenv.dynamics import state_derivative
-from quadenv.params import QuadParams
-from quadenv.rotors import rotor_wrench
+from quadenv.sim import lagrange as lg
+from quadenv.sim.dynamics import state_derivative
+from quadenv.sim.params import QuadParams
+from quadenv.sim.rotors import rotor_wrench
 
 PARAMS = [QuadParams(), QuadParams(Iyy=6.0e-3)]  # Table 1 (Ixx = Iyy) and an asymmetric body
 IDS = ["table1", "asymmetric"]

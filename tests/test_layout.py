@@ -8,12 +8,13 @@ import numpy as np
 import pytest
 
 import quadenv  # noqa: F401  (registers the envs)
-from quadenv.envs import kernel as kn
-from quadenv.layout import Layout
+from quadenv.sim import rows as kn
+from quadenv.sim.dynamics import WORK_ROWS
+from quadenv.sim.layout import Layout
 from quadenv.tasks import checkpoint, hover, track
 
-KERNEL_LAYOUTS = (kn.ROW_LAYOUT, kn.IROW_LAYOUT, kn.CONF_LAYOUT, kn.ICONF_LAYOUT, kn.DRAW_LAYOUT,
-                  kn.OUT_LAYOUT, kn.INFO_LAYOUT, kn.WORK_LAYOUT)  # fmt: skip
+KERNEL_LAYOUTS = (kn.ROW_LAYOUT, kn.IROW_LAYOUT, kn.CONF_LAYOUT, kn.ICONF_LAYOUT, kn.OUT_LAYOUT,
+                  kn.INFO_LAYOUT, kn.WORK_LAYOUT, WORK_ROWS)  # fmt: skip
 # (layout, the kernel layout it follows)
 TASK_LAYOUTS = (
     (hover.FLOATS, kn.ROW_LAYOUT), (hover.CONFIG, kn.CONF_LAYOUT),
@@ -37,9 +38,10 @@ def covers_without_overlap(layout: Layout) -> bool:
 @pytest.mark.parametrize("layout", [*KERNEL_LAYOUTS, *(t for t, _ in TASK_LAYOUTS)], ids=repr)
 def test_fields_cover_the_array_without_overlap(layout):
     assert covers_without_overlap(layout)
-    assert tuple(layout.at) == tuple(layout.offsets.values())
     for name in layout.names():
-        assert getattr(layout.at, name) == layout.slice(name).start
+        at = getattr(layout.at, name)
+        first = layout.slice(name).start
+        assert at == first or tuple(at) == tuple(range(first, layout.slice(name).stop)), name
 
 
 @pytest.mark.parametrize(("layout", "base"), TASK_LAYOUTS, ids=lambda x: repr(x)[:40])
@@ -48,9 +50,7 @@ def test_a_task_s_fields_follow_the_kernel_s(layout, base):
 
 
 def test_work_rows_follow_the_integrator_s():
-    from quadenv.dynamics import W_SIZE
-
-    assert kn.WORK_LAYOUT.start == W_SIZE and kn.WORK_SIZE == kn.WORK_LAYOUT.size
+    assert kn.WORK_LAYOUT.start == WORK_ROWS.size and kn.WORK_SIZE == kn.WORK_LAYOUT.size
 
 
 def test_layout_refuses_a_field_twice_and_bad_sizes():
@@ -60,6 +60,15 @@ def test_layout_refuses_a_field_twice_and_bad_sizes():
         Layout("x", (("a", -1, ""),))
     layout = Layout("x", (("a", 2, ""), ("b", 3, "")), start=4)
     assert (layout.at.a, layout.at.b, layout.size, layout.slice("b")) == (4, 6, 9, slice(6, 9))
+    with pytest.raises(ValueError, match="components"):
+        Layout("x", (("a", ("ok", "not ok"), ""),))
+
+
+def test_a_field_s_components_have_offsets_by_name():
+    layout = Layout("x", (("a", 2, ""), ("weight", ("alive", "crash"), "")), start=1)
+    assert (layout.at.weight.alive, layout.at.weight.crash, layout.offsets["weight"]) == (3, 4, 3)
+    assert (layout.slice("weight"), layout.size) == (slice(3, 5), 5)
+    assert hover.CONFIG.at.weights.crash == hover.CONFIG.offsets["weights"] + 7
 
 
 @pytest.mark.parametrize(("env_id", "kwargs"), [

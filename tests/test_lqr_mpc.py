@@ -14,10 +14,10 @@ import pytest
 pytest.importorskip("scipy")
 
 import quadenv  # noqa: F401  (registers the environments)
-from quadenv.actions import ACTION_MODES, encode_wrench
 from quadenv.baselines.lqr import LQRPolicy, LQRWeights, hover_model, lqr_gain
 from quadenv.baselines.policies import HoverCascadePolicy, estimate
-from quadenv.params import QuadParams
+from quadenv.sim.actions import ACTION_MODES, encode_wrench
+from quadenv.sim.params import QuadParams
 
 HOVER, CHECKPOINT, TRACK = "quadenv/Hover-v0", "quadenv/Checkpoint-v0", "quadenv/Track-v0"
 TARGET = np.array([0.0, 0.0, 1.0])
@@ -136,7 +136,7 @@ def test_mpc_is_the_lqr_where_no_constraint_binds():
 
 def test_mpc_keeps_the_constraints_it_states():
     MPCPolicy = _osqp()
-    from quadenv.rotors import mixer_inverse
+    from quadenv.sim.rotors import mixer_inverse
 
     env = gym.make_vec(HOVER, num_envs=8, action_mode="thrust_rates")
     weights = LQRWeights(position=300.0, thrust=0.1, torque=0.1)  # aggressive: the limits bind
@@ -146,7 +146,7 @@ def test_mpc_keeps_the_constraints_it_states():
     model = hover_model(params, env.dt)
     obs, info = env.reset(seed=0)
     for _ in range(200):
-        x0 = mpc.error_state(estimate(obs, mpc.observation_layout))[0]
+        x0 = mpc.error_state(estimate(obs, mpc.observation_layout, mpc.evaluation))[0]
         action, _ = mpc.predict(obs)
         U = mpc.last_plan[0]  # (N_env, N, 4)
         # the rotor box, hard: the planned wrenches' squared rotor speeds (Eq. 24)
@@ -181,8 +181,7 @@ def test_lqr_and_mpc_beat_the_cascade_on_hover_suite_episodes():
     for name, cls in (("cascade", HoverCascadePolicy), ("lqr", LQRPolicy), ("mpc", MPCPolicy)):
         env = gym.make_vec(HOVER, num_envs=10)
         record = run_batch(env, cls(env), 100000)
-        metrics = episode_metrics(record, checkpoint=False, dt=env.dt, time_limit=1000, radius=0.1,
-                                  window=1.0)  # fmt: skip
+        metrics = episode_metrics(record, dt=env.dt, time_limit=1000, radius=0.1, window=1.0)
         assert metrics["crash_rate"] == 0.0
         rms[name] = metrics["rms_error_mean"]
     assert rms["lqr"] < 0.9 * rms["cascade"]

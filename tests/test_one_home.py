@@ -11,13 +11,15 @@ import numpy as np
 import pytest
 
 import quadenv  # noqa: F401  (registers the envs)
-from quadenv import conventions as cv
-from quadenv.actions import thrust_range as action_thrust_range
-from quadenv.actions import torque_max
-from quadenv.dynamics import hover_state, rotation_from_sincos, rotation_matrix, sincos_angles
-from quadenv.envs import kernel as kn
-from quadenv.params import MODEL_SIZE, QuadParams
-from quadenv.rotors import (
+from quadenv.sim import blocks
+from quadenv.sim import conventions as cv
+from quadenv.sim import kernel as kn
+from quadenv.sim import rows as sim_rows
+from quadenv.sim.actions import thrust_range as action_thrust_range
+from quadenv.sim.actions import torque_max
+from quadenv.sim.dynamics import hover_state, rotation_from_sincos, rotation_matrix, sincos_angles
+from quadenv.sim.params import MODEL_SIZE, QuadParams
+from quadenv.sim.rotors import (
     load_params,
     mixer_inverse,
     model_row,
@@ -103,7 +105,7 @@ def test_actuator_limits_are_the_closed_forms_everywhere(params):
 
 @pytest.mark.parametrize("params", PARAMS)
 def test_thrust_torque_decoding_is_the_documented_mapping(params):
-    """T = T_min + (a_0 + 1) / 2 (T_max - T_min), tau = a_1:4 tau_max (quadenv.actions), by the
+    """T = T_min + (a_0 + 1) / 2 (T_max - T_min), tau = a_1:4 tau_max (quadenv.sim.actions), by the
     helpers and by the kernel's own copy."""
     nom = params.as_tuple()
     (t_min, t_max), spans = closed_forms(params)
@@ -139,13 +141,13 @@ def test_model_tuples_read_every_field_in_order():
     assert model_tuple(rows.ravel(), MODEL_SIZE + 2 + 2) == expected
     assert load_params(rows[:, 2:].copy(), 1) == expected
     assert model_strided(rows.T.ravel(), 2 * 3 + 1, 3) == expected
-    fconf = np.zeros(kn.CONF_LAYOUT.size)
-    fconf[kn.CONF_LAYOUT.slice("nominal")] = PARAMS[1].as_array()
-    assert kn.nominal_params(fconf) == PARAMS[1].as_tuple()
+    fconf = np.zeros(sim_rows.CONF_LAYOUT.size)
+    fconf[sim_rows.CONF_LAYOUT.slice("nominal")] = PARAMS[1].as_array()
+    assert blocks.nominal_params(fconf) == PARAMS[1].as_tuple()
 
 
 def test_mixer_inverse_inverts_the_wrench():
-    from quadenv.rotors import rotor_wrench
+    from quadenv.sim.rotors import rotor_wrench
 
     omega = np.random.default_rng(1).uniform(100.0, 880.0, (20, 4))
     u = mixer_inverse(rotor_wrench(omega))

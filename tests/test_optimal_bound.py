@@ -13,7 +13,7 @@ import pytest
 
 import quadenv  # noqa: F401  (registers the environments)
 from quadenv.baselines import optimal
-from quadenv.params import QuadParams
+from quadenv.sim.params import QuadParams
 from quadenv.train import benchmark as bm
 
 SEEDS = [100000 + i for i in range(100)]

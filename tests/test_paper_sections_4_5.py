@@ -33,8 +33,9 @@ from quadenv.baselines.reproduce import (
     simulate_section5_1,
     simulate_section5_2,
 )
-from quadenv.dynamics import rotation_matrix, step
-from quadenv.params import QuadParams
+from quadenv.sim.dynamics import rotation_matrix, step
+from quadenv.sim.params import QuadParams
+from quadenv.tasks.checkpoint import CheckpointTask
 
 P = QuadParams()
 DT = 0.01
@@ -161,7 +162,11 @@ def observe(state, course, index):
 def fly_course(wind=(0.0, 0.0, 0.0), gust_std=0.0, seed=0, duration=20.0, radius=0.2):
     """Returns the time at which the last checkpoint was reached (None if not) and the path."""
     policy = CheckpointTrackerPolicy(
-        params=P, action_mode="rotor_speeds", dt=DT, observation_layout=LAYOUT
+        params=P,
+        action_mode="rotor_speeds",
+        dt=DT,
+        observation_layout=LAYOUT,
+        evaluation=CheckpointTask.evaluation,
     )
     rng = np.random.default_rng(seed)
     state = np.zeros(12)

@@ -9,8 +9,8 @@ import re
 import numpy as np
 import pytest
 
-from quadenv.params import MODEL_FIELDS, MODEL_SIZE, QuadParams
-from quadenv.rotors import rotor_wrench
+from quadenv.sim.params import MODEL_FIELDS, MODEL_SIZE, QuadParams
+from quadenv.sim.rotors import rotor_wrench
 
 # Table 1 of the paper, typed in from the table (not from the code).
 TABLE_1 = {

@@ -1,4 +1,4 @@
-"""The kernel's PCG64 (quadenv.pcg64) gives numpy's numbers and leaves numpy's state.
+"""The kernel's PCG64 (quadenv.sim.pcg64) gives numpy's numbers and leaves numpy's state.
 
 Facts from numpy itself: ``Generator.random``, ``Generator.standard_normal`` (of doubles and of
 float32) and ``bit_generator.random_raw`` of a PCG64 generator, alone and interleaved, and its
@@ -17,7 +17,8 @@ import textwrap
 import numpy as np
 import pytest
 
-from quadenv import _jit, pcg64
+from quadenv import _jit
+from quadenv.sim import pcg64
 
 SEEDS = [0, 1, 2**32 - 1, 987654321, 2**63 + 5]
 

@@ -9,7 +9,6 @@ import numpy as np
 import pytest
 
 import quadenv  # noqa: F401  (registers the environments)
-from quadenv.actions import ACTION_MODES
 from quadenv.baselines.policies import (
     CheckpointTrackerPolicy,
     HoverCascadePolicy,
@@ -17,7 +16,8 @@ from quadenv.baselines.policies import (
     env_spec,
     euler_from_rotation,
 )
-from quadenv.dynamics import rotation_matrix
+from quadenv.sim.actions import ACTION_MODES
+from quadenv.sim.dynamics import rotation_matrix
 
 HOVER, CHECKPOINT = "quadenv/Hover-v0", "quadenv/Checkpoint-v0"
 WIND = {"wind_velocity": (1.0, 0.5, 0.0), "gust_std": 0.5}

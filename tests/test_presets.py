@@ -12,7 +12,6 @@ import numpy as np
 import pytest
 
 import quadenv  # noqa: F401  (registers the environments)
-from quadenv.actions import ACTION_MODES
 from quadenv.baselines.controllers import (
     CRAZYFLIE21,
     SHIPPED,
@@ -29,8 +28,9 @@ from quadenv.baselines.policies import (
 )
 from quadenv.baselines.tuning import decay_rates, plant_variants, step_test
 from quadenv.envs import HoverEnv
-from quadenv.params import PRESETS, QuadParams
-from quadenv.rotors import rotor_wrench
+from quadenv.sim.actions import ACTION_MODES
+from quadenv.sim.params import PRESETS, QuadParams
+from quadenv.sim.rotors import rotor_wrench
 
 HOVER = "quadenv/Hover-v0"
 RPM = 2.0 * math.pi / 60.0  # rad/s per rpm
@@ -163,7 +163,8 @@ def test_baselines_take_the_vehicles_gains_from_the_env():
     track = gym.make("quadenv/Track-v0", params="crazyflie21")
     assert TrackPolicy(track).gains == CRAZYFLIE21
     assert PDStabiliserPolicy(cf_env).gains == TABLE2
-    spec = {"dt": 0.01, "observation_layout": cf_env.unwrapped.observation_layout}
+    spec = {"dt": 0.01, "observation_layout": cf_env.unwrapped.observation_layout,
+            "evaluation": cf_env.unwrapped.evaluation}  # fmt: skip
     assert HoverCascadePolicy(params="crazyflie21", **spec).params == CF
 
 

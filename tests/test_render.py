@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from quadenv.dynamics import hover_state
-from quadenv.render import COLORS, Renderer
+from quadenv.envs.render import COLORS, Renderer
+from quadenv.sim.dynamics import hover_state
 
 VEHICLE = ("arm", "front", "rotor", "hub")
 COURSE = np.array([[0.0, 0.0, 1.0], [1.5, 0.0, 1.0], [1.5, 1.5, 1.5], [0.0, 1.5, 1.0]])

@@ -12,9 +12,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from quadenv.dynamics import hover_state, state_derivative
-from quadenv.params import QuadParams
-from quadenv.rotors import SATURATION_POLICY, mix, mixer_inverse, rotor_wrench
+from quadenv.sim.dynamics import hover_state, state_derivative
+from quadenv.sim.params import QuadParams
+from quadenv.sim.rotors import SATURATION_POLICY, mix, mixer_inverse, rotor_wrench
 
 P = QuadParams()
 H = P.hover_omega

@@ -23,7 +23,7 @@ import numpy as np
 import pytest
 
 from quadenv.baselines.open_loop import figure2_climb_schedule, section3_rotor_speeds, simulate_section3
-from quadenv.params import QuadParams
+from quadenv.sim.params import QuadParams
 
 H = QuadParams().hover_omega
 A = 0.05 * H

@@ -1,6 +1,6 @@
 """The Track task's reference trajectories, its configuration and its baseline.
 
-* The reference (quadenv.trajectory): velocity and acceleration are the difference quotients of
+* The reference (quadenv.sim.trajectory): velocity and acceleration are the difference quotients of
   position and velocity (second-order convergence); jounce legs start and end at rest at their
   waypoints and join continuously; the periodic shapes repeat after their ramp; compiled and
   interpreted runs agree to rounding.
@@ -21,15 +21,16 @@ import numpy as np
 import pytest
 
 from quadenv import _jit
-from quadenv import trajectory as tr
-from quadenv.actions import torque_max
 from quadenv.baselines import POLICIES, TrackPolicy
 from quadenv.baselines.policies import estimate
-from quadenv.dynamics import rotation_matrix, step
-from quadenv.params import QuadParams
-from quadenv.rotors import mix
+from quadenv.sim import trajectory as tr
+from quadenv.sim.actions import torque_max
+from quadenv.sim.dynamics import rotation_matrix, step
+from quadenv.sim.params import QuadParams
+from quadenv.sim.rotors import mix
 from quadenv.tasks.checkpoint import L_COURSE, CheckpointTask
-from quadenv.tasks.track import TrackTask, observation_layout
+from quadenv.tasks.hover import HoverTask
+from quadenv.tasks.track import TrackTask
 
 P = QuadParams()
 DT = 0.01
@@ -147,7 +148,8 @@ COMPARE = textwrap.dedent(
     """
     import sys
     import numpy as np
-    from quadenv import _jit, trajectory as tr
+    from quadenv import _jit
+    from quadenv.sim import trajectory as tr
     from quadenv.tasks.track import TrackTask
 
     def compute():
@@ -233,7 +235,7 @@ def test_bounds_cover_the_reference_with_the_margin(kind):
 
 
 def test_observation_layout_order():
-    layout = observation_layout(TrackTask(lookahead=(0.2, 0.4)), include_last_action=True)
+    layout = TrackTask(lookahead=(0.2, 0.4)).observation_layout(include_last_action=True)
     assert list(layout) == [
         "position_error", "velocity_error", "reference_acceleration", "lookahead_error",
         "velocity", "rotation", "rates", "last_action",
@@ -261,10 +263,10 @@ def observe(task, layout, state, t, points):
 
 def fly(task, feedforward=True):
     """RMS and largest position error [m] of TrackPolicy over an episode, on the model at 100 Hz,
-    acting in thrust_torque mode as the env applies it (quadenv.actions, then the Eq. 24 mixer)."""
-    layout = observation_layout(task, include_last_action=False)
+    acting in thrust_torque mode as the env applies it (quadenv.sim.actions, then the Eq. 24 mixer)."""
+    layout = task.observation_layout(include_last_action=False)
     policy = TrackPolicy(params=P, action_mode="thrust_torque", dt=DT, observation_layout=layout,
-                         feedforward=feedforward)  # fmt: skip
+                         evaluation=TrackTask.evaluation, feedforward=feedforward)  # fmt: skip
     points = task.points(np.random.default_rng(0))
     state = np.zeros(12)
     state[0:3] = points[0]
@@ -294,25 +296,28 @@ def test_track_policy_follows_the_figure_eight():
 
 def test_track_policy_batches_like_single_envs_and_reads_the_track_entries():
     task = TrackTask()
-    layout = observation_layout(task, include_last_action=True)
+    layout = task.observation_layout(include_last_action=True)
+    track = TrackTask.evaluation
     assert POLICIES["track_pd"] is TrackPolicy
     rng = np.random.default_rng(5)
     states = np.zeros((3, 12))
     states[:, 0:3] = rng.normal(0.0, 0.1, (3, 3)) + task.start_position
     states[:, 6:9] = rng.normal(0.0, 0.2, (3, 3))
     obs = np.stack([observe(task, layout, s, 1.3, task.points())[0] for s in states])
-    batch = TrackPolicy(params=P, dt=DT, observation_layout=layout)
+    batch = TrackPolicy(params=P, dt=DT, observation_layout=layout, evaluation=track)
     actions, _ = batch.predict(obs)
     for i in range(3):
-        single = TrackPolicy(params=P, dt=DT, observation_layout=layout)
+        single = TrackPolicy(params=P, dt=DT, observation_layout=layout, evaluation=track)
         np.testing.assert_allclose(single.predict(obs[i])[0], actions[i], atol=1e-6)
-    est = estimate(obs.astype(np.float64), layout)
+    est = estimate(obs.astype(np.float64), layout, track)
     ref = reference(task, np.array([1.3]))[0]
     np.testing.assert_allclose(est.position, states[:, 0:3] - ref[0:3], atol=1e-5)
     np.testing.assert_allclose(est.reference_velocity, np.tile(ref[3:6], (3, 1)), atol=1e-5)
     np.testing.assert_allclose(est.reference_acceleration, np.tile(ref[6:9], (3, 1)), atol=1e-5)
     hover = {"target_error": slice(0, 3), "velocity": slice(3, 6), "rotation": slice(6, 15),
              "rates": slice(15, 18)}  # fmt: skip
-    assert estimate(np.zeros((1, 18)), hover).reference_velocity is None
-    with pytest.raises(ValueError, match="position_error"):
-        TrackPolicy(params=P, dt=DT, observation_layout=hover)
+    assert estimate(np.zeros((1, 18)), hover, HoverTask.evaluation).reference_velocity is None
+    with pytest.raises(ValueError, match="moving reference"):
+        TrackPolicy(params=P, dt=DT, observation_layout=hover, evaluation=HoverTask.evaluation)
+    with pytest.raises(ValueError, match="no 'position_error' entry"):
+        TrackPolicy(params=P, dt=DT, observation_layout=hover, evaluation=track)

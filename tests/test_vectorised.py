@@ -1,6 +1,6 @@
 """The building blocks that let the compiler run several envs per instruction.
 
-``quadenv.dynamics.sincos`` replaces the C library's sin and cos (calls that stop a loop from being
+``quadenv.sim.dynamics.sincos`` replaces the C library's sin and cos (calls that stop a loop from being
 vectorised) by branch-free polynomials: it must agree with them. The batch integrator runs over
 blocks of envs: a batch must give the same numbers whatever its size and wherever an env sits in
 its block, and on x86 the stage loop must really be compiled to packed (SIMD) instructions.
@@ -14,9 +14,9 @@ import platform
 import numpy as np
 import pytest
 
-from quadenv import dynamics
-from quadenv.dynamics import sincos, step
-from quadenv.params import QuadParams
+from quadenv.sim import dynamics
+from quadenv.sim.dynamics import sincos, step
+from quadenv.sim.params import QuadParams
 
 numba = pytest.importorskip("numba")
 
@@ -106,6 +106,6 @@ def test_the_stage_loop_is_vectorised():
         pytest.skip("interpreted")
     # the same source compiled afresh with quadenv's options (cached code cannot be inspected)
     stage = numba.njit(error_model="numpy")(dynamics._stage.py_func)
-    stage(np.zeros(dynamics.W_SIZE * dynamics.BLOCK), 1, 1.0, 0.005, True, True)
+    stage(np.zeros(dynamics.WORK_ROWS_SIZE * dynamics.BLOCK), 1, 1.0, 0.005, True, True)
     asm = stage.inspect_asm(stage.signatures[0])
     assert "mulpd" in asm and "divpd" in asm, "the stage loop was not vectorised"

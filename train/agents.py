@@ -752,15 +752,19 @@ def _load_zip(path: Path) -> Agent:
     """An SB3 zip (and the VecNormalize pickle beside it): both are unpickled, so trusted."""
     import pickle
 
+    from quadenv.config import load_yaml
     from quadenv.train.backends import algorithm_class
-    from quadenv.train.training import config_from_run
 
     algo = None
     run_dir = path.parent
-    config = None
-    if (run_dir / "config.yaml").is_file():
-        config = config_from_run(run_dir)
-        algo = config.algo
+    config = {}
+    if (run_dir / "config.yaml").is_file():  # the run's config, as data: its algorithm and env
+        config = load_yaml(run_dir / "config.yaml") or {}
+        algo = config.get("algo")
+        try:
+            check_env_id(config.get("env_id"))
+        except ValueError as error:
+            raise ValueError(f"{run_dir / 'config.yaml'}: {error}") from None
     if algo is None:
         raise ValueError(
             f"{path}: an SB3 zip is loaded from its run folder (config.yaml beside it says the "
@@ -779,6 +783,7 @@ def _load_zip(path: Path) -> Agent:
             mean, var, clip, eps = stats.obs_rms.mean, stats.obs_rms.var, stats.clip_obs, stats.epsilon
     model.policy.set_training_mode(False)
     return Agent(
-        name=path.stem, env_id=config.env_id, env_kwargs=dict(config.env_kwargs), algo=algo,
+        name=path.stem, env_id=config["env_id"], env_kwargs=dict(config.get("env_kwargs") or {}),
+        algo=algo,
         policy=model.policy, obs_mean=mean, obs_var=var, clip_obs=clip, epsilon=eps, info={},
     )  # fmt: skip

@@ -8,27 +8,33 @@ suite's env (:mod:`quadenv.train.policies`), called once per step for the whole 
 ``episode_start`` set where an env's observation begins an episode, and scored on the true state
 from the infos (not the observation, which a suite may make noisy).
 
+How a suite is scored is its task's declared evaluation (``Task.evaluation``,
+:class:`quadenv.tasks.base.Evaluation`): its success rule, what the position error is measured to
+and its headline metric; the default suites are every registered task's declared ones (the
+shipped tasks', and those of a task one's own module registers: ``quadenv benchmark --import``).
+
 Metrics per policy and suite (each over the episodes of the suite, per episode in the JSON):
 
 success rate
-    Hover: no crash (the episode ran to its time limit) and within ``success_radius`` (0.1 m) of
-    the target at every step of the last ``success_window`` (1 s). Track: the same, of the
-    reference at each step's time. Checkpoint: ``is_success`` (the last checkpoint reached).
+    ``holds_goal`` (hover, track): no crash (the episode ran to its time limit) and within
+    ``success_radius`` (0.1 m) of the goal at every step of the last ``success_window`` (1 s).
+    ``reason`` (checkpoint): the episode ended with the termination reason ``success``.
 crash rate
     Episodes terminated other than by success, with ``termination_reason`` counts.
 return
     Sum of the env's rewards over the episode, mean +- std.
 RMS and final position error [m]
-    Distance of the vehicle from the goal: hover, the target; track, the reference position at
-    the step's time (``TrackTask.reference``: the tracking error); checkpoint, the current
-    checkpoint (the one being flown to, ``checkpoint_index`` after each step), so it jumps at
-    every switch and measures how far there is still to go. RMS over the steps of the episode
-    (the states after each step, crashed episodes up to their crash), final at its last step.
-settling time [s] (hover, track)
+    Distance of the vehicle from the goal: ``course_point`` (hover), the episode's first course
+    point, the target; ``reference`` (track), the reference position at the step's time (the
+    task's ``goal_positions``: the tracking error); ``current_point`` (checkpoint), the course point
+    being flown to (``checkpoint_index`` after each step), so it jumps at every switch and
+    measures how far there is still to go. RMS over the steps of the episode (the states after
+    each step, crashed episodes up to their crash), final at its last step.
+settling time [s] (success ``holds_goal``)
     The time after which the error stays within ``success_radius`` until the episode ends; mean
     over the episodes that end within it without a crash (their count is reported). On track:
     the time the vehicle takes to lock onto the reference.
-completion time [s] (checkpoint)
+completion time [s] (success ``reason``)
     Time to success, mean over the successful episodes.
 control effort [rad/s]
     Mean over rotors and steps of ``|omega - omega_hover|`` (``info["rotor_speeds"]``;
@@ -64,13 +70,10 @@ import numpy as np
 from quadenv.config import check_count, check_number, from_mapping
 
 HOVER_ID = "quadenv/Hover-v0"
-CHECKPOINT_ID = "quadenv/Checkpoint-v0"
-TRACK_ID = "quadenv/Track-v0"
 # The parameters a suite's vehicle may change: those the env's action mapping does not read
 # (thrust range, mixer and rate loop use k, b, l, the inertia and the rotor-speed limits), so that
 # only the physics differs from what the controllers assume.
 VEHICLE_FIELDS = ("m", "I_M", "Ax", "Ay", "Az")
-WIND = {"wind_velocity": [1.0, 0.5, 0.0], "gust_std": 0.5, "gust_timescale": 1.0}
 
 
 @dataclass(frozen=True)
@@ -85,7 +88,7 @@ class SuiteConfig:
     vehicle: dict = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        from quadenv.params import QuadParams
+        from quadenv.sim.params import QuadParams
 
         if not isinstance(self.env_id, str) or not self.env_id:
             raise ValueError(f"suite env_id must be an env id string, got {self.env_id!r}")
@@ -110,18 +113,21 @@ class SuiteConfig:
 
 
 def default_suites() -> dict[str, SuiteConfig]:
-    """The default suites (configs/benchmark/default.yaml writes them out)."""
-    return Suites(
-        hover=SuiteConfig(HOVER_ID),
-        hover_wind=SuiteConfig(HOVER_ID, {"disturbances": {**WIND, "observation_noise_std": 0.005}}),
-        hover_heavy=SuiteConfig(HOVER_ID, vehicle={"m": 1.2}),
-        hover_light=SuiteConfig(HOVER_ID, vehicle={"m": 0.8}),
-        checkpoint_L=SuiteConfig(CHECKPOINT_ID),
-        checkpoint_random=SuiteConfig(CHECKPOINT_ID, {"layout": "random"}),
-        checkpoint_wind=SuiteConfig(CHECKPOINT_ID, {"disturbances": dict(WIND)}),
-        track=SuiteConfig(TRACK_ID),
-        track_wind=SuiteConfig(TRACK_ID, {"disturbances": dict(WIND)}),
-    )
+    """The default suites: every registered task's declared ones (``Evaluation.suites``), the
+    shipped tasks' first, each under the env id its task is registered as."""
+    from quadenv.envs import registered_tasks
+
+    suites = Suites()
+    for env_id, task in registered_tasks().items():
+        declared = {} if task.evaluation is None else task.evaluation.suites
+        for name, suite in declared.items():
+            if name in suites:
+                raise ValueError(
+                    f"suite {name!r} of {env_id} is also {suites[name].env_id}'s: suite names are"
+                    " unique across the registered tasks"
+                )
+            suites[name] = SuiteConfig(env_id, **_copy(dict(suite)))
+    return suites
 
 
 class Suites(dict):
@@ -238,7 +244,7 @@ def load_benchmark_config(
 def suite_env_kwargs(suite: SuiteConfig, policy_env_kwargs: Mapping) -> tuple[dict, Any]:
     """The env keywords of ``suite`` for a policy (its interface on top of the suite's) and the
     vehicle parameters its controller assumes (None: the env's own)."""
-    from quadenv.params import QuadParams
+    from quadenv.sim.params import QuadParams
 
     kwargs = {**_copy(suite.kwargs), **_copy(dict(policy_env_kwargs))}
     if not suite.vehicle:
@@ -255,51 +261,23 @@ def suite_env_kwargs(suite: SuiteConfig, policy_env_kwargs: Mapping) -> tuple[di
     return kwargs, nominal
 
 
-def task_kind(env) -> str:
-    """How the benchmark scores the env's task: "hover", "checkpoint" or "track" (``ValueError``
-    for another task)."""
-    from quadenv.tasks.checkpoint import CheckpointTask
-    from quadenv.tasks.hover import HoverTask
-    from quadenv.tasks.track import TrackTask
-
-    for kind, cls in (("hover", HoverTask), ("checkpoint", CheckpointTask), ("track", TrackTask)):
-        if isinstance(env.task, cls):
-            return kind
-    raise ValueError(
-        f"the benchmark scores hover, checkpoint and track tasks, not {type(env.task).__name__}"
-    )
+def suite_evaluation(env):
+    """How the benchmark scores the vector env ``env``'s task: its declared
+    :class:`~quadenv.tasks.base.Evaluation` (``ValueError`` where it declares none)."""
+    evaluation = getattr(env, "evaluation", None)
+    if evaluation is None:
+        task = type(getattr(env, "task", None)).__name__
+        raise ValueError(
+            f"the benchmark scores a task by its declared evaluation; {task} declares none"
+            " (Task.evaluation, docs/tasks.md)"
+        )
+    return evaluation
 
 
-def _goals(env, seeds: list[int], obs: np.ndarray, info: dict) -> np.ndarray:
-    """The goal points of each env's first episode (N, K, 3): the hover target (K = 1), the
-    course, or the track's points (its start, then its waypoints); a random course is drawn
-    again from the env's seed as the env drew it (first of its draws), and checked against the
-    first observation where that is noise-free."""
-    from gymnasium.utils import seeding
-
-    task, n, kind = env.task, env.num_envs, task_kind(env)
-    if kind == "hover":
-        return np.broadcast_to(task.goals(), (n, 1, 3)).copy()
-    if kind == "track":
-        if task.trajectory != "random":
-            return np.broadcast_to(task.points(), (n, task.max_points, 3)).copy()
-        goals = np.stack([task.points(seeding.np_random(s)[0]) for s in seeds])
-        if env.disturbances.observation_noise_std == 0.0 and task.lookahead:
-            tau = max(task.lookahead)  # the reference tau ahead depends on the first leg
-            ahead = np.stack([task.reference(tau, g)[0:3] for g in goals])
-            column = task.lookahead.index(tau)
-            error = obs[:, env.observation_layout["lookahead_error"]][:, 3 * column : 3 * column + 3]
-            if not np.allclose(error + info["state"][:, 0:3], ahead, atol=1e-4):
-                raise RuntimeError("the random courses drawn again differ from the env's")
-        return goals
-    if task.checkpoints is not None or task.layout != "random":
-        return np.broadcast_to(task.goals(None), (n, task.max_checkpoints, 3)).copy()
-    goals = np.stack([task.goals(seeding.np_random(s)[0]) for s in seeds])
-    if env.disturbances.observation_noise_std == 0.0:
-        first = obs[:, env.observation_layout["checkpoint_error"]] + info["state"][:, 0:3]
-        if not np.allclose(first, goals[:, 0], atol=1e-4):
-            raise RuntimeError("the random courses drawn again differ from the env's")
-    return goals
+def _first_courses(env) -> tuple[np.ndarray, np.ndarray]:
+    """The course of each env's first episode, read from the env just after its reset: the
+    points (N, K, 3) and how many of them each env's course has (N,)."""
+    return env.courses()
 
 
 @dataclass
@@ -312,10 +290,11 @@ class EpisodeRecord:
     errors: np.ndarray  # (T + 1, N) distance to the goal [m]; row 0 the start; NaN after the end
     effort: np.ndarray  # (N,) mean |omega - omega_hover| [rad/s]
     positions: np.ndarray  # (T + 1, n_keep, 3) of the first n_keep envs
-    goals: np.ndarray  # (N, K, 3)
-    task: str  # "hover", "checkpoint" or "track"
+    goals: np.ndarray  # (N, K, 3) each env's course (its first episode's)
+    evaluation: object  # the task's declared Evaluation
     batch_steps: int
     wall_s: float
+    counts: np.ndarray | None = None  # (N,) rows of each env's course in goals (None: all K)
 
 
 def run_batch(env, policy, seed: int, keep: int = 1) -> EpisodeRecord:
@@ -323,26 +302,27 @@ def run_batch(env, policy, seed: int, keep: int = 1) -> EpisodeRecord:
     first episode has ended; later steps are ignored."""
     start_time = time.perf_counter()
     n = env.num_envs
-    seeds = [seed + i for i in range(n)]
     obs, info = env.reset(seed=seed)
-    goals = _goals(env, seeds, obs, info)
-    kind = task_kind(env)
+    evaluation = suite_evaluation(env)
+    goals, counts = _first_courses(env)
     rows = np.arange(n)
     hover_omega = env.params.hover_omega
     limit = getattr(env, "max_episode_steps", None) or 10**6
-    if kind == "track":  # the reference position at every step's time, per env (T + 1, N, 3)
+    if evaluation.error_to == "reference":  # the goal at every step's time, per env (T + 1, N, 3)
         times = np.arange(limit + 1) * env.dt
-        if env.task.trajectory != "random":
-            path = env.task.reference(times, goals[0])[:, 0:3]
+        same = bool(np.all(goals == goals[0]) and np.all(counts == counts[0]))
+        if same:  # one course for every env: its path once
+            path = env.task.goal_positions(times, goals[0, : counts[0]])
             reference = np.broadcast_to(path[:, None, :], (limit + 1, n, 3))
         else:
-            reference = np.stack([env.task.reference(times, g)[:, 0:3] for g in goals], axis=1)
+            paths = [env.task.goal_positions(times, g[:c]) for g, c in zip(goals, counts)]
+            reference = np.stack(paths, axis=1)
 
     def error(info, step: int) -> np.ndarray:
-        if kind == "checkpoint":
-            index = np.minimum(np.asarray(info["checkpoint_index"]), goals.shape[1] - 1)
+        if evaluation.error_to == "current_point":
+            index = np.minimum(np.asarray(info[evaluation.current_point]), counts - 1)
             goal = goals[rows, index]
-        elif kind == "track":
+        elif evaluation.error_to == "reference":
             goal = reference[min(step, limit)]
         else:
             goal = goals[:, 0]
@@ -385,9 +365,10 @@ def run_batch(env, policy, seed: int, keep: int = 1) -> EpisodeRecord:
         effort=effort / np.maximum(lengths, 1),
         positions=np.array(positions),
         goals=goals,
-        task=kind,
+        evaluation=evaluation,
         batch_steps=steps,
         wall_s=time.perf_counter() - start_time,
+        counts=counts,
     )
 
 
@@ -419,9 +400,11 @@ def _std(values) -> float | None:
     return float(values.std()) if values.size else None
 
 
-def episode_metrics(record: EpisodeRecord, *, checkpoint: bool, dt: float, time_limit: int | None,
-                    radius: float, window: float) -> dict:  # fmt: skip
-    """The metrics of a batch run (module docstring), with per-episode values."""
+def episode_metrics(
+    record: EpisodeRecord, *, dt: float, time_limit: int | None, radius: float, window: float
+) -> dict:
+    """The metrics of a batch run (module docstring), with per-episode values, by the success
+    rule of the task's evaluation (``record.evaluation``)."""
     n = record.returns.shape[0]
     lengths = record.lengths
     steps = np.arange(record.errors.shape[0])[:, None]  # (T + 1, 1)
@@ -435,7 +418,7 @@ def episode_metrics(record: EpisodeRecord, *, checkpoint: bool, dt: float, time_
     for r, c in zip(reasons, crashed):
         if c:
             crash_reasons[r] = crash_reasons.get(r, 0) + 1
-    if checkpoint:
+    if record.evaluation.success == "reason":
         success = np.array([r == "success" for r in reasons])
         times = np.where(success, lengths * dt, np.nan)
         time_name = "completion_time"
@@ -486,13 +469,17 @@ def episode_metrics(record: EpisodeRecord, *, checkpoint: bool, dt: float, time_
     }
 
 
-def headline_score(metrics: dict, task: str) -> tuple[float, float]:
-    """How a policy ranks on a suite, lower first: on checkpoint, the share of episodes that fail,
-    then the mean completion time; on hover and track, the crash rate, then the mean RMS error
-    (what training keeps its best model by, and the summary's bold)."""
-    if task == "checkpoint":
+def headline_score(metrics: dict, headline) -> tuple[float, float]:
+    """How a policy ranks on a suite, lower first, by the task's headline metric (``headline``:
+    its :class:`~quadenv.tasks.base.Evaluation` or its ``headline``): ``completion_time``, the
+    share of episodes that fail, then the mean completion time; ``rms_error``, the crash rate,
+    then the mean RMS error (what training keeps its best model by, and the summary's bold)."""
+    headline = getattr(headline, "headline", headline)
+    if headline == "completion_time":
         time = metrics["completion_time_mean"]
-        return (1.0 - metrics["success_rate"], float("inf") if time is None else time)
+        # no episode completed: the failure rate (1) ranks it, and there is no time to compare
+        # (a finite score: it goes into JSON files, which hold no infinity)
+        return (1.0 - metrics["success_rate"], 0.0 if time is None else time)
     return (metrics["crash_rate"], metrics["rms_error_mean"])
 
 
@@ -509,20 +496,34 @@ def suite_bound(suite: SuiteConfig, seeds: Sequence[int]) -> np.ndarray | None:
 
 def run_suite(
     name: str, suite: SuiteConfig, sources, config: BenchmarkConfig, log=print
-) -> tuple[dict, dict, str]:
+) -> tuple[dict, dict, dict]:
     """One suite for every policy that applies to it: (results, flights of the first episode,
-    the task: "hover", "checkpoint" or "track")."""
+    how the suite is scored: its task's name, headline metric, time metric and reference
+    policy, from the task's declared evaluation)."""
     import gymnasium as gym
 
     import quadenv  # noqa: F401  (registers the envs)
+    from quadenv.envs import task_class
 
     results: dict[str, dict] = {}
     flights: dict[str, dict] = {}
-    # until an env says
-    task = {CHECKPOINT_ID: "checkpoint", TRACK_ID: "track"}.get(suite.env_id, "hover")
+    task = task_class(suite.env_id)
+    if task is None:
+        raise ValueError(f"suite {name}: {suite.env_id} is not a quadenv env")
+    evaluation = task.evaluation
+    if evaluation is None:
+        raise ValueError(
+            f"suite {name}: {task.__name__} declares no evaluation (Task.evaluation, docs/tasks.md)"
+        )
+    scoring = {
+        "task": task.__name__,
+        "headline": evaluation.headline,
+        "time_metric": evaluation.time_metric,
+        "reference_policy": evaluation.reference_policy,
+    }
     for source in sources:
         if not source.applies_to(suite.env_id):
-            results[source.name] = {"skipped": f"applies to {list(source.tasks)}, not {suite.env_id}"}
+            results[source.name] = {"skipped": source.why_not(suite.env_id)}
             continue
         kwargs, controller_params = suite_env_kwargs(suite, source.env_kwargs)
         env = gym.make_vec(suite.env_id, num_envs=config.episodes, **kwargs)
@@ -531,7 +532,6 @@ def run_suite(
             record = run_batch(env, policy, config.seed)
             metrics = episode_metrics(
                 record,
-                checkpoint=record.task == "checkpoint",
                 dt=env.dt,
                 time_limit=getattr(env, "max_episode_steps", None),
                 radius=config.success_radius,
@@ -539,18 +539,20 @@ def run_suite(
             )
         finally:
             env.close()
+        if source.name == "reference":
+            metrics["resolved"] = evaluation.reference_policy
         results[source.name] = metrics
-        task = record.task
         length = int(record.lengths[0])
-        flights[source.name] = {"positions": record.positions[: length + 1, 0], "goals": record.goals[0]}
-        if record.task == "track":  # the reference the first episode flew after
+        first = record.goals[0, : record.counts[0]]
+        flights[source.name] = {"positions": record.positions[: length + 1, 0], "goals": first}
+        if evaluation.error_to == "reference":  # the reference the first episode flew after
             times = np.arange(length + 1) * env.dt
-            flights[source.name]["reference"] = env.task.reference(times, record.goals[0])[:, 0:3]
+            flights[source.name]["reference"] = env.task.goal_positions(times, first)
         log(
             f"  {source.name}: {metrics['env_steps']} env steps in {metrics['wall_s']:.2f} s,"
             f" success {100 * metrics['success_rate']:.0f} %, crash {100 * metrics['crash_rate']:.0f} %"
         )
-    return results, flights, task
+    return results, flights, scoring
 
 
 # Reports -----------------------------------------------------------------------------------------
@@ -565,10 +567,9 @@ def _pm(metrics: dict, name: str, digits: int) -> str:
 
 def suite_table(name: str, suite_result: dict) -> str:
     """The Markdown table of one suite."""
-    checkpoint = suite_result["task"] == "checkpoint"
+    time_key = suite_result["time_metric"]
     seeds = suite_result["seeds"]
-    time_head = "completion [s]" if checkpoint else "settling [s]"
-    time_key = "completion_time" if checkpoint else "settling_time"
+    time_head = "completion [s]" if time_key == "completion_time" else "settling [s]"
     head = (
         "| policy | success | crash (reasons) | return | RMS error [m] | gap to bound |"
         f" final error [m] | {time_head} | effort [rad/s] | env steps | wall [s] |"
@@ -584,8 +585,10 @@ def suite_table(name: str, suite_result: dict) -> str:
     ]
     for policy, m in suite_result["policies"].items():
         if "skipped" in m:
-            lines.append(f"| {policy} |" + " - |" * 10)
+            lines.append(f"| {policy} | skipped: {m['skipped']} |" + " - |" * 9)
             continue
+        if "resolved" in m:
+            policy = f"{policy} ({m['resolved']})"
         reasons = ", ".join(f"{r} {c}" for r, c in m["crash_reasons"].items())
         crash = f"{100 * m['crash_rate']:.0f} %" + (f" ({reasons})" if reasons else "")
         timed = m[f"{time_key}_mean"]
@@ -653,28 +656,29 @@ def summary_table(results: dict, omit: Sequence[str] = SUMMARY_OMITS) -> str:
     )
     lines = [head, "|" + "---|" * (head.count("|") - 1)]
     for suite in results["suites"].values():
-        checkpoint = suite["task"] == "checkpoint"
-        time_key = "completion_time" if checkpoint else "settling_time"
+        completion = suite["headline"] == "completion_time"  # else ranked by the RMS error
+        time_key = suite["time_metric"]
         ran = {p: m for p, m in suite["policies"].items() if "skipped" not in m and p not in omit}
         if not ran:
             continue
-        best = _best_policy(ran, suite["task"])
+        best = _best_policy(ran, suite["headline"])
         bound = (suite.get("bound") or {}).get("rms_error_mean")
         label = describe_suite(suite)
         for policy, m in ran.items():
             bold = (lambda text: f"**{text}**") if policy == best else (lambda text: text)
             timed = m[f"{time_key}_mean"]
             time_cell = "-" if timed is None else f"{timed:.2f}"
-            if timed is not None and not checkpoint and m[f"{time_key}_count"] < m["episodes"]:
+            settling = time_key == "settling_time"
+            if timed is not None and settling and m[f"{time_key}_count"] < m["episodes"]:
                 time_cell += f" ({m[f'{time_key}_count']} settle)"
             gap = m.get("optimality_gap")
             lines.append(
                 f"| {label} | {bold(policy)} | {100 * m['success_rate']:.0f} % |"
                 f" {100 * m['crash_rate']:.0f} % |"
-                f" {bold(_fmt(m['rms_error_mean'])) if not checkpoint else _fmt(m['rms_error_mean'])} |"
+                f" {_fmt(m['rms_error_mean']) if completion else bold(_fmt(m['rms_error_mean']))} |"
                 f" {'-' if gap is None else f'{100 * gap:.0f} %'} |"
                 f" {_fmt(None if m['final_error_mean'] is None else 1000 * m['final_error_mean'], 1)} |"
-                f" {bold(time_cell) if checkpoint else time_cell} | {_fmt(m['effort_mean'], 1)} |"
+                f" {bold(time_cell) if completion else time_cell} | {_fmt(m['effort_mean'], 1)} |"
             )
             label = ""
         if bound is not None:
@@ -682,9 +686,9 @@ def summary_table(results: dict, omit: Sequence[str] = SUMMARY_OMITS) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _best_policy(ran: dict, task: str) -> str:
+def _best_policy(ran: dict, headline: str) -> str:
     """The suite's best policy by :func:`headline_score`."""
-    return min(ran, key=lambda p: headline_score(ran[p], task))
+    return min(ran, key=lambda p: headline_score(ran[p], headline))
 
 
 def _plain(value: Any) -> Any:
@@ -705,16 +709,17 @@ def _plain(value: Any) -> Any:
 # (metric, label): each policy's value over the suite's best baseline's, per suite
 RATIO_METRICS = (
     ("rms_error_mean", "RMS position error"),
-    ("time_mean", "settling (hover, track) / completion (checkpoint) time"),
+    ("time_mean", "settling (holds the goal) / completion (ends in success) time"),
     ("effort_mean", "control effort |omega - omega_hover|"),
 )
 RATIO_LIMITS = (0.5, 2.0)  # the ratio plots' axis: a policy outside it is drawn at the edge, labelled
 
 
-def _metric(m: dict, key: str, task: str) -> float | None:
-    """A policy's ``key`` on a suite, ``time_mean`` read as settling or completion time."""
+def _metric(m: dict, key: str, time_metric: str) -> float | None:
+    """A policy's ``key`` on a suite, ``time_mean`` read as the suite's time metric (settling or
+    completion time: its task's declared evaluation)."""
     if key.startswith("time"):
-        key = key.replace("time", "completion_time" if task == "checkpoint" else "settling_time")
+        key = key.replace("time", time_metric)
     return m.get(key)
 
 
@@ -772,13 +777,14 @@ def write_plots(results: dict, flights: dict, out: Path) -> list[Path]:
         for suite_name in names:
             suite = suites[suite_name]
             ran = {p: m for p, m in suite["policies"].items() if "skipped" not in m}
-            base = [_metric(m, key, suite["task"]) for p, m in ran.items() if kinds.get(p) == "baseline"
+            time_metric = suite["time_metric"]
+            base = [_metric(m, key, time_metric) for p, m in ran.items() if kinds.get(p) == "baseline"
                     and p not in SUMMARY_OMITS and m["crash_rate"] == 0.0]  # fmt: skip
             base = [v for v in base if v]
             if not base:
                 continue
             for p, m in ran.items():
-                value = _metric(m, key, suite["task"])
+                value = _metric(m, key, suite["time_metric"])
                 if value is not None and p in ranked:
                     ratios[(suite_name, p)] = value / min(base)
         path = out / f"ratio_{key.removesuffix('_mean')}.png"
@@ -904,11 +910,11 @@ def run_benchmark(config: BenchmarkConfig, policies: Sequence | None = None, log
         log(f"[{k}/{len(suites)}] {name}: {suite.env_id}, {config.episodes} episodes")
         suite_start = time.perf_counter()
         with one_torch_thread():
-            policy_results, flights[name], task = run_suite(name, suite, sources, config, log=log)
+            policy_results, flights[name], scoring = run_suite(name, suite, sources, config, log=log)
         ran = [m for m in policy_results.values() if "skipped" not in m]
         results["suites"][name] = {
             "env_id": suite.env_id,
-            "task": task,
+            **scoring,
             "kwargs": suite.kwargs,
             "vehicle": suite.vehicle,
             "episodes": config.episodes,

@@ -22,7 +22,7 @@ from collections.abc import Sequence
 
 
 def add_bound(subparsers) -> None:
-    from quadenv.train.cli import BENCHMARK_SET_EXAMPLES, add_config_arguments
+    from quadenv.train.cli_common import BENCHMARK_SET_EXAMPLES, add_config_arguments
 
     p = subparsers.add_parser(
         "bound",
@@ -51,7 +51,7 @@ def add_bound(subparsers) -> None:
 
 
 def run_bound(args: argparse.Namespace) -> int:
-    from quadenv.train.cli import fail
+    from quadenv.train.cli_common import fail
 
     try:
         from quadenv.baselines import optimal

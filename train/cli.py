@@ -14,6 +14,11 @@ instant (no numpy, numba, torch or SB3 at import). To add a subcommand, write th
     quadenv sweep ...            hyperparameter, reward and seed sweeps on Ray Tune (quadenv.train.sweep)
     quadenv export AGENT ...     an agent as ONNX, C99 or numpy files (quadenv.train.export)
     quadenv bound ...            the optimal-control bound of the hover suites (quadenv.train.bound)
+
+``train``, ``eval``, ``benchmark`` and ``record`` take ``--import MODULE`` (repeatable): a module of
+one's own, importable from the current directory or the path, that registers tasks
+(:func:`quadenv.envs.register_task`), imported before anything else; so are the modules of
+installed distributions' ``quadenv.tasks`` entry points (:func:`import_task_modules`).
 """
 
 from __future__ import annotations
@@ -23,6 +28,7 @@ import sys
 from collections.abc import Sequence
 
 from quadenv.train.bound import add_bound
+from quadenv.train.cli_common import BENCHMARK_SET_EXAMPLES, add_config_arguments, fail
 
 PAPER_SECTION3 = (
     "Paper (Section 3, Figures 2-4; errata E3, E11): climb about 0.083 m in the first 0.5 s,"
@@ -32,10 +38,60 @@ PAPER_SECTION3 = (
 )
 
 
-def fail(command: str, message: str) -> int:
-    """Report a usage error of a subcommand on stderr; the exit status to return."""
-    print(f"quadenv {command}: error: {message}", file=sys.stderr)
-    return 2
+TASK_ENTRY_POINTS = "quadenv.tasks"  # the entry point group of distributions that ship tasks
+
+
+def add_import_argument(p) -> None:
+    """``--import MODULE``, which the subcommands that make envs take."""
+    p.add_argument(
+        "--import",
+        dest="imports",
+        action="append",
+        default=[],
+        metavar="MODULE",
+        help="import MODULE first, from the current directory or the path: a module that"
+        " registers tasks of its own (quadenv.envs.register_task), whose envs, suites and"
+        " evaluation the command then knows; repeatable",
+    )
+
+
+def import_task_modules(names: Sequence[str] = ()) -> list[str]:
+    """Import the modules that register tasks: each entry point of the ``quadenv.tasks`` group
+    of the installed distributions (a module, or a callable that is called), then ``names``
+    (modules, found from the current directory first, then the path). The modules imported, by
+    name; ``ValueError`` naming the one that fails."""
+    import importlib
+    import importlib.metadata
+    import os
+
+    loaded = []
+    for entry in importlib.metadata.entry_points(group=TASK_ENTRY_POINTS):
+        try:
+            value = entry.load()
+        except Exception as error:
+            raise ValueError(
+                f"the {TASK_ENTRY_POINTS} entry point {entry.name} = {entry.value!r} does not"
+                f" load: {type(error).__name__}: {error}"
+            ) from error
+        if callable(value) and not isinstance(value, type(os)):
+            value()
+        loaded.append(entry.value)
+    if names and os.getcwd() not in sys.path:
+        sys.path.insert(0, os.getcwd())
+    for name in names:
+        if name.endswith(".py") or os.sep in name:
+            raise ValueError(f"--import takes a module name (such as land_on_pad), got {name!r}")
+        try:
+            importlib.import_module(name)
+        except ModuleNotFoundError as error:
+            if error.name != name and not name.startswith(f"{error.name}."):
+                raise
+            raise ValueError(
+                f"--import {name}: no module {name!r} in the current directory ({os.getcwd()})"
+                " or on the path"
+            ) from None
+        loaded.append(name)
+    return loaded
 
 
 # section3 -----------------------------------------------------------------------------------------
@@ -116,21 +172,6 @@ def run_reproduce(args: argparse.Namespace) -> int:
 
 
 # train --------------------------------------------------------------------------------------------
-def add_config_arguments(p, shipped: str, examples: str) -> None:
-    """``--config`` and ``--set``, which every configurable subcommand takes."""
-    p.add_argument(
-        "--config",
-        metavar="FILE.yaml",
-        help=f"a YAML config, or the name of a shipped one ({shipped}); default: the defaults",
-    )
-    p.add_argument(
-        "--set",
-        dest="overrides",
-        action="append",
-        default=[],
-        metavar="KEY=VALUE",
-        help=f"override a setting (dotted keys, YAML values), e.g. {examples}; repeatable",
-    )
 
 
 def add_train(subparsers) -> None:
@@ -155,6 +196,7 @@ def add_train(subparsers) -> None:
         " any --set overrides, such as a larger timesteps)",
     )
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_import_argument(p)
     p.set_defaults(func=run_train)
 
 
@@ -166,6 +208,7 @@ def run_train(args: argparse.Namespace) -> int:
 
     overrides = list(args.overrides) + (["progress_bar=false"] if args.quiet else [])
     try:
+        import_task_modules(args.imports)
         if args.resume is not None:
             if args.config is not None:
                 return fail("train", "--resume takes its config from the run folder; drop --config")
@@ -183,9 +226,6 @@ def run_train(args: argparse.Namespace) -> int:
 
 
 # eval ---------------------------------------------------------------------------------------------
-BENCHMARK_SET_EXAMPLES = (
-    "--set policies=[cascade,tracker] or --set suites.hover_wind.kwargs.disturbances.gust_std=1.0"
-)
 
 
 def add_eval(subparsers) -> None:
@@ -209,6 +249,7 @@ def add_eval(subparsers) -> None:
     )
     p.add_argument("--episodes", type=int, metavar="N", help="episodes per suite (default: 100)")
     p.add_argument("--out", default="out/eval", metavar="DIR", help="output folder (default: out/eval)")
+    add_import_argument(p)
     p.set_defaults(func=run_eval)
 
 
@@ -219,6 +260,7 @@ def run_eval(args: argparse.Namespace) -> int:
     from quadenv.train.policies import resolve_all
 
     try:
+        import_task_modules(args.imports)
         config = benchmark.load_benchmark_config(args.config, args.overrides)
         sources = resolve_all(args.policies)
         if args.suites:
@@ -260,6 +302,14 @@ def add_benchmark(subparsers) -> None:
     )
     p.add_argument("--out", metavar="DIR", help="output folder (default: out/benchmark)")
     p.add_argument("--episodes", type=int, metavar="N", help="episodes per suite (default: 100)")
+    p.add_argument(
+        "--suite",
+        dest="suites",
+        action="append",
+        metavar="NAME",
+        help="run this suite (default: every suite of the registered tasks); repeatable",
+    )
+    add_import_argument(p)
     p.set_defaults(func=run_benchmark)
 
 
@@ -269,6 +319,7 @@ def run_benchmark(args: argparse.Namespace) -> int:
     from quadenv.train import benchmark
 
     try:
+        import_task_modules(args.imports)
         config = benchmark.load_benchmark_config(args.config, args.overrides)
         changes = {}
         if args.out is not None:
@@ -277,6 +328,8 @@ def run_benchmark(args: argparse.Namespace) -> int:
             changes["episodes"] = args.episodes
         if args.policies:
             changes["policies"] = tuple(args.policies)
+        if args.suites:
+            changes["suite_names"] = tuple(args.suites)
         config = dataclasses.replace(config, **changes)
         benchmark.run_benchmark(config)
     except ValueError as error:
@@ -334,6 +387,7 @@ def add_record(subparsers) -> None:
         metavar="K",
         help="a frame every K steps (default: 1 for MP4, 2 for GIF); the video plays in real time",
     )
+    add_import_argument(p)
     p.set_defaults(func=run_record)
 
 
@@ -343,6 +397,7 @@ def run_record(args: argparse.Namespace) -> int:
     from quadenv.train.record import record
 
     try:
+        import_task_modules(args.imports)
         env_id, env_kwargs = args.env, {}
         if args.config is not None:  # an env config: id and kwargs (configs/envs/)
             config_id, env_kwargs = env_config(resolve_config_path(args.config))

@@ -7,22 +7,32 @@ interface, batched) once the env exists. Baselines and agents go through the sam
 
 Names:
 
-* ``random``: actions sampled from the action space with a seeded generator;
+Which tasks a baseline flies follows from the task's declared evaluation
+(:class:`quadenv.tasks.base.Evaluation`), not from a list of env ids:
+
+* ``random``: actions sampled from the action space with a seeded generator, on every task;
 * ``pd_stabiliser``, ``cascade``, ``tracker``: :class:`~quadenv.baselines.PDStabiliserPolicy`,
   :class:`~quadenv.baselines.HoverCascadePolicy`, :class:`~quadenv.baselines.CheckpointTrackerPolicy`,
-  on hover and checkpoint (``random`` on every task);
-* ``track_pd``: :class:`~quadenv.baselines.TrackPolicy`, on track;
+  on every task whose goal holds still (they fly to its ``goal_error`` entry);
+* ``track_pd``: :class:`~quadenv.baselines.TrackPolicy`, on every task whose goal is a moving
+  reference (``error_to="reference"``);
 * ``lqr``, ``mpc``: :class:`~quadenv.baselines.LQRPolicy` and :class:`~quadenv.baselines.MPCPolicy`
-  (LQR and constrained linear MPC at hover; ``pip install "quadenv[optimal]"``), on every task;
-  the optimal-control bound they are measured against is no policy but figures per episode,
-  :func:`quadenv.baselines.optimal.optimal_bound`;
+  (LQR and constrained linear MPC at hover; ``pip install "quadenv[optimal]"``), on every task
+  that declares an evaluation; the optimal-control bound they are measured against is no policy
+  but figures per episode, :func:`quadenv.baselines.optimal.optimal_bound`;
+* ``reference``: each task's own reference policy (``Evaluation.reference_policy``), on the tasks
+  that declare one;
+* ``module:Class``: a scripted policy of one's own, a class taking ``(env, params=...)`` with
+  ``predict``, on every task;
 * ``agents``: every shipped agent (:func:`quadenv.train.agents.shipped_agents`);
 * anything else: a shipped agent's name or an agent's path (:func:`quadenv.train.agents.load_agent`).
 """
 
 from __future__ import annotations
 
+import importlib
 import os
+import re
 import sys
 from collections.abc import Callable, Sequence
 from contextlib import contextmanager
@@ -30,14 +40,23 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-BASELINE_TASKS = ("quadenv/Hover-v0", "quadenv/Checkpoint-v0")  # the hover and checkpoint baselines
-TRACK_TASKS = ("quadenv/Track-v0",)
 # The env keywords that make an agent's interface: what it observes and how its actions are read.
 # Only these of an agent's training keywords reach the envs it is evaluated in; the others
 # (reward weights, disturbances, task settings) belong to the suite, the same for every policy.
 INTERFACE_KEYS = ("action_mode", "include_last_action", "rate_loop", "dt")
-BASELINES = ("random", "pd_stabiliser", "cascade", "tracker", "track_pd")
+BASELINES = ("random", "pd_stabiliser", "cascade", "tracker", "track_pd")  # the paper's, and random
 ALL_AGENTS = "agents"  # the entry that stands for every shipped agent
+REFERENCE = "reference"  # the entry that stands for each task's own reference policy
+_SCRIPTED_CLASS = re.compile(r"[A-Za-z_][\w.]*:[A-Za-z_]\w*")  # module:Class
+
+
+def task_evaluation(env_id: str):
+    """The declared evaluation of the task registered as ``env_id`` (None: the task declares
+    none, or the env is not a quadenv env)."""
+    from quadenv.envs import task_class
+
+    task = task_class(env_id)
+    return None if task is None else task.evaluation
 
 
 class RandomPolicy:
@@ -69,7 +88,9 @@ class RandomPolicy:
 class PolicySource:
     """A policy by name, before it meets an env.
 
-    ``tasks``: the env ids it applies to; ``env_kwargs``: the keywords its env is built with on
+    ``tasks``: the env ids it applies to (an agent's: the one it was trained on), or () where
+    ``flies`` says which tasks it flies, from a task's declared evaluation (the baselines');
+    ``flies_what``: those tasks in words; ``env_kwargs``: the keywords its env is built with on
     top of a suite's (an agent's interface, :data:`INTERFACE_KEYS`; empty for baselines);
     ``ignored_env_kwargs``: an agent's other training keywords, not applied; ``build(env, params,
     seed)``: the object that acts in ``env``, a controller assuming the vehicle ``params`` (None:
@@ -81,9 +102,19 @@ class PolicySource:
     build: Callable = field(repr=False, compare=False)
     env_kwargs: dict = field(default_factory=dict)
     ignored_env_kwargs: dict = field(default_factory=dict)
+    flies: Callable | None = field(default=None, repr=False, compare=False)
+    flies_what: str = ""
 
     def applies_to(self, env_id: str) -> bool:
-        return env_id in self.tasks
+        if self.flies is None:
+            return env_id in self.tasks
+        return bool(self.flies(task_evaluation(env_id)))
+
+    def why_not(self, env_id: str) -> str:
+        """Why it does not apply to ``env_id``, in words."""
+        if self.flies is None:
+            return f"applies to {list(self.tasks)}, not {env_id}"
+        return f"flies {self.flies_what}; {env_id}'s task does not declare one"
 
 
 @contextmanager
@@ -119,16 +150,60 @@ def _random(env, params=None, seed=None):
     return RandomPolicy(space, seed)
 
 
-# name -> (the env ids it applies to, its builder)
+def _any_task(evaluation) -> bool:
+    return True
+
+
+def _still_goal(evaluation) -> bool:
+    return evaluation is not None and not evaluation.moving_goal
+
+
+def _moving_goal(evaluation) -> bool:
+    return evaluation is not None and evaluation.moving_goal
+
+
+def _declared(evaluation) -> bool:
+    return evaluation is not None
+
+
+def _has_reference(evaluation) -> bool:
+    return evaluation is not None and evaluation.reference_policy is not None
+
+
+STILL = "to a goal that holds still (Evaluation.goal_error)"
+# name -> (which tasks it flies, in words, a predicate on their evaluation, its builder)
 _BASELINE_BUILDERS = {
-    "random": (BASELINE_TASKS + TRACK_TASKS, _random),
-    "pd_stabiliser": (BASELINE_TASKS, _scripted("PDStabiliserPolicy")),
-    "cascade": (BASELINE_TASKS, _scripted("HoverCascadePolicy")),
-    "tracker": (BASELINE_TASKS, _scripted("CheckpointTrackerPolicy")),
-    "track_pd": (TRACK_TASKS, _scripted("TrackPolicy")),
-    "lqr": (BASELINE_TASKS + TRACK_TASKS, _scripted("LQRPolicy")),
-    "mpc": (BASELINE_TASKS + TRACK_TASKS, _scripted("MPCPolicy")),
+    "random": ("every task", _any_task, _random),
+    "pd_stabiliser": (STILL, _still_goal, _scripted("PDStabiliserPolicy")),
+    "cascade": (STILL, _still_goal, _scripted("HoverCascadePolicy")),
+    "tracker": (STILL, _still_goal, _scripted("CheckpointTrackerPolicy")),
+    "track_pd": ("along a moving reference", _moving_goal, _scripted("TrackPolicy")),
+    "lqr": ("a declared evaluation's goal", _declared, _scripted("LQRPolicy")),
+    "mpc": ("a declared evaluation's goal", _declared, _scripted("MPCPolicy")),
 }
+
+
+def _reference(env, params=None, seed=None):
+    """The reference policy the env's task declares, built for the env."""
+    name = env.evaluation.reference_policy
+    source = resolve(name)
+    if source.name == REFERENCE:
+        raise ValueError("a task's reference_policy names a policy, not 'reference'")
+    return source.build(env, params, seed)
+
+
+def _scripted_class(path: str) -> PolicySource:
+    """``module:Class``: a scripted policy of one's own, built as ``Class(env, params=params)``."""
+    module, _, name = path.partition(":")
+    try:
+        cls = getattr(importlib.import_module(module), name)
+    except (ImportError, AttributeError) as error:
+        raise ValueError(f"policy {path!r}: {error}") from None
+
+    def build(env, params=None, seed=None):
+        return cls(env, params=params)
+
+    return PolicySource(path, "baseline", (), build, flies=_any_task, flies_what="every task")
 
 
 def _agents_module():
@@ -170,18 +245,24 @@ def resolve(name: str) -> PolicySource:
     listing the known names otherwise, or, for a path whose files do not load, naming the file
     and what is wrong with it (:func:`quadenv.train.agents.load_agent`)."""
     if name in _BASELINE_BUILDERS:
-        tasks, build = _BASELINE_BUILDERS[name]
-        return PolicySource(name, "baseline", tasks, build)
+        what, flies, build = _BASELINE_BUILDERS[name]
+        return PolicySource(name, "baseline", (), build, flies=flies, flies_what=what)
+    if name == REFERENCE:
+        what = "its task's declared reference policy"
+        return PolicySource(name, "baseline", (), _reference, flies=_has_reference, flies_what=what)
+    if _SCRIPTED_CLASS.fullmatch(name) and not os.path.lexists(name):
+        return _scripted_class(name)
     try:
         agents = _agents_module()
     except ValueError as error:
-        raise ValueError(f"unknown policy {name!r}; known: {list(BASELINES)} ({error})") from None
+        known = [*_BASELINE_BUILDERS, REFERENCE]
+        raise ValueError(f"unknown policy {name!r}; known: {known} ({error})") from None
     try:
         agent = agents.load_agent(name)
     except (FileNotFoundError, KeyError, ValueError) as error:
         if os.path.lexists(name):  # an agent's files that do not load: what is wrong, by file
             raise ValueError(f"policy {name!r}: {error}") from None
-        baselines = list(BASELINES)
+        baselines = [*_BASELINE_BUILDERS, REFERENCE]
         raise ValueError(f"unknown policy {name!r}: not a baseline {baselines}, and {error}") from None
     return agent_source(agent)
 

@@ -88,9 +88,9 @@ def record(policy: str, env_id: str | None = None, env_kwargs: Mapping | None = 
         raise ValueError(f"every must be a positive integer, got {every!r}")
     _writer(out.suffix.lower())  # fail before the flight where no writer is installed
     source = resolve(policy)
-    env_id = env_id or source.tasks[0]
+    env_id = env_id or (source.tasks[0] if source.tasks else "quadenv/Hover-v0")
     if not source.applies_to(env_id):
-        raise ValueError(f"policy {source.name!r} applies to {list(source.tasks)}, not {env_id!r}")
+        raise ValueError(f"policy {source.name!r}: {source.why_not(env_id)}")
     kwargs = {**dict(env_kwargs or {}), **source.env_kwargs}
     env = gym.make(env_id, render_mode="rgb_array", **kwargs)
     start = time.perf_counter()

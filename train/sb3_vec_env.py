@@ -6,10 +6,11 @@ give up the batched kernel. :class:`QuadSB3VecEnv` drives one :class:`quadenv.en
 single envs made with ``gymnasium.make`` and the same arguments:
 
 * ``step`` returns the same observations, rewards (float32) and dones, and ``infos[i]`` is env i's
-  single-env info (``state``, ``rotor_speeds``, ``reward_terms``, and where the task or the
-  disturbances have them ``checkpoint_index``, ``is_success``, ``wind_force``,
-  ``termination_reason``) with ``TimeLimit.truncated``; a finished env's observation is the first
-  of its next episode, ``infos[i]["terminal_observation"]`` the last of the finished one, and
+  single-env info (``state``, ``rotor_speeds``, ``reward_terms``, the task's own entries such as
+  ``checkpoint_index`` and ``is_success``, and where the disturbances or the episode's end have
+  them ``wind_force`` and ``termination_reason``) with ``TimeLimit.truncated``; a finished env's
+  observation is the first of its next episode, ``infos[i]["terminal_observation"]`` the last of
+  the finished one, and
   ``reset_infos[i]`` the new episode's reset info;
 * ``reset`` uses the seeds of ``seed()`` and the options of ``set_options()`` once, per env;
 * ``env_method("reset", ..., indices=...)`` resets only those envs, each as ``env.reset(...)``
@@ -38,8 +39,7 @@ import numpy as np
 from gymnasium.vector import AutoresetMode
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices
 
-from quadenv.envs import kernel as kn
-from quadenv.envs.vector import QuadVectorEnv
+from quadenv.envs import QuadVectorEnv
 
 _PER_ENV_ATTRS = ("state", "vehicle_params", "np_random")  # what differs between the envs
 
@@ -74,6 +74,10 @@ class QuadSB3VecEnv(VecEnv):
             raise ValueError("QuadSB3VecEnv needs a vector env with autoreset_mode=SAME_STEP")
         self.venv = env
         self._term_names = tuple(env.task.reward_terms)
+        # the task's own info entries, as the single env reports them (scalars per env)
+        task = env.task
+        rows = np.zeros((1, task.int_fields.size), dtype=np.int64)
+        self._task_keys = tuple(task.vector_info(rows, np.zeros(1, dtype=np.int64)))
         self._terms_dict = _terms_dict_maker(self._term_names)
         self.render_mode = None
         self._set: list[dict[str, Any]] = [{} for _ in range(env.num_envs)]  # set_attr's values
@@ -147,11 +151,10 @@ class QuadSB3VecEnv(VecEnv):
         with ``TimeLimit.truncated`` from ``time_limits``): views of its rows, built list-wise."""
         index = slice(None) if mask is None else np.flatnonzero(mask)
         state = info["state"]
-        rows = state.base  # the info rows in the kernel's layout, of which the entries are views
         names = self._term_names
-        if (isinstance(rows, np.ndarray) and rows.ndim == 2
-                and rows.shape[1] == kn.INFO_LAYOUT.size + len(names)):  # fmt: skip
-            terms = rows[index, kn.INFO_LAYOUT.size :].tolist()
+        rows = self.venv.reward_term_rows(info)  # the terms where the info's rows hold them
+        if rows is not None:
+            terms = rows[index].tolist()
         else:
             terms = np.column_stack([info["reward_terms"][k][index] for k in names]).tolist()
         term_dicts = map(self._terms_dict, terms)
@@ -171,11 +174,10 @@ class QuadSB3VecEnv(VecEnv):
             for d, reason in zip(dicts, reasons):
                 if reason is not None:
                     d["termination_reason"] = reason
-        if "checkpoint_index" in info:
-            for d, g, ok in zip(dicts, info["checkpoint_index"][index].tolist(),
-                                info["is_success"][index].tolist()):  # fmt: skip
-                d["checkpoint_index"] = g
-                d["is_success"] = ok
+        for key in self._task_keys:  # the task's own entries (Task.vector_info)
+            if key in info:
+                for d, value in zip(dicts, info[key][index].tolist()):
+                    d[key] = value
         if "wind_force" in info:
             for d, f in zip(dicts, list(info["wind_force"][index])):
                 d["wind_force"] = f
@@ -196,11 +198,11 @@ class QuadSB3VecEnv(VecEnv):
         if name in self._set[i]:
             return self._set[i][name]
         if name == "state":
-            return self.venv.unwrapped._batch.state[i].copy()
+            return self.venv.env_state(i)
         if name == "vehicle_params":
-            return self.venv.unwrapped._batch.vehicle_params(i)
+            return self.venv.env_vehicle_params(i)
         if name == "np_random":
-            return self.venv.unwrapped._batch.generator(i)
+            return self.venv.env_np_random(i)
         return getattr(self.venv, name)
 
     def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:

@@ -14,7 +14,8 @@ checkpoints. :func:`train` writes a run folder:
     the final model and its normalisation statistics (SB3's formats);
 ``best_model.zip``, ``best_vecnormalize.pkl``
     the model of the best evaluation so far (by the benchmark's headline score: no crash first,
-    then the RMS position error, or on checkpoint success, then completion time);
+    then the RMS position error, or, where the task ranks by completion time, success first,
+    then completion time: the task's declared headline metric);
 ``agent/``
     the best model exported without pickles (:mod:`quadenv.train.agents`): what ships;
 ``checkpoints/``
@@ -286,8 +287,9 @@ def _callbacks(config: TrainConfig, run_dir: Path, eval_env, started: float, on_
         vector env seeded ``seed + i``, deterministic actions, the training's observation
         statistics) and they are scored as the benchmark scores a suite, from the true state
         (:func:`quadenv.train.benchmark.run_batch`, ``episode_metrics``); the model with the best
-        headline score so far (``benchmark.headline_score``: no crash first, then the RMS error,
-        or on checkpoint success, then completion time) is kept with its statistics."""
+        headline score so far (``benchmark.headline_score`` by the task's declared headline
+        metric: no crash first, then the RMS error, or success first, then the completion time)
+        is kept with its statistics."""
 
         def __init__(self, freq: int, seed: int) -> None:
             super().__init__()
@@ -319,10 +321,9 @@ def _callbacks(config: TrainConfig, run_dir: Path, eval_env, started: float, on_
 
             record = benchmark.run_batch(eval_env, Acting(), self.seed)
             metrics = benchmark.episode_metrics(
-                record, checkpoint=record.task == "checkpoint", dt=eval_env.dt,
-                time_limit=eval_env.max_episode_steps, radius=0.1, window=1.0,
-            )  # fmt: skip
-            timed = "completion_time" if record.task == "checkpoint" else "settling_time"
+                record, dt=eval_env.dt, time_limit=eval_env.max_episode_steps, radius=0.1, window=1.0
+            )
+            timed = record.evaluation.time_metric
             age = process_age_s()
             entry = {
                 "timesteps": int(self.num_timesteps),
@@ -345,7 +346,7 @@ def _callbacks(config: TrainConfig, run_dir: Path, eval_env, started: float, on_
             self._lengths.append(lengths)
             np.savez(run_dir / "evaluations.npz", timesteps=np.array(self._timesteps),
                      results=np.array(self._results), ep_lengths=np.array(self._lengths))  # fmt: skip
-            score = benchmark.headline_score(metrics, record.task)
+            score = benchmark.headline_score(metrics, record.evaluation)
             entry["headline_score"] = list(score)
             if self.best is None or score < self.best:
                 self.best = score

@@ -1,30 +1,39 @@
-"""The environments: single (``gymnasium.Env``) and native vector (``gymnasium.vector.VectorEnv``).
+"""The environments, on :mod:`quadenv.tasks`: the single env (``gymnasium.Env``) and the native
+vector env (``gymnasium.vector.VectorEnv``) of every task, thin adapters over one batch.
 
-The names load on first use, so that the tasks can import the kernel (``quadenv.envs.kernel``)
-without importing the envs that are built on them.
+The shipped tasks' env classes are made here from the tasks (:mod:`quadenv.shipped`):
+``HoverEnv``, ``HoverVectorEnv``, ``CheckpointEnv``, ``CheckpointVectorEnv``, ``TrackEnv``,
+``TrackVectorEnv``.
 """
 
-from importlib import import_module
+import importlib
 
-_NAMES = {
-    "QuadBatch": "quadenv.envs.batch",
-    "observation_layout": "quadenv.envs.batch",
-    "QuadEnv": "quadenv.envs.single",
-    "HoverEnv": "quadenv.envs.single",
-    "CheckpointEnv": "quadenv.envs.single",
-    "TrackEnv": "quadenv.envs.single",
-    "QuadVectorEnv": "quadenv.envs.vector",
-    "HoverVectorEnv": "quadenv.envs.vector",
-    "CheckpointVectorEnv": "quadenv.envs.vector",
-    "TrackVectorEnv": "quadenv.envs.vector",
-}
-
-__all__ = sorted(_NAMES)
+from quadenv.envs.batch import QuadBatch
+from quadenv.envs.registry import env_classes, register_task, registered_tasks, task_class
+from quadenv.envs.single import QuadEnv
+from quadenv.envs.vector import QuadVectorEnv
+from quadenv.shipped import SHIPPED_TASKS
 
 
-def __getattr__(name: str):
-    if name in _NAMES:
-        value = getattr(import_module(_NAMES[name]), name)
-        globals()[name] = value
-        return value
-    raise AttributeError(f"module 'quadenv.envs' has no attribute {name!r}")
+def _shipped_env_classes() -> dict[str, type]:
+    classes = {}
+    for _, path, _ in SHIPPED_TASKS:
+        module, _, name = path.partition(":")
+        for cls in env_classes(getattr(importlib.import_module(module), name), module=__name__):
+            classes[cls.__name__] = cls
+    return classes
+
+
+_SHIPPED_CLASSES = _shipped_env_classes()
+globals().update(_SHIPPED_CLASSES)
+
+__all__ = [
+    "QuadBatch",
+    "QuadEnv",
+    "QuadVectorEnv",
+    "env_classes",
+    "register_task",
+    "registered_tasks",
+    "task_class",
+    *_SHIPPED_CLASSES,
+]

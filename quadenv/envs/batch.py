@@ -1,40 +1,115 @@
 """The batch of N simulated quadcopters that both the single and the vector env drive.
 
 It owns every per-env array (preallocated, EnvPool-style), one random generator per env, and the
-task; :meth:`QuadBatch.run` calls the fused kernel of :mod:`quadenv.envs.kernel` over the batch,
-which steps each env or starts its next episode as the env's ``todo`` entry says. The single env
-is a batch of one.
+task; :meth:`QuadBatch.run` calls the task's compiled step (:mod:`quadenv.sim.kernel`) over the
+batch, which steps each env or starts its next episode as the env's ``todo`` entry says. The
+single env is a batch of one.
 
-Episode starts draw from each env's own generator in a fixed order: course (a random layout), start
-state, vehicle parameters, gusts; each step then draws its gusts and observation noise. Where the
-kernel can start every episode itself (a fixed course, or one the task's kernel draws), a vector
-env's kernel draws all of them (:meth:`QuadBatch.draw_in_kernel`): the generator's state moves into
-the env's row of ``draws`` and the kernel steps it (:mod:`quadenv.pcg64`), giving the same numbers
-in the same order as Python would, so that neither an autoreset nor a disturbance costs a Python
-call per env. The state moves back to the generator before Python draws from it again (reset
-options); the single env draws in Python, from the same generators.
+Every random number of an env comes from its own generator, drawn in the compiled step: each
+new episode's course (where the task draws one), start state, vehicle (domain randomisation) and
+gust, and each step's gust and observation noise, in that order. The generator's state lives in
+the env's row of ``draws`` (:mod:`quadenv.sim.pcg64`: numpy's PCG64, the numbers its Generator
+gives); the env's ``numpy.random.Generator`` is brought up to date from the row when Python asks
+for it (:meth:`QuadBatch.generator`: a reset option's plan, ``np_random``), and the row from the
+Generator before the next step, so that either may draw and the other goes on from there.
 """
 
 from __future__ import annotations
 
+import inspect
 import sys
 from time import perf_counter
 
 import numpy as np
 
-from quadenv import _aot, _jit, pcg64
-from quadenv import actions as act
+from quadenv import _jit
 from quadenv._threads import PARALLEL_LOCK, ThreadChoice, may_run_parallel, thread_count
 from quadenv.config import check_bool, check_config_value, check_count, check_number, from_mapping
-from quadenv.disturbances import Disturbances
-from quadenv.envs import kernel as kn
-from quadenv.params import MODEL_FIELDS, PRESETS, QuadParams
+from quadenv.shipped import SHIPPED_TASKS
+from quadenv.sim import actions as act
+from quadenv.sim import pcg64
+from quadenv.sim.disturbances import Disturbances
+from quadenv.sim.dynamics import BLOCK
+from quadenv.sim.kernel import TaskKernels, assemble, num_blocks
+from quadenv.sim.params import MODEL_FIELDS, PRESETS, QuadParams
+from quadenv.sim.rows import (
+    CONF,
+    CONF_LAYOUT,
+    DRAW_SIZE,
+    ICONF,
+    ICONF_LAYOUT,
+    INFO_LAYOUT,
+    INFO_TERMS,
+    IROW,
+    OUT,
+    OUT_LAYOUT,
+    ROW_LAYOUT,
+    START_RATE_LIMIT,
+    START_SPEED_LIMIT,
+    TODO_GIVEN_COURSE,
+    TODO_GIVEN_STATE,
+    TODO_RESET,
+    TODO_STEP,
+    WORK_SIZE,
+)
 from quadenv.tasks.base import Task, cos_deg, option_array
+from quadenv.tasks.checks import check_task
 
-_IDX = {name: MODEL_FIELDS.index(name) for name in MODEL_FIELDS}
-_INFO_STATE = kn.INFO_LAYOUT.slice("state")
-_INFO_ROTOR = kn.INFO_LAYOUT.slice("rotor")
-_INFO_FORCE = kn.INFO_LAYOUT.slice("force")
+_SHIPPED = {path for _, path, _ in SHIPPED_TASKS}  # "module:Class" of the shipped tasks
+
+
+def task_kernels(task: type) -> TaskKernels:
+    """A task class's compiled step (:func:`quadenv.sim.kernel.assemble`), one per class: named
+    after the class, and for a task outside quadenv after its module too, whose source file then
+    joins the cache's freshness stamp (an edit of it recompiles)."""
+    module = inspect.getmodule(task)
+    inside = module is not None and module.__name__.startswith("quadenv.")
+    sources = () if inside or module is None or not hasattr(module, "__file__") else (module.__file__,)
+    tag = task.__name__ if inside else f"{task.__module__.replace('.', '_')}_{task.__name__}"
+    course_at = task.config_fields.size
+    return assemble(task.kernel, tag, len(task.reward_terms), course_at, sources)
+
+
+_NOTIFIED: set[type] = set()  # the tasks whose first compile this process has announced
+# what a task's first compile takes on a 2-core machine (docs/performance.md), for the notice
+COMPILE_SECONDS = {"serial": "15-40", "parallel": "5-10"}
+
+
+def compile_notice(task: type, kernels: TaskKernels, parallel: bool) -> str | None:
+    """The line announcing the compile of a task of one's own at its first step (where numba's
+    cache holds none of its step): what compiles, about how long it takes, where it is cached;
+    None where nothing compiles (a shipped task, a cached step, interpreted)."""
+    if not _jit.ENABLED or task in _NOTIFIED or f"{task.__module__}:{task.__name__}" in _SHIPPED:
+        return None
+    steps = [kernels.step_blocks] + ([kernels.step_blocks_parallel] if parallel else [])
+    caches = [getattr(step, "_cache", None) for step in steps]
+    if any(cache is None or not hasattr(cache, "has_entries") for cache in caches):
+        return None  # numba's cache is off: nothing to say of it
+    missing = [step for step, cache in zip(("serial", "parallel"), caches) if not cache.has_entries()]
+    if not missing:
+        return None
+    _NOTIFIED.add(task)
+    what = " and ".join(
+        {"serial": "its step", "parallel": "its parallel step (a batch on threads)"}[m] for m in missing
+    )
+    seconds = " plus ".join(f"{COMPILE_SECONDS[m]} s" for m in missing)
+    return (
+        f"quadenv: compiling {what} of {task.__module__}.{task.__name__} for this machine at the"
+        f" first step, about {seconds} on a 2-core machine, once: numba caches it in"
+        f" {caches[0].cache_path} for the processes after this one"
+    )
+
+
+def installed_kernel(task: type):
+    """The step of a shipped task compiled at install (:mod:`quadenv._aot`), or None."""
+    if f"{task.__module__}:{task.__name__}" not in _SHIPPED:
+        return None
+    return _jit.aot_function(f"step_blocks_{task.__name__}")
+
+
+_INFO_STATE = INFO_LAYOUT.slice("state")
+_INFO_ROTOR = INFO_LAYOUT.slice("rotor")
+_INFO_FORCE = INFO_LAYOUT.slice("force")
 # CPython with its global interpreter lock: a reference count is exact, and no other thread
 # takes a reference while the batch reads it (elsewhere every output array is new each call)
 _EXACT_REFCOUNTS = (
@@ -42,7 +117,7 @@ _EXACT_REFCOUNTS = (
 )
 
 
-# the action arrays the kernel reads as they are (QuadBatch.step_in_place); others are copied
+# the action arrays the step reads as they are (QuadBatch.step_in_place); others are copied
 ACTION_DTYPES = (np.dtype(np.float32), np.dtype(np.float64))
 
 _OUTPUTS = ("obs", "info_rows", "out")  # the batch's output arrays (QuadBatch.new_outputs)
@@ -58,10 +133,10 @@ def refcount(array: np.ndarray) -> int | None:
     return sys.getrefcount(array) if _EXACT_REFCOUNTS else None
 
 
-def _kernel(function):
-    """A kernel as the batch calls it: as it is where compiled; interpreted, under the
+def _callable_step(function):
+    """A step as the batch calls it: as it is where compiled; interpreted, under the
     ``numpy.errstate`` in which the generators' uint64 arithmetic wraps without a warning
-    (quadenv.pcg64)."""
+    (quadenv.sim.pcg64)."""
     if _jit.ENABLED:
         return function
 
@@ -80,14 +155,9 @@ def _refcount_in_dict() -> int | None:
 _SPARE_FREE = _refcount_in_dict()  # the count of an array that only a dict entry refers to
 
 
-def observation_layout(task: Task, include_last_action: bool) -> dict[str, slice]:
-    """Name -> slice of the observation vector (documented in each env card)."""
-    return task.observation_layout(include_last_action)
-
-
 def _params(params) -> QuadParams:
     """The nominal parameters from an env's ``params``: None (Table 1), a QuadParams, a preset's
-    name (:data:`quadenv.params.PRESETS`) or a mapping of the fields."""
+    name (:data:`quadenv.sim.params.PRESETS`) or a mapping of the fields."""
     if params is None:
         return QuadParams()
     if isinstance(params, QuadParams):
@@ -105,9 +175,18 @@ def _params(params) -> QuadParams:
 
 # The keyword arguments of QuadBatch besides the task: every env takes them.
 CONFIG_KEYS = (
-    "params", "action_mode", "dt", "substeps", "integrator", "include_last_action",
-    "disturbances", "rate_loop", "drag", "gyroscopic", "num_threads",
-)  # fmt: skip
+    "params",
+    "action_mode",
+    "dt",
+    "substeps",
+    "integrator",
+    "include_last_action",
+    "disturbances",
+    "rate_loop",
+    "drag",
+    "gyroscopic",
+    "num_threads",
+)
 
 
 class BatchConfig:
@@ -142,6 +221,11 @@ class BatchConfig:
     def observation_layout(self) -> dict[str, slice]:
         """Name -> slice of the observation vector."""
         return dict(self._batch.observation_layout)
+
+    @property
+    def evaluation(self):
+        """The task's declared evaluation (:class:`quadenv.tasks.base.Evaluation`), or None."""
+        return type(self._batch.task).evaluation
 
 
 class QuadBatch:
@@ -184,7 +268,7 @@ class QuadBatch:
         self.substeps = int(substeps)
         self.include_last_action = include_last_action
         check_config_value("disturbances", Disturbances, disturbances)
-        self.disturbances = from_mapping(Disturbances, disturbances, "disturbances")
+        self.disturbances = d = from_mapping(Disturbances, disturbances, "disturbances")
         check_config_value("rate_loop", act.RateLoop, rate_loop)
         self.rate_loop = from_mapping(act.RateLoop, rate_loop, "rate_loop")
         if mode == act.THRUST_RATES:
@@ -194,153 +278,162 @@ class QuadBatch:
         entries = task.observation_entries(self.include_last_action)
         # what the observation noise reaches (the measured entries) and the observation bounds
         sizes = [e.size for e in entries]
-        self._noise_mask = np.repeat([e.noisy for e in entries], sizes)
+        noise_mask = np.repeat([e.noisy for e in entries], sizes)
         self.observation_low = np.repeat([e.low for e in entries], sizes).astype(np.float32)
         self.observation_high = np.repeat([e.high for e in entries], sizes).astype(np.float32)
-        if self.disturbances.observation_noise_std > 0.0:  # noise takes a measured entry anywhere
-            self.observation_low[self._noise_mask] = -np.inf
-            self.observation_high[self._noise_mask] = np.inf
+        if d.observation_noise_std > 0.0:  # noise takes a measured entry anywhere
+            self.observation_low[noise_mask] = -np.inf
+            self.observation_high[noise_mask] = np.inf
         self.num_terms = len(task.reward_terms)
         self._term_names = tuple(task.reward_terms)
         self.reasons = type(task).reason_names()  # termination code -> reason
         # the task's info entries (None: it has none), called at every single-env step
         self._task_info = None if type(task).info is Task.info else task.info
-        self._info_terms = slice(kn.INFO_LAYOUT.size, kn.INFO_LAYOUT.size + self.num_terms)
+        self._info_terms = slice(INFO_TERMS, INFO_TERMS + self.num_terms)
 
         # The simulated vehicle: nominal parameters with the disturbances' motor lag.
         true = self.params
-        if self.disturbances.motor_tau is not None:
-            true = true.replace(motor_tau=self.disturbances.motor_tau)
+        if d.motor_tau is not None:
+            true = true.replace(motor_tau=d.motor_tau)
         self.true_params = true
 
         self.action_hover = self._hover_action()
-        # (course, lo, hi) when every episode has the same; else the task's kernel draws each
-        # episode's course where it can (kernel_draws_course), or Python's plan() does
+        # (course, lo, hi) when every episode has the same; else the task's compiled course
+        # draws each episode's
         self._fixed_goals = task.fixed_episode()
-        self._course_in_kernel = self._fixed_goals is None and task.kernel_draws_course()
         course = self._fixed_goals[0] if self._fixed_goals is not None else np.zeros((0, 3))
         task_conf = task.config_fields
-        tail = task.config_tail(self.dt)  # what the task's kernel reads after the course
-        # fconf: the kernel's fields, the task's, the fixed course, the task's tail, the noise mask
+        tail = task.config_tail(self.dt)  # what the task's step reads after the course
+        # fconf: the step's fields, the task's, the fixed course, the task's tail, the noise mask
         noise_at = task_conf.size + course.size + tail.size
-        self.fconf = np.zeros(noise_at + self.obs_size)
-        self.fconf[kn.CONF.rate_gain : kn.CONF.rate_gain + 3] = self.rate_loop.gain
-        self.fconf[kn.CONF.rate_max : kn.CONF.rate_max + 3] = self.rate_loop.rate_max
-        self.fconf[kn.CONF.action_hover : kn.CONF.action_hover + 4] = self.action_hover
-        self.fconf[kn.CONF.h] = self.dt / self.substeps
-        self.fconf[kn.CONF.cos_tilt] = cos_deg(task.tilt_limit_deg)
-        self.fconf[task_conf.start : task_conf.size] = task.config_values(self.dt)
-        self.fconf[kn.CONF.nominal : kn.CONF.nominal + len(MODEL_FIELDS)] = self.params.as_array()
-        self.fconf[kn.CONF.true : kn.CONF.true + len(MODEL_FIELDS)] = true.as_array()
-        self.fconf[kn.CONF.half : kn.CONF.half + 12] = task.start.half_widths
-        self.fconf[kn.CONF.hover_omega] = self.params.hover_omega
-        d = self.disturbances
-        self.fconf[kn.CONF.ranges : kn.CONF.ranges + 4] = (d.mass_range, d.inertia_range, d.k_range,
-                                                     d.b_range)  # fmt: skip
-        self.fconf[kn.CONF_LAYOUT.slice("wind")] = d.wind_velocity
+        self.fconf = fconf = np.zeros(noise_at + self.obs_size)
+
+        def conf(name, value):
+            fconf[CONF_LAYOUT.slice(name)] = value
+
+        conf("rate_gain", self.rate_loop.gain)
+        conf("rate_max", self.rate_loop.rate_max)
+        conf("action_hover", self.action_hover)
+        conf("h", self.dt / self.substeps)
+        conf("cos_tilt", cos_deg(task.tilt_limit_deg))
+        conf("nominal", self.params.as_array())
+        conf("true", true.as_array())
+        conf("center", task.start_center())
+        conf("half", task.start.half_widths)
+        conf("hover_omega", self.params.hover_omega)
+        conf("ranges", (d.mass_range, d.inertia_range, d.k_range, d.b_range))
+        conf("wind", d.wind_velocity)
         if d.gust_std > 0.0:  # the Ornstein-Uhlenbeck step over a control period
             decay = np.exp(-self.dt / d.gust_timescale)
-            self.fconf[kn.CONF.gust_std] = d.gust_std
-            self.fconf[kn.CONF.gust_decay] = decay
-            self.fconf[kn.CONF.gust_spread] = d.gust_std * np.sqrt(1.0 - decay**2)
-        self.fconf[kn.CONF.noise_std] = d.observation_noise_std
-        self.fconf[kn.CONF.center : kn.CONF.center + 12] = task.start_center()
+            conf("gust_std", d.gust_std)
+            conf("gust_decay", decay)
+            conf("gust_spread", d.gust_std * np.sqrt(1.0 - decay**2))
+        conf("noise_std", d.observation_noise_std)
+        fconf[task_conf.start : task_conf.size] = task.config_values(self.dt)
         if self._fixed_goals is not None:
             _, lo, hi = self._fixed_goals
-            self.fconf[kn.CONF.lo : kn.CONF.lo + 3] = lo
-            self.fconf[kn.CONF.hi : kn.CONF.hi + 3] = hi
-            self.fconf[task_conf.size : task_conf.size + course.size] = course.ravel()
-        self.fconf[task_conf.size + course.size : noise_at] = tail
-        self.fconf[noise_at:] = self._noise_mask
-        self.iconf = np.zeros(kn.ICONF_LAYOUT.size, dtype=np.int64)
-        self.iconf[kn.ICONF.mode] = mode
-        self.iconf[kn.ICONF.substeps] = self.substeps
-        self.iconf[kn.ICONF.method] = 0 if integrator == "rk4" else 1
-        self.iconf[kn.ICONF.drag] = int(drag)
-        self.iconf[kn.ICONF.gyro] = int(gyroscopic)
-        self.iconf[kn.ICONF.last_action] = int(self.include_last_action)
-        self.iconf[kn.ICONF.course] = course.shape[0]
-        self.iconf[kn.ICONF.vehicles] = int(self.disturbances.randomises)
-        self.iconf[kn.ICONF.wind] = int(d.has_wind)
-        self.iconf[kn.ICONF.gusts] = int(d.gust_std > 0.0)
-        self.iconf[kn.ICONF.noise] = int(d.observation_noise_std > 0.0)
-        self.iconf[kn.ICONF.noise_at] = noise_at
-        self.iconf[kn.ICONF.noise_masked] = int(not self._noise_mask.all())
+            conf("lo", lo)
+            conf("hi", hi)
+            fconf[task_conf.size : task_conf.size + course.size] = course.ravel()
+        fconf[task_conf.size + course.size : noise_at] = tail
+        fconf[noise_at:] = noise_mask
+        self.iconf = iconf = np.zeros(ICONF_LAYOUT.size, dtype=np.int64)
+        for name, value in (
+            ("mode", mode),
+            ("substeps", self.substeps),
+            ("method", 0 if integrator == "rk4" else 1),
+            ("drag", drag),
+            ("gyro", gyroscopic),
+            ("last_action", self.include_last_action),
+            ("course", course.shape[0]),
+            ("vehicles", d.randomises),
+            ("wind", d.has_wind),
+            ("gusts", d.gust_std > 0.0),
+            ("noise", d.observation_noise_std > 0.0),
+            ("noise_at", noise_at),
+            ("noise_masked", not noise_mask.all()),
+        ):
+            iconf[ICONF_LAYOUT.offsets[name]] = int(value)
 
         capacity = task.capacity
-        # One float row and one integer row per env (layouts in quadenv.envs.kernel); the named
+        # One float row and one integer row per env (layouts in quadenv.sim.rows); the named
         # arrays below are views into them.
         self.fbuf = np.zeros((n, task.float_fields.size))
         self.ibuf = np.zeros((n, task.int_fields.size), dtype=np.int64)
         self._bind_views()
         self.model[:] = true.as_array()
-        self.todo[:] = kn.TODO_STEP
-        # each env's generator state (in_kernel) and its next start's uniforms (drawn)
-        self.draws = np.zeros((n, kn.DRAW_LAYOUT.size), dtype=np.uint64)
+        self.todo[:] = TODO_STEP
+        self.draws = np.zeros((n, DRAW_SIZE), dtype=np.uint64)  # each env's generator state
         self.action = np.zeros((n, 4))  # the next step's actions
         self._action32 = np.zeros((n, 4), dtype=np.float32)  # no actions (run_starts)
         self._action0 = self.action[0]
         self.goals = np.zeros((n, capacity, 3))
         self.obs = np.zeros((n, self.obs_size), dtype=np.float32)
-        self.info_rows = np.zeros(
-            (n, kn.INFO_LAYOUT.size + self.num_terms)
-        )  # the last step's info arrays (kernel layout)
-        self.out = np.zeros((kn.OUT_LAYOUT.size, n))  # the last step's rewards and flags (kernel.O_*)
+        # the last step's info arrays (layout sim.rows.INFO_LAYOUT, then the terms)
+        self.info_rows = np.zeros((n, INFO_TERMS + self.num_terms))
+        self.out = np.zeros((OUT_LAYOUT.size, n))  # the last step's rewards and flags (sim.rows.OUT)
         self._spares: dict[str, np.ndarray] = {}  # output arrays set aside (new_outputs)
         self.rngs: list[np.random.Generator | None] = [None] * n
-        self._has_wind = self.disturbances.has_wind
-        self._noise = self.disturbances.observation_noise_std > 0.0
-        self._gusts = self.disturbances.gust_std > 0.0
-        self._randomises = self.disturbances.randomises
-        # the kernel can draw every episode start and disturbance from the generators' states
-        self._kernel_drawable = self._fixed_goals is not None or self._course_in_kernel
-        self._per_step_draws = self._gusts or self._noise  # a step draws from the generators
-        self._kernel_draws = False  # draw_in_kernel
-        self.draws_per_step = self._per_step_draws  # the step uses the generators
-        # False once Python may hold an env's generator state (in_kernel 0): the steps that draw
-        # then look for those envs, else not (a pass over in_kernel's strided column costs a
-        # step ~3 % at N = 4096 and moves its cache lines away from the kernel's threads)
-        self._all_in_kernel = False
+        # the envs whose Generator Python may have drawn from since the step last did: their rows
+        # are brought up to date from it before the next step (generator, _reclaim)
+        self._lent: set[int] = set()
+        self._has_wind = d.has_wind
         self.threads = thread_count(n, num_threads)  # threads that step the batch
         # on its threads or on one, as measured (the default thread count), else on its threads
         self.thread_choice = ThreadChoice(adaptive=num_threads is None and self.threads > 1)
-        # the kernel's scratch: a work block per thread (allocated once, not at each call)
-        self.scratch = np.zeros((self.threads, kn.WORK_SIZE * kn.BLOCK))
+        # the step's scratch: a work block per thread (allocated once, not at each call)
+        self.scratch = np.zeros((self.threads, WORK_SIZE * BLOCK))
         self._counts = np.zeros(self.threads, dtype=np.int64)  # ended episodes per thread
-        self._blocks = getattr(kn.num_blocks, "py_func", kn.num_blocks)(n)  # nothing to compile
-        self._kernels = type(task).kernels()  # the task's kernel (quadenv.envs.kernel.assemble)
-        self._bind_args()  # the kernel's arguments, rebound whenever an array is replaced
+        self._blocks = getattr(num_blocks, "py_func", num_blocks)(n)  # nothing to compile
+        # the task's functions checked before anything compiles them (quadenv.tasks.checks)
+        check_task(task, self.fbuf, self.ibuf, self.goals, self.fconf, self.obs, self._fixed_goals)
+        self._kernels = task_kernels(type(task))
+        notice = compile_notice(type(task), self._kernels, self.threads > 1)
+        if notice is not None:
+            print(notice, file=sys.stderr, flush=True)
+        self._bind_args()  # the step's arguments, rebound whenever an array is replaced
 
-    _VIEWS = ("state", "rotor", "model", "force", "gust", "code", "todo", "drawn",
-              "in_kernel", "_action0", "_meta0", "_obs0", "_info0")  # fmt: skip
+    _VIEWS = (
+        "state",
+        "rotor",
+        "model",
+        "force",
+        "gust",
+        "code",
+        "todo",
+        "_action0",
+        "_meta0",
+        "_obs0",
+        "_info0",
+    )
 
     def _bind_views(self) -> None:
-        self.state = self.fbuf[:, kn.ROW.state : kn.ROW.state + 12]
-        self.rotor = self.fbuf[:, kn.ROW.rotor : kn.ROW.rotor + 4]
-        self.model = self.fbuf[:, kn.ROW.model : kn.ROW.model + len(MODEL_FIELDS)]  # simulated vehicles
-        self.force = self.fbuf[:, kn.ROW.force : kn.ROW.force + 3]  # wind force [N]
-        self.gust = self.fbuf[:, kn.ROW.gust : kn.ROW.gust + 3]  # gust velocity [m/s]
+        self.state = self.fbuf[:, ROW_LAYOUT.slice("state")]
+        self.rotor = self.fbuf[:, ROW_LAYOUT.slice("rotor")]
+        self.model = self.fbuf[:, ROW_LAYOUT.slice("model")]  # simulated vehicles
+        self.force = self.fbuf[:, ROW_LAYOUT.slice("force")]  # wind force [N]
+        self.gust = self.fbuf[:, ROW_LAYOUT.slice("gust")]  # gust velocity [m/s]
         self._meta0 = self.ibuf[0]  # the single env's integer row
-        self.code = self.ibuf[:, kn.IROW.code]
-        self.todo = self.ibuf[:, kn.IROW.todo]  # what the next kernel call does (kernel.TODO_*)
-        self.drawn = self.ibuf[:, kn.IROW.drawn]  # 1: the env's draws hold its next start
-        self.in_kernel = self.ibuf[:, kn.IROW.rng]  # 1: its generator's state is in its draws row
+        self.code = self.ibuf[:, IROW.code]
+        self.todo = self.ibuf[:, IROW.todo]  # what the next call of the step does (rows.TODO_*)
 
     def __getstate__(self) -> dict:
+        self._reclaim()  # the rows hold every generator's state
         # pickle would turn the views into copies; they are rebuilt on load
         state = {k: v for k, v in self.__dict__.items() if k not in self._VIEWS}
-        # the generators go as they are: where one's state is in the kernel's rows, the rows and
-        # in_kernel go with it
         for name in ("_args", "_parallel_args", "_serial", "_parallel", "_kernels"):
             del state[name]
         state["_spares"] = {}
         return state
 
     def __setstate__(self, state: dict) -> None:
-        # rows laid out by another version of quadenv would be read past their ends by the kernel
+        # rows laid out by another version of quadenv would be read past their ends by the step
         task = state["task"]
-        for name, size in (("fbuf", task.float_fields.size), ("ibuf", task.int_fields.size),
-                           ("draws", kn.DRAW_LAYOUT.size)):  # fmt: skip
+        for name, size in (
+            ("fbuf", task.float_fields.size),
+            ("ibuf", task.int_fields.size),
+            ("draws", DRAW_SIZE),
+        ):
             if state[name].shape[1] != size:
                 raise ValueError(
                     f"this env was pickled by another version of quadenv: its {name} rows hold "
@@ -349,7 +442,7 @@ class QuadBatch:
         self.__dict__.update(state)
         self._bind_views()
         self._action0 = self.action[0]
-        self._kernels = type(self.task).kernels()
+        self._kernels = task_kernels(type(self.task))
         self._bind_args()
 
     # ------------------------------------------------------------------------------------------
@@ -360,54 +453,58 @@ class QuadBatch:
         hover = act.encode_thrust_torque([p.hover_thrust, 0.0, 0.0, 0.0], p).astype(np.float64)
         return hover
 
-    def _draw_model(self, i: int, rng: np.random.Generator) -> None:
-        d = self.disturbances
-        row = self.fconf[kn.CONF.true : kn.CONF.true + len(MODEL_FIELDS)].copy()  # the true vehicle
-        if d.randomises:
-            factors = rng.uniform(-1.0, 1.0, 4) * [d.mass_range, d.inertia_range, d.k_range, d.b_range]
-            row[_IDX["m"]] *= 1.0 + factors[0]
-            for name in ("Ixx", "Iyy", "Izz"):
-                row[_IDX[name]] *= 1.0 + factors[1]
-            row[_IDX["k"]] *= 1.0 + factors[2]
-            row[_IDX["b"]] *= 1.0 + factors[3]
-        self.model[i] = row
+    def generator(self, i: int) -> np.random.Generator | None:
+        """Env i's Generator, brought up to date from its row of ``draws`` (where the step has
+        drawn from it since). Python may draw from it: the row follows it before the next step."""
+        rng = self.rngs[i]
+        if rng is not None and i not in self._lent:
+            pcg64.store(self.draws, i, rng)
+            self._lent.add(i)
+        return rng
+
+    def _reclaim(self) -> None:
+        """The rows of the envs whose Generator Python may have drawn from, from the Generator."""
+        for i in self._lent:
+            pcg64.load(self.rngs[i], self.draws, i)
+        self._lent.clear()
 
     def start_episode(self, i: int, rng: np.random.Generator, options: dict | None = None) -> None:
-        """Have the next kernel call (:meth:`run`, :meth:`step`) start a new episode of env i,
-        drawn from ``rng`` (kept as env i's generator) in a fixed order: course, start state,
+        """Have the next call of the step (:meth:`run`, :meth:`step`) start a new episode of env
+        i, drawn from ``rng`` (kept as env i's generator) in a fixed order: course, start state,
         vehicle parameters, gusts. Bad options raise ``ValueError`` and change nothing."""
         # without options nothing can fail once drawn: no state is kept to undo the draws
         self.begin_episode(i, rng, self.plan_episode(i, rng, options, undoable=bool(options)))
 
-    def plan_episode(self, i: int, rng: np.random.Generator, options: dict | None = None,
-                     undoable: bool = True):  # fmt: skip
+    def plan_episode(
+        self, i: int, rng: np.random.Generator, options: dict | None = None, undoable: bool = True
+    ):
         """The first half of :meth:`start_episode`: check env i's reset options and draw from
-        ``rng`` what they leave open (course, start state), writing nothing; None where the
-        kernel starts the episode (no options, and the fixed course or a course the kernel
-        draws from the generator's state). ``ValueError`` if an option is
+        ``rng`` what they leave to Python (the course of a task that draws one per episode, where
+        the options give no other: the numbers its compiled course would draw), writing nothing;
+        None without options (the step draws the whole episode). ``ValueError`` if an option is
         bad, with ``rng`` as it was. :meth:`undo_plan` puts ``rng`` back as it was before
         (``undoable``; else the plan keeps no state to put back)."""
-        if not options and (self._fixed_goals is not None or (self._course_in_kernel
-                                                              and self._kernel_draws)):  # fmt: skip
+        if not options:
             return None  # the common case, on the hot path
-        synced = rng is self.rngs[i] and bool(self.in_kernel[i])
-        if synced:
-            self.generator(i)  # Python draws: the state goes back to the generator
-        saved = (i, rng.bit_generator.state if undoable else None, synced)
+        if rng is self.rngs[i]:
+            self.generator(i)  # Python draws: the Generator follows the row first
+        saved = rng.bit_generator.state if undoable else None
         try:
-            options = dict(options or {})
+            options = dict(options)
             state = options.pop("state", None)
             goals, lo, hi = self.task.plan(rng, options)  # pops the task's options
             if options:
                 raise ValueError(f"unknown reset option(s) {sorted(options)}")
             if state is None:
-                start = self.task.sample_start(rng, goals)
+                start, todo = self.task.start_center(goals), TODO_GIVEN_COURSE
             else:
                 start = self._check_start(option_array("state", state), state, lo, hi)
+                todo = TODO_GIVEN_STATE
         except BaseException:
-            self._restore(rng, saved)
+            if saved is not None:
+                rng.bit_generator.state = saved
             raise
-        return goals, start, lo, hi, saved
+        return goals, start, lo, hi, todo, saved
 
     def _check_start(self, start: np.ndarray, state, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
         """A reset state of options['state'], refused with ``ValueError`` unless it is a state
@@ -425,167 +522,75 @@ class QuadBatch:
             raise ValueError(f"{where} has |theta| >= 90 degrees, where W_eta is singular")
         if np.any(np.abs(start[3:6]) > np.pi):
             raise ValueError(f"{where} Euler angles must be within +-pi, got {start[3:6].tolist()}")
-        if np.cos(start[3]) * np.cos(start[4]) < self.fconf[kn.CONF.cos_tilt]:
+        if np.cos(start[3]) * np.cos(start[4]) < self.fconf[CONF.cos_tilt]:
             raise ValueError(
                 f"{where} tilts past tilt_limit_deg = {self.task.tilt_limit_deg} (the episode "
                 "would end before it begins)"
             )
-        if np.any(np.abs(start[6:9]) > kn.START_SPEED_LIMIT):
+        if np.any(np.abs(start[6:9]) > START_SPEED_LIMIT):
             raise ValueError(
-                f"{where} velocity must be within +-{kn.START_SPEED_LIMIT:g} m/s per axis, "
+                f"{where} velocity must be within +-{START_SPEED_LIMIT:g} m/s per axis, "
                 f"got {start[6:9].tolist()}"
             )
-        if np.any(np.abs(start[9:12]) > kn.START_RATE_LIMIT):
+        if np.any(np.abs(start[9:12]) > START_RATE_LIMIT):
             raise ValueError(
-                f"{where} body rates must be within +-{kn.START_RATE_LIMIT:g} rad/s, "
+                f"{where} body rates must be within +-{START_RATE_LIMIT:g} rad/s, "
                 f"got {start[9:12].tolist()}"
             )
         return start
 
     def undo_plan(self, rng: np.random.Generator, plan) -> None:
-        """Put ``rng`` (and where the kernel drew from its state, the kernel's row) back as it was
-        before :meth:`plan_episode` drew ``plan``: an episode that does not go ahead."""
-        if plan is not None:
-            self._restore(rng, plan[-1])
-
-    def _restore(self, rng: np.random.Generator, saved) -> None:
-        i, state, synced = saved
-        if state is None:  # not undoable
-            return
-        rng.bit_generator.state = state
-        if synced:  # the kernel goes on drawing from the generator's state
-            pcg64.load(rng, self.draws, i)
-            self.in_kernel[i] = 1
+        """Put ``rng`` back as it was before :meth:`plan_episode` drew ``plan``: an episode that
+        does not go ahead."""
+        if plan is not None and plan[-1] is not None:
+            rng.bit_generator.state = plan[-1]
 
     def begin_episode(self, i: int, rng: np.random.Generator, plan) -> None:
         """The second half of :meth:`start_episode`, which cannot fail: write the episode that
-        :meth:`plan_episode` planned (``plan``) for the next kernel call, with ``rng`` as env i's
-        generator from here on."""
-        if self.rngs[i] is not rng:  # another generator: the last one's draws and state go
+        :meth:`plan_episode` planned (``plan``) for the next call of the step, with ``rng`` as
+        env i's generator from here on."""
+        if self.rngs[i] is not rng or i in self._lent:  # the row follows the Generator
             self.rngs[i] = rng
-            self.drawn[i] = self.in_kernel[i] = 0
-            self._all_in_kernel = False
+            pcg64.load(rng, self.draws, i)
+            self._lent.discard(i)
         if plan is None:
-            if self._kernel_draws:
-                if not self.in_kernel[i]:
-                    pcg64.load(rng, self.draws, i)
-                    self.in_kernel[i] = 1
-            elif not self.drawn[i]:
-                self._draw_start(i, rng)
-            self.todo[i] = kn.TODO_RESET
+            self.todo[i] = TODO_RESET
             return
-        goals, start, lo, hi, _ = plan
+        goals, start, lo, hi, todo, _ = plan
         if goals.shape[0] > self.goals.shape[1]:  # a longer course than the batch holds: grow
             grown = np.zeros((self.num_envs, goals.shape[0], 3))
             grown[:, : self.goals.shape[1]] = self.goals
             self.goals = grown
             self._bind_args()
-        self.state[i] = start
-        self.fbuf[i, kn.ROW.lo : kn.ROW.lo + 3] = lo
-        self.fbuf[i, kn.ROW.hi : kn.ROW.hi + 3] = hi
+        self.state[i] = start  # the start itself, or the centre the step draws it around
+        self.fbuf[i, ROW_LAYOUT.slice("lo")] = lo
+        self.fbuf[i, ROW_LAYOUT.slice("hi")] = hi
         self.goals[i, : goals.shape[0]] = goals
-        self.ibuf[i, kn.IROW.count] = goals.shape[0]
-        self._draw_episode(i, rng)
-        self.todo[i] = kn.TODO_BEGIN
-        if self._kernel_draws:  # the next starts are the kernel's again
-            pcg64.load(rng, self.draws, i)
-            self.in_kernel[i] = 1
-
-    def generator(self, i: int) -> np.random.Generator | None:
-        """Env i's generator, up to date (where the kernel has been drawing from its state, the
-        state goes back to it, and Python draws from here on)."""
-        rng = self.rngs[i]
-        if self.in_kernel[i]:
-            pcg64.store(self.draws, i, rng)
-            self.in_kernel[i] = 0
-            self._all_in_kernel = False
-        return rng
-
-    def draw_in_kernel(self) -> None:
-        """Have the kernel draw from each env's own generator: every new episode's course (where
-        the task draws it in the kernel), start state, randomised vehicle and gust, and every
-        step's gusts and observation noise, where it can start every episode without a Python
-        plan (a fixed course, or one the task's kernel draws): a vector env's batch. The
-        generators' states move into the kernel's rows at the next starts; the numbers are the
-        ones Python would draw, in the same order."""
-        self._kernel_draws = self._kernel_drawable
-        self.iconf[kn.ICONF.draws] = int(self._kernel_draws)
-
-    def _generators_to_kernel(self) -> None:
-        """Where the kernel draws each step's gusts or noise, every env's generator state in its
-        row of ``draws`` (one that Python has taken back, :meth:`generator`, goes back)."""
-        if self._all_in_kernel:
-            return
-        for i in np.flatnonzero(self.in_kernel == 0).tolist():
-            if self.rngs[i] is not None:
-                pcg64.load(self.rngs[i], self.draws, i)
-                self.in_kernel[i] = 1
-        self._all_in_kernel = bool(self.in_kernel.all())
+        self.ibuf[i, IROW.count] = goals.shape[0]
+        self.todo[i] = todo
 
     def start_episodes(self, index: np.ndarray) -> None:
-        """:meth:`start_episode` without options for the envs in ``index``, each with its own
-        generator: the same draws in the same order."""
-        if self._kernel_draws and self.in_kernel[index].all():  # the kernel draws them
-            self.todo[index] = kn.TODO_RESET
-            return
-        for i in index.tolist():
-            self.start_episode(i, self.rngs[i])
-
-    def _draw_start(self, i: int, rng: np.random.Generator) -> None:
-        """The draws of an episode start on the fixed course: the start state's uniforms (into
-        env i's draws, which the kernel then uses), vehicle parameters, gusts."""
-        # as the integers k of the values k * 2^-53, which PCG64's doubles are (exact)
-        self.draws[i, kn.DRAW.uniforms :] = rng.random(12) * pcg64.DOUBLES
-        self.drawn[i] = 1
-        self._draw_episode(i, rng)
-
-    def _draw_episode(self, i: int, rng: np.random.Generator) -> None:
-        """The draws of an episode start after the course and the start state (the kernel sets
-        the air's force from them)."""
-        if self._randomises:
-            self._draw_model(i, rng)
-        if self._gusts:
-            self.gust[i] = self.disturbances.gust_std * rng.standard_normal(3)
-
-    def _add_noise(self, index: np.ndarray) -> None:
-        """Observation noise for the envs in ``index``, each from its own generator: the draws
-        env by env (into one array), the arithmetic for all at once (the same numbers)."""
-        noise = np.empty((len(index), self.obs_size), dtype=np.float32)
-        rngs = self.rngs
-        for row, i in zip(noise, index.tolist()):
-            rngs[i].standard_normal(out=row, dtype=np.float32)
-        noise *= np.float32(self.disturbances.observation_noise_std)
-        self.obs[index] += np.where(self._noise_mask, noise, np.float32(0.0))
-
-    def _update_wind(self) -> None:
-        """Where Python draws (not :meth:`draw_in_kernel`), advance the gusts of the envs about to
-        step by one control period, each from its own generator (the kernel's Ornstein-Uhlenbeck
-        step, kernel._air_force, with the same numbers); the kernel then sets the air's force."""
-        f = self.fconf
-        index = np.flatnonzero(self.todo == kn.TODO_STEP)
-        normals = np.empty((len(index), 3))
-        rngs = self.rngs
-        for row, i in zip(normals, index.tolist()):  # each env's draws from its generator
-            rngs[i].standard_normal(out=row)
-        self.gust[index] = self.gust[index] * f[kn.CONF.gust_decay] + f[kn.CONF.gust_spread] * normals
+        """:meth:`start_episode` without options for the envs in ``index``, each from its own
+        generator: the step draws them."""
+        self.todo[index] = TODO_RESET
 
     def run(self, fresh: bool = False, action: np.ndarray | None = None, timed: bool = False) -> int:
-        """One kernel call: each env is stepped with its action in ``action``, starts the episode
-        :meth:`start_episode` prepared, or is left alone (``todo``: ``kernel.TODO_*``); stepped
-        envs and new episodes get their observation, reward terms, reward, terminated and
+        """One call of the step: each env is stepped with its action in ``action``, starts the
+        episode :meth:`start_episode` prepared, or is left alone (``todo``: ``rows.TODO_*``);
+        stepped envs and new episodes get their observation, reward terms, reward, terminated and
         truncated flags, code and info row. Returns the number of envs whose episode the step
         ended (:meth:`ended` lists them); under ``autoreset`` each is marked to start the next
-        one (:meth:`start_ended`).
+        one at the next call.
 
         A non-finite action leaves its env unchanged with code ``INVALID_ACTION`` (the callers
         check actions first). ``fresh``: write the observations, info rows, rewards and flags into
         arrays that no caller holds (:meth:`new_outputs`), which the caller may hand out without a
-        copy; the rows of envs left alone are then undefined. ``action``: the kernel reads the
+        copy; the rows of envs left alone are then undefined. ``action``: the step reads the
         actions from there instead (:meth:`step_in_place`). ``timed``: a step of every env, which
         :attr:`thread_choice` times to choose between the threads and one.
         """
-        python_noise = self._noise and not self._kernel_draws
-        noisy = np.flatnonzero(self.todo != kn.TODO_SKIP) if python_noise else None
+        if self._lent:
+            self._reclaim()
         if fresh:
             self.new_outputs()
         if self.threads > 1 and may_run_parallel():
@@ -607,8 +612,6 @@ class QuadBatch:
             marked = self._serial(*self._args)
         else:
             marked = self._run_serial(action)
-        if noisy is not None and len(noisy):
-            self._add_noise(noisy)
         return marked
 
     def _run_serial(self, action: np.ndarray | None) -> int:
@@ -618,17 +621,27 @@ class QuadBatch:
         return self._serial(*head, action, *tail)
 
     def _bind_args(self) -> None:
-        arrays = (self.fbuf, self.ibuf, self.action, self.fconf, self.iconf, self.goals,
-                  self.draws, self.obs, self.info_rows, self.out)  # fmt: skip
+        arrays = (
+            self.fbuf,
+            self.ibuf,
+            self.action,
+            self.fconf,
+            self.iconf,
+            self.goals,
+            self.draws,
+            self.obs,
+            self.info_rows,
+            self.out,
+        )
         self._args = (0, self._blocks, *arrays, self.scratch[0])  # step_blocks
-        # a batch of one steps with the kernel compiled at install, where it is built (quadenv._aot)
-        aot = _aot.kernel(type(self.task)) if self.num_envs == 1 else None
+        # a batch of one steps with the step compiled at install, where it is built (quadenv._aot)
+        aot = installed_kernel(type(self.task)) if self.num_envs == 1 else None
         kernels = self._kernels
-        self._serial = _kernel(kernels.step_blocks if aot is None else aot)
-        self._parallel = _kernel(kernels.step_blocks_parallel)
+        self._serial = _callable_step(kernels.step_blocks if aot is None else aot)
+        self._parallel = _callable_step(kernels.step_blocks_parallel)
         self._serial_is_aot = aot is not None
         self._no_action = self.action if aot is not None else self._action32  # run_starts
-        self._parallel_args = (self.threads, *arrays, self.scratch, self._counts)  # step_blocks_parallel
+        self._parallel_args = (self.threads, *arrays, self.scratch, self._counts)
         self._obs0, self._info0 = self.obs[0], self.info_rows[0]  # the single env's rows
         del arrays
         # the output arrays' reference counts with nobody else holding them (new_outputs)
@@ -680,73 +693,49 @@ class QuadBatch:
 
     @property
     def rewards(self) -> np.ndarray:
-        """The last kernel call's rewards (N,), a view of its outputs."""
-        return self.out[kn.OUT.reward]
+        """The last call's rewards (N,), a view of its outputs."""
+        return self.out[OUT.reward]
 
     def flags(self) -> tuple[np.ndarray, np.ndarray]:
-        """The last kernel call's terminated and truncated flags: bool arrays (N,), views of its
+        """The last call's terminated and truncated flags: bool arrays (N,), views of its
         outputs."""
-        flags, n = self.out[kn.OUT.flags].view(np.bool_), self.num_envs
+        flags, n = self.out[OUT.flags].view(np.bool_), self.num_envs
         return flags[:n], flags[n : 2 * n]
 
     def ended(self, count: int) -> tuple[np.ndarray, np.ndarray]:
-        """The envs whose episode the last kernel call ended (terminated or truncated), first to
-        last, and their termination codes (``reasons`` indices, 0 where truncated):
-        integer arrays (count,) (``count``: what :meth:`run` returned)."""
-        lists = self.out[kn.OUT.ended : kn.OUT.ended_code + 1, :count].astype(np.intp)
+        """The envs whose episode the last call ended (terminated or truncated), first to last,
+        and their termination codes (``reasons`` indices, 0 where truncated): integer arrays
+        (count,) (``count``: what :meth:`run` returned)."""
+        lists = self.out[OUT.ended : OUT.ended_code + 1, :count].astype(np.intp)
         return lists[0], lists[1]
 
     def step(self, actions=None, fresh: bool = False) -> int:
-        """Set the actions (N, 4), advance the wind, and :meth:`run` the kernel."""
+        """Set the actions (N, 4) and :meth:`run` the step."""
         if actions is not None:  # else the caller has filled self.action
             self.action[...] = actions
-        self._before_step()
         return self.run(fresh, timed=True)
 
-    def _before_step(self) -> None:
-        """What a step needs before the kernel call: the gusts advanced where Python draws them,
-        else every generator's state in the kernel's rows."""
-        if self._kernel_draws:
-            if self._per_step_draws:
-                self._generators_to_kernel()
-        elif self._gusts:
-            self._update_wind()
-
     def run_starts(self) -> int:
-        """:meth:`run` where no env is stepped (only episode starts): the kernel then reads no
+        """:meth:`run` where no env is stepped (only episode starts): the step then reads no
         action, and is handed a float32 array, the action space's type, so that a vector env's
-        resets and steps share one compiled kernel (the other type compiles on first use)."""
+        resets and steps share one compiled step (the other type compiles on first use)."""
         return self.run(False, self._no_action)
 
     def step_in_place(self, actions: np.ndarray) -> int:
-        """:meth:`step` into fresh outputs with the kernel reading ``actions`` where they are,
+        """:meth:`step` into fresh outputs with the step reading ``actions`` where they are,
         without a copy: a C-contiguous, writeable, aligned ``ACTION_DTYPES`` array (N, 4) of
-        finite actions (``kernel.actions_finite``)."""
-        self._before_step()
+        finite actions (``sim.kernel.actions_finite``)."""
         if self._serial_is_aot and actions.dtype != np.float64:  # compiled for float64 only
             self.action[...] = actions
             actions = self.action
         return self.run(True, actions, timed=True)
 
     def set_autoreset(self, enabled: bool, max_episode_steps: int | None) -> None:
-        """Truncation after ``max_episode_steps`` (None: never), counted in the kernel, and
-        whether the kernel marks an ended episode for its autoreset at the next call (a vector env
-        in NEXT_STEP mode): to start from its generator's draws in the kernel
-        (:meth:`draw_in_kernel`, called first), or else from Python's (:meth:`start_ended`)."""
-        self.iconf[kn.ICONF.max_steps] = max_episode_steps or 0
-        if not enabled:
-            self.iconf[kn.ICONF.autoreset] = kn.AUTORESET_NONE
-        elif self._kernel_draws:
-            self.iconf[kn.ICONF.autoreset] = kn.AUTORESET_KERNEL
-        else:
-            self.iconf[kn.ICONF.autoreset] = kn.AUTORESET_PYTHON
-
-    def start_ended(self, count: int) -> None:
-        """Where Python draws the autoresets' starts (``AUTORESET_PYTHON``), draw those of the
-        envs whose episode the last kernel call ended (``count``: what :meth:`run` returned),
-        each from its own generator; elsewhere the kernel draws them at the next call."""
-        if count and self.iconf[kn.ICONF.autoreset] == kn.AUTORESET_PYTHON:
-            self.start_episodes(self.ended(count)[0])
+        """Truncation after ``max_episode_steps`` (None: never), counted in the step, and
+        whether the step marks an ended episode to start at the next call (a vector env in
+        NEXT_STEP mode), drawn from the env's generator."""
+        self.iconf[ICONF.max_steps] = max_episode_steps or 0
+        self.iconf[ICONF.autoreset] = int(enabled)
 
     def vehicle_params(self, i: int) -> QuadParams:
         """The simulated vehicle of env i this episode (differs from ``params`` under domain
@@ -763,7 +752,7 @@ class QuadBatch:
             "reward_terms": dict(zip(self._term_names, row[self._info_terms].tolist())),
         }
         meta = self._meta0
-        code = meta.item(kn.IROW.code)
+        code = meta.item(IROW.code)
         if code:
             info["termination_reason"] = self.reasons[code]
         if self._task_info is not None:

@@ -21,12 +21,10 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from quadenv.envs import kernel as kn
 from quadenv.envs.batch import ACTION_DTYPES, CONFIG_KEYS, BatchConfig, QuadBatch, refcount
-from quadenv.envs.single import CheckpointEnv, HoverEnv, TrackEnv, check_action, make_task
-from quadenv.tasks.checkpoint import CheckpointTask
-from quadenv.tasks.hover import HoverTask
-from quadenv.tasks.track import TrackTask
+from quadenv.envs.single import check_action, make_task
+from quadenv.sim.kernel import actions_finite
+from quadenv.sim.rows import INFO, INFO_TERMS, IROW, TODO_SKIP, TODO_STEP
 
 
 def _is_seed(seed) -> bool:
@@ -55,18 +53,26 @@ class QuadVectorEnv(BatchConfig, VectorEnv):
 
     TASK: ClassVar[type]
 
-    def __init__(self, num_envs: int = 1, *, task=None, max_episode_steps: int | None = None,
-                 autoreset_mode: str | AutoresetMode = AutoresetMode.NEXT_STEP,
-                 render_mode: str | None = None, **kwargs) -> None:  # fmt: skip
+    def __init__(
+        self,
+        num_envs: int = 1,
+        *,
+        task=None,
+        max_episode_steps: int | None = None,
+        autoreset_mode: str | AutoresetMode = AutoresetMode.NEXT_STEP,
+        render_mode: str | None = None,
+        **kwargs,
+    ) -> None:
         if render_mode is not None:
             raise ValueError("the vector env does not render; render a single env instead")
         self.autoreset_mode = AutoresetMode(autoreset_mode)
         if self.autoreset_mode == AutoresetMode.DISABLED:
             raise ValueError("autoreset_mode must be NEXT_STEP or SAME_STEP")
         if max_episode_steps is not None and (
-            isinstance(max_episode_steps, bool) or not isinstance(max_episode_steps, (int, np.integer))
+            isinstance(max_episode_steps, bool)
+            or not isinstance(max_episode_steps, (int, np.integer))
             or max_episode_steps < 1
-        ):  # fmt: skip
+        ):
             raise ValueError(f"max_episode_steps must be a positive integer, got {max_episode_steps!r}")
         config = {k: kwargs.pop(k) for k in CONFIG_KEYS if k in kwargs}
         task = make_task(self.TASK, task, kwargs)
@@ -81,13 +87,12 @@ class QuadVectorEnv(BatchConfig, VectorEnv):
             "render_fps": round(1.0 / b.dt),
         }
         self.single_action_space = spaces.Box(-1.0, 1.0, (4,), np.float32)
-        self.single_observation_space = spaces.Box(b.observation_low, b.observation_high,
-                                                   dtype=np.float32)  # fmt: skip
+        self.single_observation_space = spaces.Box(
+            b.observation_low, b.observation_high, dtype=np.float32
+        )
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
-        # the kernel draws the starts where it can, counts the steps, truncates, and in NEXT_STEP
-        # mode marks ended episodes
-        b.draw_in_kernel()
+        # the step counts the steps, truncates, and in NEXT_STEP mode marks ended episodes
         b.set_autoreset(self.autoreset_mode == AutoresetMode.NEXT_STEP, max_episode_steps)
         self._all = np.arange(self.num_envs)
         self._action_shape = (self.num_envs, 4)
@@ -99,11 +104,39 @@ class QuadVectorEnv(BatchConfig, VectorEnv):
         self._reasons: np.ndarray | None = None  # the last termination reasons handed out
         self._started = np.zeros(self.num_envs, dtype=np.bool_)  # envs reset at least once
         self._ready = False  # every env has been reset: step() may run
+        self._info_width = INFO_TERMS + len(task.reward_terms)
 
     @property
     def state(self) -> np.ndarray:
         """The physical states (N, 12), a copy."""
         return self._batch.state.copy()
+
+    def env_state(self, i: int) -> np.ndarray:
+        """Env i's physical 12-state, a copy."""
+        return self._batch.state[i].copy()
+
+    def env_vehicle_params(self, i: int):
+        """Env i's simulated vehicle this episode (see the single env's ``vehicle_params``)."""
+        return self._batch.vehicle_params(i)
+
+    def env_np_random(self, i: int) -> np.random.Generator | None:
+        """Env i's generator, up to date (the single env's ``np_random``; None before its first
+        reset)."""
+        return self._batch.generator(i)
+
+    def courses(self) -> tuple[np.ndarray, np.ndarray]:
+        """Each env's course this episode: the points (N, K, 3), a copy, and how many of each
+        env's K rows it uses (N,)."""
+        return self._batch.goals.copy(), self._batch.ibuf[:, IROW.count].copy()
+
+    def reward_term_rows(self, info: dict) -> np.ndarray | None:
+        """The weighted reward terms (N, terms), ``reward_terms`` order, of an info dict this env
+        returned, as a view of its rows; None for another dict."""
+        rows = info.get("state")
+        rows = rows.base if isinstance(rows, np.ndarray) else None
+        if isinstance(rows, np.ndarray) and rows.ndim == 2 and rows.shape[1] == self._info_width:
+            return rows[:, INFO_TERMS:]
+        return None
 
     # ------------------------------------------------------------------------------------------
     def _options_for(self, options: dict | None, i: int) -> dict | None:
@@ -171,8 +204,8 @@ class QuadVectorEnv(BatchConfig, VectorEnv):
         if isinstance(seed, (int, np.integer)):
             self._np_random, self._np_random_seed = seeding.np_random(int(seed))
         pending = b.todo.copy()  # the envs not reset keep their marked autoresets
-        pending[index] = kn.TODO_STEP
-        b.todo[:] = kn.TODO_SKIP
+        pending[index] = TODO_STEP
+        b.todo[:] = TODO_SKIP
         try:
             for i, rng, plan in zip(index, rngs, plans):
                 b.begin_episode(i, rng, plan)
@@ -203,7 +236,7 @@ class QuadVectorEnv(BatchConfig, VectorEnv):
             and (flags := actions.flags).c_contiguous
             and flags.writeable
             and flags.aligned  # else numba would compile the kernel for one more array type
-            and kn.actions_finite(actions)
+            and actions_finite(actions)
         ):
             count = b.step_in_place(actions)
         else:  # raises what is wrong, or converts
@@ -218,12 +251,12 @@ class QuadVectorEnv(BatchConfig, VectorEnv):
             final_info = self._infos(finished, b.info_rows)
             # final_info keeps the step's info rows; the step's flags and rewards are returned
             b.new_outputs(keep=True)
-            b.todo[:] = kn.TODO_SKIP
+            b.todo[:] = TODO_SKIP
             try:
                 b.start_episodes(finished)
                 b.run_starts()  # the new episodes, into copies of the step's obs and infos
             finally:
-                b.todo[:] = kn.TODO_STEP
+                b.todo[:] = TODO_STEP
             infos = self._infos(self._all, b.info_rows)
             infos["final_obs"] = final_obs
             infos["_final_obs"] = done.copy()
@@ -231,7 +264,6 @@ class QuadVectorEnv(BatchConfig, VectorEnv):
             infos["_final_info"] = done.copy()
         else:
             infos = self._infos(self._all, b.info_rows, terminated.copy(), b.ended(count))
-            b.start_ended(count)  # where Python draws the next starts (after the infos: their codes)
         return b.obs, reward, terminated, truncated, infos
 
     def _infos(
@@ -253,12 +285,12 @@ class QuadVectorEnv(BatchConfig, VectorEnv):
             mask[index] = True
             mask.flags.writeable = False  # one mask serves every key
             masks = dict.fromkeys(self._term_masks, mask)
-        terms = dict(zip(b.task.reward_terms, rows[:, kn.INFO_LAYOUT.size :].T))
+        terms = dict(zip(b.task.reward_terms, rows[:, INFO_TERMS:].T))
         terms.update(masks)
         infos = {
-            "state": rows[:, kn.INFO.state : kn.INFO.state + 12],
+            "state": rows[:, INFO.state : INFO.state + 12],
             "_state": mask,
-            "rotor_speeds": rows[:, kn.INFO.rotor : kn.INFO.rotor + 4],
+            "rotor_speeds": rows[:, INFO.rotor : INFO.rotor + 4],
             "_rotor_speeds": mask,
             "reward_terms": terms,
             "_reward_terms": mask,
@@ -274,7 +306,7 @@ class QuadVectorEnv(BatchConfig, VectorEnv):
             infos[key] = value
             infos[f"_{key}"] = mask
         if b.disturbances.has_wind:
-            infos["wind_force"] = rows[:, kn.INFO.force : kn.INFO.force + 3]
+            infos["wind_force"] = rows[:, INFO.force : INFO.force + 3]
             infos["_wind_force"] = mask
         return infos
 
@@ -296,24 +328,3 @@ class QuadVectorEnv(BatchConfig, VectorEnv):
         reasons[ended] = self._reason_names.take(codes)
         self._reasons_at = ended.copy()  # not a view of the batch's outputs
         return reasons
-
-
-class HoverVectorEnv(QuadVectorEnv):
-    __doc__ = "Vector version of :class:`quadenv.envs.HoverEnv` (same card).\n" + (
-        HoverEnv.__doc__ or ""
-    )
-    TASK = HoverTask
-
-
-class CheckpointVectorEnv(QuadVectorEnv):
-    __doc__ = "Vector version of :class:`quadenv.envs.CheckpointEnv` (same card).\n" + (
-        CheckpointEnv.__doc__ or ""
-    )
-    TASK = CheckpointTask
-
-
-class TrackVectorEnv(QuadVectorEnv):
-    __doc__ = "Vector version of :class:`quadenv.envs.TrackEnv` (same card).\n" + (
-        TrackEnv.__doc__ or ""
-    )
-    TASK = TrackTask

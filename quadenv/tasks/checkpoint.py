@@ -7,13 +7,23 @@ from typing import ClassVar
 
 import numpy as np
 
-from quadenv._jit import njit
 from quadenv.config import check_number, check_vector, from_mapping
-from quadenv.conventions import POS_START
-from quadenv.envs import kernel as kn
-from quadenv.layout import Layout
+from quadenv.sim.blocks import distance_to, fixed_course, goal_point, observe_body
+from quadenv.sim.conventions import POS_START
+from quadenv.sim.layout import Layout
+from quadenv.sim.rows import (
+    CONF_LAYOUT,
+    IROW,
+    IROW_LAYOUT,
+    POSITION_LIMIT,
+    ROW,
+    ROW_LAYOUT,
+    SUCCESS,
+)
 from quadenv.tasks.base import (
     BODY_ENTRIES,
+    GOAL_CONFIG,
+    Evaluation,
     ObservationEntry,
     RewardWeights,
     StartDistribution,
@@ -21,11 +31,14 @@ from quadenv.tasks.base import (
     TaskKernel,
     check_position,
     check_tilt_limit,
+    entry_layout,
     goal_config,
     goal_step,
+    njit,
     option_array,
 )
-from quadenv.tasks.courses import COURSE, COURSE_FIELDS, course_config, draw_course, draw_into
+from quadenv.tasks.courses import COURSE, COURSE_SIZE, course_config, draw_course, draw_into
+from quadenv.tasks.hover import WIND
 from quadenv.tasks.terms import REWARD_TERMS
 
 LAYOUTS = ("L", "random")
@@ -36,28 +49,48 @@ L_COURSE = ((1.5, 0.0, 1.0), (3.0, 0.0, 1.0), (3.0, 1.5, 1.0), (3.0, 3.0, 1.0))
 
 
 OBSERVATION = (
-    ObservationEntry("checkpoint_error", 3, "m", "current checkpoint minus position, inertial",
-                     labels=("x_c - x (current checkpoint)", "y_c - y", "z_c - z")),
-    ObservationEntry("next_checkpoint_error", 3, "m",
-                     "the checkpoint after it (the last one on the last leg) minus position",
-                     labels=("x_n - x (the one after; the current at the last)", "y_n - y",
-                             "z_n - z")),
-    ObservationEntry("checkpoint_progress", 1, "1",
-                     "index of the current checkpoint / number of checkpoints", 0.0, 1.0,
-                     noisy=False),
+    ObservationEntry(
+        "checkpoint_error",
+        3,
+        "m",
+        "current checkpoint minus position, inertial",
+        labels=("x_c - x (current checkpoint)", "y_c - y", "z_c - z"),
+    ),
+    ObservationEntry(
+        "next_checkpoint_error",
+        3,
+        "m",
+        "the checkpoint after it (the last one on the last leg) minus position",
+        labels=("x_n - x (the one after; the current at the last)", "y_n - y", "z_n - z"),
+    ),
+    ObservationEntry(
+        "checkpoint_progress",
+        1,
+        "1",
+        "index of the current checkpoint / number of checkpoints",
+        0.0,
+        1.0,
+        noisy=False,
+    ),
     *BODY_ENTRIES,
-)  # fmt: skip
-OBS = Layout("obs", [(e.name, e.size, e.description) for e in OBSERVATION]).at
-FLOATS = Layout("fbuf", (("prev_dist", 1, "distance to the current checkpoint after the step [m]"),),
-                start=kn.ROW_LAYOUT.size)  # fmt: skip
-INTS = Layout("ibuf", (("goal", 1, "index of the current checkpoint"),), start=kn.IROW_LAYOUT.size)
-CONFIG = Layout("fconf", (
-    ("weights", len(REWARD_TERMS), "the reward weights (REWARD_TERMS order)"),
-    ("inv_scale2", 1, "1 / proximity_scale^2 [1/m^2]"),
-    ("reach", 1, "reach radius [m]"),
-    ("course", sum(size for _, size, _ in COURSE_FIELDS), "a random course's (COURSE_FIELDS)"),
-), start=kn.CONF_LAYOUT.size)  # fmt: skip
-_F, _I, _C = FLOATS.at, INTS.at, CONFIG.at
+)
+OBS_AT = entry_layout(OBSERVATION).at
+FLOATS = Layout(
+    "fbuf",
+    (("prev_dist", 1, "distance to the current checkpoint after the step [m]"),),
+    start=ROW_LAYOUT.size,
+)
+INTS = Layout("ibuf", (("goal", 1, "index of the current checkpoint"),), start=IROW_LAYOUT.size)
+CONFIG = Layout(
+    "fconf",
+    (
+        *GOAL_CONFIG,
+        ("reach", 1, "reach radius [m]"),
+        ("course", COURSE_SIZE, "a random course's (COURSE_FIELDS)"),
+    ),
+    start=CONF_LAYOUT.size,
+)
+FLOAT_AT, INT_AT, CONFIG_AT = FLOATS.at, INTS.at, CONFIG.at
 
 
 @njit(inline="always")
@@ -65,39 +98,42 @@ def _course(i, fbuf, ibuf, goals, fconf, draws, course_at, count):
     """The fixed course, or a random one drawn from the env's generator state (layout random):
     the checkpoints of :meth:`CheckpointTask.random_course` and the flight volume of
     :meth:`CheckpointTask.bounds`."""
-    if fconf[_C.course + COURSE.random] == 0.0:
-        kn.fixed_course(i, fbuf, ibuf, goals, fconf, draws, course_at, count)
+    if fconf[CONFIG_AT.course + COURSE.random] == 0.0:
+        fixed_course(i, fbuf, ibuf, goals, fconf, draws, course_at, count)
     else:
-        draw_into(i, fbuf, ibuf, goals, fconf, draws, _C.course, 0, kn.ROW.lo, kn.ROW.hi,
-                  kn.IROW.count)  # fmt: skip
+        at = CONFIG_AT.course
+        draw_into(i, fbuf, ibuf, goals, fconf, draws, at, 0, ROW.lo, ROW.hi, IROW.count)
 
 
 @njit(inline="always")
 def _begin(i, fbuf, ibuf, goals, fconf):
-    s = (fbuf[i, kn.ROW.state], fbuf[i, kn.ROW.state + 1], fbuf[i, kn.ROW.state + 2])
-    fbuf[i, _F.prev_dist] = kn.distance_to(kn.goal_point(goals, i, 0), s)
-    ibuf[i, _I.goal] = 0
+    s = (fbuf[i, ROW.state], fbuf[i, ROW.state + 1], fbuf[i, ROW.state + 2])
+    fbuf[i, FLOAT_AT.prev_dist] = distance_to(goal_point(goals, i, 0), s)
+    ibuf[i, INT_AT.goal] = 0
 
 
 @njit(inline="always")
-def _evaluate(i, s, R, a, a_hover, code, elapsed, fbuf, ibuf, goals, fconf):
-    code, g, dist, terms = goal_step(s, R, a, a_hover, code, goals, i, ibuf[i, _I.goal],
-                                     ibuf[i, kn.IROW.count], fbuf[i, _F.prev_dist], fconf[_C.reach],
-                                     fconf, _C.weights, fconf[_C.inv_scale2])  # fmt: skip
-    ibuf[i, _I.goal] = g
-    fbuf[i, _F.prev_dist] = dist
+def _evaluate(i, s, R, a, code, elapsed, fbuf, ibuf, goals, fconf):
+    goal, count = ibuf[i, INT_AT.goal], ibuf[i, IROW.count]
+    prev_dist, reach = fbuf[i, FLOAT_AT.prev_dist], fconf[CONFIG_AT.reach]
+    weight, inv_scale2 = CONFIG_AT.weights, fconf[CONFIG_AT.inv_scale2]
+    code, goal, dist, terms = goal_step(
+        s, R, a, code, goals, i, goal, count, prev_dist, reach, fconf, weight, inv_scale2
+    )
+    ibuf[i, INT_AT.goal] = goal
+    fbuf[i, FLOAT_AT.prev_dist] = dist
     return code, terms
 
 
 @njit(inline="always")
 def _observe(obs, i, s, R, elapsed, fbuf, ibuf, goals, fconf):
-    g, count = ibuf[i, _I.goal], ibuf[i, kn.IROW.count]
-    nxt = min(g + 1, count - 1)
+    goal, count = ibuf[i, INT_AT.goal], ibuf[i, IROW.count]
+    after = min(goal + 1, count - 1)
     for j in range(3):
-        obs[i, OBS.checkpoint_error + j] = goals[i, g, j] - s[POS_START + j]
-        obs[i, OBS.next_checkpoint_error + j] = goals[i, nxt, j] - s[POS_START + j]
-    obs[i, OBS.checkpoint_progress] = g / count
-    return kn.observe_body(obs, i, OBS.velocity, s, R)
+        obs[i, OBS_AT.checkpoint_error + j] = goals[i, goal, j] - s[POS_START + j]
+        obs[i, OBS_AT.next_checkpoint_error + j] = goals[i, after, j] - s[POS_START + j]
+    obs[i, OBS_AT.checkpoint_progress] = goal / count
+    return observe_body(obs, i, OBS_AT.velocity, s, R)
 
 
 def _checkpoint_weights() -> RewardWeights:
@@ -105,9 +141,16 @@ def _checkpoint_weights() -> RewardWeights:
     # course, approach (potential-based) for the last centimetres into each checkpoint, a crash
     # costs more than rushing gains, and no alive bonus pays to dawdle before the finish
     return RewardWeights(
-        position=0.05, progress=10.0, reach=10.0, approach=10.0, proximity_scale=0.2,
-        attitude=0.2, rates=0.01, effort=0.02, crash=50.0,
-    )  # fmt: skip
+        position=0.05,
+        progress=10.0,
+        reach=10.0,
+        approach=10.0,
+        proximity_scale=0.2,
+        attitude=0.2,
+        rates=0.01,
+        effort=0.02,
+        crash=50.0,
+    )
 
 
 def check_checkpoints(name: str, checkpoints) -> np.ndarray:
@@ -117,6 +160,89 @@ def check_checkpoints(name: str, checkpoints) -> np.ndarray:
     if not np.all(np.isfinite(array)):
         raise ValueError(f"{name} contains NaN or inf")
     return array
+
+
+CARD = """
+    ## Description
+
+    Fly through a sequence of checkpoints in order, as in the paper's Figure 14. The current
+    checkpoint switches to the next when the vehicle comes within ``reach_radius`` = 0.2 m of it;
+    reaching the last one is success. Physics, control period and action modes as in
+    :class:`HoverEnv` (the paper's model with its errata fixed, RK4, 100 Hz control).
+
+    The default course is an L at 1 m altitude like Figure 14's (our numbers, which the figure
+    lacks): from (0, 0, 1) through (1.5, 0, 1), (3, 0, 1), (3, 1.5, 1) to (3, 3, 1).
+    ``layout="random"`` draws a course of ``num_checkpoints`` = 4 legs of 1 to 2 m from
+    ``np_random`` at every reset; ``checkpoints=[[x, y, z], ...]`` fixes a course of one's own.
+
+    ## Action Space
+
+    {action_space}
+
+    ## Observation Space
+
+    {observation_space} Names and
+    slices: ``env.unwrapped.observation_layout``.
+
+    {observation_table}
+
+    ``info`` holds ``state``, ``reward_terms``, ``checkpoint_index``, ``is_success`` and, where the
+    episode ended, ``termination_reason``.
+
+    ## Rewards
+
+    Weighted named terms as in :class:`HoverEnv`, logged weighted in ``info["reward_terms"]``:
+
+    | Term | Per step | Weight |
+    |------|----------|--------|
+    | progress | decrease of the distance d to the current checkpoint over the step [m] | 10.0 |
+    | reach | 1 when a checkpoint is reached | 10.0 |
+    | approach | increase of 1 / (1 + (d / proximity_scale)^2) over the step (scale 0.2 m) | 10.0 |
+    | position | -distance to the current checkpoint [m] | 0.05 |
+    | attitude | -(1 - cos of the rotation angle from level, yaw 0) | 0.2 |
+    | rates | -norm of the body rates [rad/s] | 0.01 |
+    | effort | -squared distance of the action from the hover action | 0.02 |
+    | crash | -1 on a crash termination | 50.0 |
+    | alive, proximity, velocity | (terms of :class:`quadenv.tasks.RewardWeights`) | 0 |
+
+    Flying the default course (6 m) earns about 60 in progress, 40 in reach bonuses and about 20
+    in approach. Progress and approach are potential-based (the change of a function of the
+    distance over the step; at a checkpoint switch the distance is taken to the new one only from
+    the next step on), so they pay for getting closer, never for lingering; there is no alive
+    bonus, which would pay for delaying the finish that ends the episode (docs/training.md).
+
+    ## Starting State
+
+    At rest and level at (0, 0, 1), perturbed within 0.1 m per axis, 5 degrees per Euler angle,
+    0.1 m/s and 0.1 rad/s per component (the paper's method assumes a level, still start).
+    ``reset(options={"state": s})`` starts from a given 12-state (within the limits of
+    :class:`HoverEnv`'s), ``options={"checkpoints": (K, 3)}`` flies a given course.
+
+    ## Episode End
+
+    ### Termination
+    1. ``success``: the last checkpoint is reached (``info["is_success"] = True``);
+    2. ``out_of_bounds``: the vehicle leaves the bounding box of start and course grown by 2 m;
+    3. ``tilt``: the tilt exceeds ``tilt_limit_deg`` = 75 degrees (below 90, where W_eta is
+       singular, erratum E1);
+    4. ``non_finite``: the integration produced a non-finite or diverging state (the last one is
+       kept).
+
+    ### Truncation
+    The time limit: 2000 steps (20 s).
+
+    ## Arguments
+
+    ``gymnasium.make("quadenv/Checkpoint-v0", action_mode="thrust_torque", ..., **task)`` with the
+    arguments of :class:`HoverEnv` and the task keywords of :class:`quadenv.tasks.CheckpointTask`:
+    ``start_position``, ``start``, ``layout`` (``"L"`` or ``"random"``), ``checkpoints``,
+    ``num_checkpoints``, ``leg_length``, ``max_climb``, ``reach_radius``, ``arena_margin``,
+    ``tilt_limit_deg``, ``reward``; or ``task=CheckpointTask(...)``.
+
+    ## Version History
+
+    * v0: initial release.
+    """
 
 
 @dataclass(frozen=True)
@@ -155,6 +281,21 @@ class CheckpointTask(Task):
     config_fields = CONFIG
     kernel = TaskKernel(_course, _begin, _evaluate, _observe)
     reset_options: ClassVar[dict[str, int]] = {"checkpoints": 2}
+    evaluation = Evaluation(
+        goal_error="checkpoint_error",
+        headline="completion_time",
+        success="reason",
+        error_to="current_point",
+        current_point="checkpoint_index",
+        goal_switch="checkpoint_progress",
+        suites={
+            "checkpoint_L": {},  # the default L course of Figure 14's kind
+            "checkpoint_random": {"kwargs": {"layout": "random"}},  # 4 random legs per episode
+            "checkpoint_wind": {"kwargs": {"disturbances": dict(WIND)}},  # the L course in wind
+        },
+        reference_policy="tracker",
+    )
+    card = CARD
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
@@ -186,19 +327,25 @@ class CheckpointTask(Task):
     def check_limits(self) -> None:
         super().check_limits()
         check_position("start_position", self.start_position)
-        check_number("arena_margin", self.arena_margin, high=kn.POSITION_LIMIT)
+        check_number("arena_margin", self.arena_margin, high=POSITION_LIMIT)
         if self.checkpoints is not None:
             check_position("checkpoints", self.checkpoints)
         reach = abs(np.asarray(self.start_position)).max() + self.num_checkpoints * self.leg_length[1]
-        if self.layout == "random" and reach > kn.POSITION_LIMIT:
+        if self.layout == "random" and reach > POSITION_LIMIT:
             raise ValueError(
                 f"a random course of num_checkpoints={self.num_checkpoints} legs of up to "
-                f"leg_length={self.leg_length[1]} m reaches beyond {kn.POSITION_LIMIT:g} m"
+                f"leg_length={self.leg_length[1]} m reaches beyond {POSITION_LIMIT:g} m"
             )
 
     def config_values(self, dt: float) -> np.ndarray:
-        course = course_config(self.kernel_draws_course(), self.num_checkpoints, self.leg_length,
-                               self.max_climb, self.start_position, self.arena_margin)  # fmt: skip
+        course = course_config(
+            self.draws_course,
+            self.num_checkpoints,
+            self.leg_length,
+            self.max_climb,
+            self.start_position,
+            self.arena_margin,
+        )
         return np.array([*goal_config(self), self.reach_radius, *course])
 
     @property
@@ -206,12 +353,14 @@ class CheckpointTask(Task):
         return self.max_checkpoints
 
     def fixed_episode(self):
-        if self.kernel_draws_course():
+        if self.draws_course:
             return None
         goals = self.goals(None)
         return (goals, *self.bounds(goals))
 
-    def kernel_draws_course(self) -> bool:
+    @property
+    def draws_course(self) -> bool:
+        """Whether every episode flies a course of its own (layout random, no checkpoints)."""
         return self.checkpoints is None and self.layout == "random"
 
     def plan(self, rng: np.random.Generator, options: dict):
@@ -223,13 +372,13 @@ class CheckpointTask(Task):
         return (goals, *self.bounds(goals))
 
     def info(self, ints: np.ndarray, code: int) -> dict:
-        return {"checkpoint_index": ints.item(_I.goal), "is_success": code == kn.SUCCESS}
+        return {"checkpoint_index": ints.item(INT_AT.goal), "is_success": code == SUCCESS}
 
     def vector_info(self, ibuf: np.ndarray, codes: np.ndarray) -> dict:
-        return {"checkpoint_index": ibuf[:, _I.goal].copy(), "is_success": codes == kn.SUCCESS}
+        return {"checkpoint_index": ibuf[:, INT_AT.goal].copy(), "is_success": codes == SUCCESS}
 
     def render_targets(self, course: np.ndarray, ints: np.ndarray, t: float) -> dict:
-        return {"checkpoints": course, "current_checkpoint": int(ints[_I.goal])}
+        return {"checkpoints": course, "current_checkpoint": int(ints[INT_AT.goal])}
 
     @property
     def max_checkpoints(self) -> int:
@@ -253,12 +402,9 @@ class CheckpointTask(Task):
         ``leg_length`` and +-``max_climb``, from ``3 num_checkpoints`` doubles of ``rng``
         (:func:`quadenv.tasks.courses.random_course`, which the kernel runs on the generator's
         state: the same course)."""
-        return draw_course(rng, self.num_checkpoints, self.start_position, self.leg_length,
-                           self.max_climb)  # fmt: skip
+        start, legs, climb = self.start_position, self.leg_length, self.max_climb
+        return draw_course(rng, self.num_checkpoints, start, legs, climb)
 
     def bounds(self, goals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         points = np.vstack([goals, np.asarray(self.start_position)[None, :]])
         return points.min(axis=0) - self.arena_margin, points.max(axis=0) + self.arena_margin
-
-    def sample_start(self, rng: np.random.Generator, goals: np.ndarray) -> np.ndarray:
-        return self.start.sample(rng, self.start_position)

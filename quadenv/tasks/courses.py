@@ -1,4 +1,4 @@
-"""Random checkpoint courses, drawn in compiled code from a generator's state (:mod:`quadenv.pcg64`).
+"""Random checkpoint courses, drawn in compiled code from a generator's state (:mod:`quadenv.sim.pcg64`).
 
 :func:`random_course` is the one implementation: the env kernel calls it on an env's row of
 generator states at an autoreset, and :func:`draw_course` runs it for a ``numpy`` Generator (the
@@ -17,9 +17,9 @@ import math
 
 import numpy as np
 
-from quadenv import pcg64
 from quadenv._jit import njit
-from quadenv.layout import Layout
+from quadenv.sim import pcg64
+from quadenv.sim.layout import Layout
 
 
 @njit(inline="always")
@@ -35,7 +35,7 @@ def _python_square(v):
 def random_course(rows, i, points, k, x0, y0, z0, leg_lo, leg_hi, max_climb):
     """Draw a course of ``k`` checkpoints [m] from the start ``(x0, y0, z0)`` into
     ``points[0:k, 0:3]`` (a float64 array of at least that shape, such as an env's row of the
-    kernel's goals), from the generator in ``rows[i]`` (:mod:`quadenv.pcg64`), whose state it
+    kernel's goals), from the generator in ``rows[i]`` (:mod:`quadenv.sim.pcg64`), whose state it
     advances by ``3 k`` doubles."""
     x, y, z = x0, y0, z0
     heading = 0.0
@@ -83,7 +83,9 @@ COURSE_FIELDS = (
     ("start_position", 3, "where the course starts [m]"),
     ("margin", 1, "the flight volume: the course's bounding box, start included, grown by this [m]"),
 )
-COURSE = Layout("fconf", COURSE_FIELDS).at  # offsets from where a task puts the fields
+COURSE_LAYOUT = Layout("fconf", COURSE_FIELDS)
+COURSE = COURSE_LAYOUT.at  # offsets from where a task puts the fields
+COURSE_SIZE = COURSE_LAYOUT.size
 
 
 def course_config(random: bool, legs: int, leg_length, max_climb: float, start, margin: float) -> list:
@@ -101,8 +103,9 @@ def draw_into(i, fbuf, ibuf, goals, fconf, draws, at, first, lo_at, hi_at, count
     k = int(fconf[at + COURSE.legs])
     p = at + COURSE.start_position
     legs = at + COURSE.leg_length
-    random_course(draws, i, goals[i, first:], k, fconf[p], fconf[p + 1], fconf[p + 2],
-                  fconf[legs], fconf[legs + 1], fconf[at + COURSE.max_climb])  # fmt: skip
+    x0, y0, z0 = fconf[p], fconf[p + 1], fconf[p + 2]
+    leg_lo, leg_hi, max_climb = fconf[legs], fconf[legs + 1], fconf[at + COURSE.max_climb]
+    random_course(draws, i, goals[i, first:], k, x0, y0, z0, leg_lo, leg_hi, max_climb)
     margin = fconf[at + COURSE.margin]
     for j in range(3):
         lo = hi = fconf[p + j]

@@ -7,22 +7,27 @@ from typing import ClassVar
 
 import numpy as np
 
-from quadenv._jit import njit
 from quadenv.config import check_number, check_vector, from_mapping
-from quadenv.conventions import POS_START
-from quadenv.envs import kernel as kn
-from quadenv.layout import Layout
+from quadenv.sim.blocks import distance_to, fixed_course, goal_point, observe_body
+from quadenv.sim.conventions import POS_START
+from quadenv.sim.layout import Layout
+from quadenv.sim.rows import CONF_LAYOUT, POSITION_LIMIT, ROW, ROW_LAYOUT
 from quadenv.tasks.base import (
     BODY_ENTRIES,
+    GOAL_CONFIG,
+    Evaluation,
     ObservationEntry,
     RewardWeights,
     StartDistribution,
     Task,
     TaskKernel,
+    at_rest,
     check_position,
     check_tilt_limit,
+    entry_layout,
     goal_config,
     goal_step,
+    njit,
     option_array,
 )
 from quadenv.tasks.terms import REWARD_TERMS
@@ -37,14 +42,17 @@ OBSERVATION = (
     ),
     *BODY_ENTRIES,
 )
-OBS = Layout("obs", [(e.name, e.size, e.description) for e in OBSERVATION]).at
-FLOATS = Layout("fbuf", (("prev_dist", 1, "distance to the target after the last step [m]"),),
-                start=kn.ROW_LAYOUT.size)  # fmt: skip
-CONFIG = Layout("fconf", (
-    ("weights", len(REWARD_TERMS), "the reward weights (REWARD_TERMS order)"),
-    ("inv_scale2", 1, "1 / proximity_scale^2 [1/m^2]"),
-), start=kn.CONF_LAYOUT.size)  # fmt: skip
-_F, _C = FLOATS.at, CONFIG.at
+OBS_AT = entry_layout(OBSERVATION).at
+FLOATS = Layout(
+    "fbuf",
+    (("prev_dist", 1, "distance to the target after the last step [m]"),),
+    start=ROW_LAYOUT.size,
+)
+CONFIG = Layout("fconf", GOAL_CONFIG, start=CONF_LAYOUT.size)
+FLOAT_AT, CONFIG_AT = FLOATS.at, CONFIG.at
+
+# The benchmark's wind: a steady 1.1 m/s (0.28 N, 6 % of the weight) with gusts.
+WIND = {"wind_velocity": [1.0, 0.5, 0.0], "gust_std": 0.5, "gust_timescale": 1.0}
 
 
 def _hover_weights() -> RewardWeights:
@@ -52,30 +60,142 @@ def _hover_weights() -> RewardWeights:
     # outweighs the position term within 1 m), the linear term pulls from anywhere, proximity
     # ranks the approach by its squared error and rewards holding the target exactly
     return RewardWeights(
-        alive=0.5, position=0.5, proximity=1.0, proximity_scale=0.5, attitude=0.2, rates=0.01,
-        effort=0.02, crash=10.0,
-    )  # fmt: skip
+        alive=0.5,
+        position=0.5,
+        proximity=1.0,
+        proximity_scale=0.5,
+        attitude=0.2,
+        rates=0.01,
+        effort=0.02,
+        crash=10.0,
+    )
 
 
 @njit(inline="always")
 def _begin(i, fbuf, ibuf, goals, fconf):
-    s = (fbuf[i, kn.ROW.state], fbuf[i, kn.ROW.state + 1], fbuf[i, kn.ROW.state + 2])
-    fbuf[i, _F.prev_dist] = kn.distance_to(kn.goal_point(goals, i, 0), s)
+    s = (fbuf[i, ROW.state], fbuf[i, ROW.state + 1], fbuf[i, ROW.state + 2])
+    fbuf[i, FLOAT_AT.prev_dist] = distance_to(goal_point(goals, i, 0), s)
 
 
 @njit(inline="always")
-def _evaluate(i, s, R, a, a_hover, code, elapsed, fbuf, ibuf, goals, fconf):
-    code, _, dist, terms = goal_step(s, R, a, a_hover, code, goals, i, 0, 1, fbuf[i, _F.prev_dist],
-                                     0.0, fconf, _C.weights, fconf[_C.inv_scale2])  # fmt: skip
-    fbuf[i, _F.prev_dist] = dist
+def _evaluate(i, s, R, a, code, elapsed, fbuf, ibuf, goals, fconf):
+    prev_dist, inv_scale2 = fbuf[i, FLOAT_AT.prev_dist], fconf[CONFIG_AT.inv_scale2]
+    code, _, dist, terms = goal_step(
+        s, R, a, code, goals, i, 0, 1, prev_dist, 0.0, fconf, CONFIG_AT.weights, inv_scale2
+    )
+    fbuf[i, FLOAT_AT.prev_dist] = dist
     return code, terms
 
 
 @njit(inline="always")
 def _observe(obs, i, s, R, elapsed, fbuf, ibuf, goals, fconf):
     for j in range(3):
-        obs[i, OBS.target_error + j] = goals[i, 0, j] - s[POS_START + j]
-    return kn.observe_body(obs, i, OBS.velocity, s, R)
+        obs[i, OBS_AT.target_error + j] = goals[i, 0, j] - s[POS_START + j]
+    return observe_body(obs, i, OBS_AT.velocity, s, R)
+
+
+CARD = """
+    ## Description
+
+    The quadcopter of Luukkonen, "Modelling and control of quadcopter" (Aalto University, 2011),
+    starts near a target with the kind of perturbation of the paper's Section 4 and must hold the
+    target position, level and at yaw 0. The physics is the paper's model with its errata fixed
+    (Newton-Euler, Eqs. 9-12 with the drag of Eq. 21 and the rotor gyroscopic term; yaw torque
+    sign of erratum E2), Table 1 parameters, integrated with RK4 at the physics step
+    ``dt / substeps``; rotor commands are held over each control period of ``dt`` = 10 ms
+    (100 Hz, the rate of a small flight controller's outer loop, at which one RK4 step is far more
+    accurate than the paper's Euler at 0.1 ms: docs/integration.md).
+
+    ## Action Space
+
+    {action_space}
+
+    ## Observation Space
+
+    {observation_space} The attitude is
+    the rotation matrix, which has no discontinuity; Euler angles follow from it exactly.
+    Names and slices: ``env.unwrapped.observation_layout``.
+
+    {observation_table}
+
+    R_IB maps body to inertial vectors (Eq. 3). ``info`` holds ``state`` (the full 12-state,
+    float64), ``reward_terms`` and, where the episode ended, ``termination_reason``.
+
+    ## Rewards
+
+    The weighted sum of named terms, each logged weighted in ``info["reward_terms"]`` (they sum to
+    the reward); weights by ``reward={...}``:
+
+    | Term | Per step | Weight |
+    |------|----------|--------|
+    | alive | 1 | 0.5 |
+    | position | -distance d to the target [m] | 0.5 |
+    | proximity | 1 / (1 + (d / proximity_scale)^2), proximity_scale = 0.5 m | 1.0 |
+    | attitude | -(1 - cos of the rotation angle from level, yaw 0) | 0.2 |
+    | rates | -norm of the body rates [rad/s] | 0.01 |
+    | effort | -squared distance of the action from the hover action | 0.02 |
+    | crash | -1 on a crash termination | 10.0 |
+    | velocity | -speed [m/s] | 0 |
+    | approach | increase of proximity over the step (potential-based shaping) | 0 |
+    | progress, reach | (checkpoint terms) | 0 |
+
+    An episode that holds the target exactly earns 1.5 per step, 1500 over 10 s. The alive term
+    outweighs the position term within 1 m and the three together stay positive within 1.3 m, so
+    flying on pays; proximity, ``1 - d^2 / proximity_scale^2`` near the target, ranks flights by
+    the squared error that the RMS position error measures, and keeps paying for the last
+    centimetres (docs/training.md).
+
+    ## Starting State
+
+    Position uniform within 1 m of the target per axis, each Euler angle uniform within +-10
+    degrees, each velocity component within +-0.1 m/s, each body rate within +-0.1 rad/s, all from
+    ``np_random``; rotors spinning at hover speed. ``reset(options={"state": s})`` starts from a
+    given 12-state, ``options={"target": (x, y, z)}`` sets the target. A given state must lie in
+    the flight volume, within the tilt limit, with Euler angles within +-pi, speeds within 100 m/s
+    and body rates within 100 rad/s per axis; a bad seed or option raises ``ValueError`` and
+    changes nothing (the generator included).
+
+    ## Episode End
+
+    ### Termination
+    1. ``out_of_bounds``: the vehicle leaves the box of +-4 m around the target;
+    2. ``tilt``: the tilt (angle between body z and inertial z) exceeds ``tilt_limit_deg`` = 75
+       degrees, well before theta = 90 degrees, where W_eta is singular (erratum E1);
+    3. ``non_finite``: the integration produced a non-finite state, or one whose magnitudes sum
+       past 1e7 (diverging); the last state is kept, so the observation is never NaN or inf.
+
+    ### Truncation
+    The time limit: 1000 steps (10 s), the length of the paper's Section 4 simulation. The single
+    env gets it from ``gymnasium.make``'s ``TimeLimit``; the vector env counts it inside and, as
+    ``TimeLimit``, reports ``truncated`` on the last allowed step also where it terminated.
+
+    ## Arguments
+
+    ``gymnasium.make("quadenv/Hover-v0", action_mode="thrust_torque", params=None, dt=0.01,
+    substeps=1, integrator="rk4", include_last_action=False, disturbances=None, rate_loop=None,
+    drag=True, gyroscopic=True, render_mode=None, **task)``
+
+    * ``action_mode``: ``"rotor_speeds"``, ``"thrust_torque"`` or ``"thrust_rates"``.
+    * ``params``: :class:`quadenv.QuadParams`, a mapping of its fields, or a preset's name:
+      ``"luukkonen2011"`` (the default, the paper's Table 1) or ``"crazyflie21"`` (Bitcraze's
+      Crazyflie 2.1, from published system identification; docs/model.md). The figures of the
+      action mappings above are the default vehicle's; they follow ``params``.
+    * ``dt``: control period [s]; ``substeps``: physics steps per control period;
+      ``integrator``: ``"rk4"`` or ``"euler"``.
+    * ``disturbances``: :class:`quadenv.sim.disturbances.Disturbances` or a mapping: wind and gusts,
+      observation noise, motor lag, domain randomisation (all off by default).
+    * ``rate_loop``: :class:`quadenv.sim.actions.RateLoop` of the ``thrust_rates`` mode.
+    * ``drag``, ``gyroscopic``: switch Eq. 21's drag and Eq. 11's rotor term (bools; so is
+      ``include_last_action``).
+    * task keywords (:class:`quadenv.tasks.HoverTask`): ``target``, ``start``,
+      ``arena_half_extent``, ``tilt_limit_deg``, ``reward``; or ``task=HoverTask(...)``.
+    * ``render_mode``: ``"rgb_array"``, or ``"human"``: a pygame window (``pip install
+      "quadenv[human]"``; refused at make without pygame).
+
+    ## Version History
+
+    * v0: initial release.
+    """
 
 
 @dataclass(frozen=True)
@@ -98,16 +218,26 @@ class HoverTask(Task):
     reward_terms = REWARD_TERMS
     float_fields = FLOATS
     config_fields = CONFIG
-    kernel = TaskKernel(kn.fixed_course, _begin, _evaluate, _observe)
+    kernel = TaskKernel(fixed_course, _begin, _evaluate, _observe)
     reset_options: ClassVar[dict[str, int]] = {"target": 1}
+    evaluation = Evaluation(
+        goal_error="target_error",
+        suites={
+            "hover": {},  # hold the target from the perturbed start
+            # the wind, gusts and sensor noise
+            "hover_wind": {"kwargs": {"disturbances": {**WIND, "observation_noise_std": 0.005}}},
+            # the simulated vehicle 20 % heavier (lighter) than the nominal one the controllers assume
+            "hover_heavy": {"vehicle": {"m": 1.2}},
+            "hover_light": {"vehicle": {"m": 0.8}},
+        },
+        reference_policy="cascade",
+    )
+    card = CARD
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "target", check_vector("target", self.target))
-        object.__setattr__(
-            self,
-            "arena_half_extent",
-            check_number("arena_half_extent", self.arena_half_extent, low=0.0, low_open=True),
-        )
+        half = check_number("arena_half_extent", self.arena_half_extent, low=0.0, low_open=True)
+        object.__setattr__(self, "arena_half_extent", half)
         object.__setattr__(self, "tilt_limit_deg", check_tilt_limit(self.tilt_limit_deg))
         if self.start.position >= self.arena_half_extent:
             raise ValueError(
@@ -122,7 +252,7 @@ class HoverTask(Task):
     def check_limits(self) -> None:
         super().check_limits()
         check_position("target", self.target)
-        check_number("arena_half_extent", self.arena_half_extent, high=kn.POSITION_LIMIT)
+        check_number("arena_half_extent", self.arena_half_extent, high=POSITION_LIMIT)
 
     def config_values(self, dt: float) -> np.ndarray:
         return np.array(goal_config(self))
@@ -131,10 +261,8 @@ class HoverTask(Task):
         goals = self.goals()
         return (goals, *self.bounds(goals))
 
-    def start_center(self) -> np.ndarray:
-        center = np.zeros(12)
-        center[0:3] = self.target
-        return center
+    def start_center(self, course: np.ndarray | None = None) -> np.ndarray:
+        return at_rest(self.target if course is None else course[0])
 
     def plan(self, rng: np.random.Generator, options: dict):
         target = options.pop("target", None)
@@ -154,6 +282,3 @@ class HoverTask(Task):
 
     def bounds(self, goals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         return goals[0] - self.arena_half_extent, goals[0] + self.arena_half_extent
-
-    def sample_start(self, rng: np.random.Generator, goals: np.ndarray) -> np.ndarray:
-        return self.start.sample(rng, goals[0])

@@ -1,11 +1,22 @@
-"""Names shared by every task: the reward terms and the termination reasons."""
+"""Names shared by every task: the reward terms of the goal-seeking tasks and the termination
+reasons (the step's own, :data:`quadenv.sim.rows.TERMINATION_REASONS`)."""
 
-# Reward terms, in this order in every task (``info["reward_terms"]``); each is logged weighted,
-# so that they sum to the reward. Their definitions: :class:`quadenv.tasks.base.RewardWeights`.
+from quadenv.sim.rows import TERMINATION_REASONS
+
+# Reward terms of the goal-seeking tasks, in this order (``info["reward_terms"]``); each is logged
+# weighted, so that they sum to the reward. Their definitions: quadenv.tasks.base.RewardWeights.
 REWARD_TERMS = (
-    "alive", "position", "progress", "reach", "attitude", "rates", "effort", "crash",
-    "proximity", "velocity", "approach",
-)  # fmt: skip
+    "alive",
+    "position",
+    "progress",
+    "reach",
+    "attitude",
+    "rates",
+    "effort",
+    "crash",
+    "proximity",
+    "velocity",
+    "approach",
+)
 
-# Why an episode ended (``info["termination_reason"]``); the first entry: it goes on.
-TERMINATION_REASONS = (None, "success", "out_of_bounds", "tilt", "non_finite")
+__all__ = ["REWARD_TERMS", "TERMINATION_REASONS"]

@@ -1,6 +1,6 @@
 """Track: follow a time-parameterised reference trajectory (the paper's Section 5 as a task).
 
-The reference (:mod:`quadenv.trajectory`) is jounce legs through waypoints (Eq. 28 with E9,
+The reference (:mod:`quadenv.sim.trajectory`) is jounce legs through waypoints (Eq. 28 with E9,
 Section 5.1), a figure eight or a helix. Observation entries of the task, in this order, before
 the entries every task ends with (``velocity``, ``rotation``, ``rates``, optionally
 ``last_action``), at t = (steps elapsed in the episode) * dt:
@@ -18,26 +18,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from quadenv._jit import njit
 from quadenv.config import check_number, check_vector, from_mapping
-from quadenv.conventions import POS_START, RATES_START, VEL_START
-from quadenv.envs import kernel as kn
-from quadenv.layout import Layout
-from quadenv.tasks.base import (
-    BODY_ENTRIES,
-    ObservationEntry,
-    StartDistribution,
-    Task,
-    TaskKernel,
-    Weights,
-    check_position,
-    check_tilt_limit,
-    norm3,
-    proximity,
-)
-from quadenv.tasks.checkpoint import L_COURSE, CheckpointTask, check_checkpoints
-from quadenv.tasks.courses import COURSE, COURSE_FIELDS, course_config, draw_into
-from quadenv.trajectory import (
+from quadenv.sim.blocks import fixed_course, hover_action_distance, observe_body
+from quadenv.sim.conventions import POS_START, RATES_START, VEL_START
+from quadenv.sim.layout import Layout
+from quadenv.sim.rows import CONF_LAYOUT, IROW, POSITION_LIMIT, ROW
+from quadenv.sim.trajectory import (
     TCONF_SIZE,
     TRAJECTORY_KINDS,
     duration,
@@ -47,10 +33,37 @@ from quadenv.trajectory import (
     reference_state,
     reference_states,
 )
+from quadenv.tasks.base import (
+    BODY_ENTRIES,
+    Evaluation,
+    ObservationEntry,
+    StartDistribution,
+    Task,
+    TaskKernel,
+    Weights,
+    check_position,
+    check_tilt_limit,
+    crashed,
+    entry_layout,
+    njit,
+    norm3,
+    proximity,
+    tilt_cost,
+)
+from quadenv.tasks.checkpoint import L_COURSE, CheckpointTask, check_checkpoints
+from quadenv.tasks.courses import COURSE, COURSE_SIZE, course_config, draw_into
+from quadenv.tasks.hover import WIND
 
 TRACK_REWARD_TERMS = (
-    "alive", "tracking", "proximity", "velocity_error", "attitude", "rates", "effort", "crash",
-)  # fmt: skip
+    "alive",
+    "tracking",
+    "proximity",
+    "velocity_error",
+    "attitude",
+    "rates",
+    "effort",
+    "crash",
+)
 
 
 _PERIODIC = ("figure_eight", "helix")
@@ -58,40 +71,66 @@ _MAX_LOOKAHEAD = 10.0  # [s]
 MAX_LOOKAHEAD_TIMES = 8
 
 _ENTRIES = (
-    ObservationEntry("position_error", 3, "m", "r_ref(t) - r, inertial",
-                     labels=("x_ref(t) - x", "y_ref(t) - y", "z_ref(t) - z")),
-    ObservationEntry("velocity_error", 3, "m/s", "v_ref(t) - v, inertial",
-                     labels=("vx_ref(t) - vx", "vy_ref(t) - vy", "vz_ref(t) - vz")),
-    ObservationEntry("reference_acceleration", 3, "m/s^2", "a_ref(t), inertial (the feed-forward)",
-                     labels=("ax_ref(t)", "ay_ref(t)", "az_ref(t)")),
-)  # fmt: skip
+    ObservationEntry(
+        "position_error",
+        3,
+        "m",
+        "r_ref(t) - r, inertial",
+        labels=("x_ref(t) - x", "y_ref(t) - y", "z_ref(t) - z"),
+    ),
+    ObservationEntry(
+        "velocity_error",
+        3,
+        "m/s",
+        "v_ref(t) - v, inertial",
+        labels=("vx_ref(t) - vx", "vy_ref(t) - vy", "vz_ref(t) - vz"),
+    ),
+    ObservationEntry(
+        "reference_acceleration",
+        3,
+        "m/s^2",
+        "a_ref(t), inertial (the feed-forward)",
+        labels=("ax_ref(t)", "ay_ref(t)", "az_ref(t)"),
+    ),
+)
+# where the entries before the look-ahead errors go (the look-ahead errors follow them)
+OBS_AT = entry_layout(_ENTRIES).at
+LOOKAHEAD_AT = entry_layout(_ENTRIES).size
+REFERENCE_WIDTH = 9  # the reference now in a row of the table: position, velocity, acceleration
 
-# The task's configuration in fconf, after the kernel's.
-CONFIG = Layout("fconf", (
-    ("weights", len(TRACK_REWARD_TERMS), "the reward weights (TRACK_REWARD_TERMS order)"),
-    ("inv_scale2", 1, "1 / proximity_scale^2 [1/m^2]"),
-    ("dt", 1, "the control period [s]: the reference's time is the episode's steps times dt"),
-    ("kind", 1, "the trajectory kind, an index of TRAJECTORY_KINDS (as a float)"),
-    ("lookaheads", 1, "look-ahead times in use (as a float)"),
-    ("lookahead", MAX_LOOKAHEAD_TIMES, "the look-ahead times [s]"),
-    ("trajectory", TCONF_SIZE, "the trajectory's parameters (quadenv.trajectory.TCONF_FIELDS)"),
-    ("table_at", 1, "where the reference table starts in fconf (after the fixed course)"),
-    ("table_rows", 1, "its rows, one per step of the episode (0: no table, the reference is "
-                      "computed at every step: a course drawn per episode)"),
-    ("table_width", 1, "floats per row: the reference now (9), then the look-ahead points (3 each)"),
-    ("course", sum(size for _, size, _ in COURSE_FIELDS), "a random course's (COURSE_FIELDS)"),
-), start=kn.CONF_LAYOUT.size)  # fmt: skip
-_C = CONFIG.at
-(_W_ALIVE, _W_TRACKING, _W_PROXIMITY, _W_VELOCITY, _W_ATTITUDE, _W_RATES, _W_EFFORT,
- _W_CRASH) = (_C.weights + k for k in range(len(TRACK_REWARD_TERMS)))  # fmt: skip
+# The task's configuration in fconf, after the step's.
+CONFIG = Layout(
+    "fconf",
+    (
+        ("weights", TRACK_REWARD_TERMS, "the reward weights (TRACK_REWARD_TERMS order)"),
+        ("inv_scale2", 1, "1 / proximity_scale^2 [1/m^2]"),
+        ("dt", 1, "the control period [s]: the reference's time is the episode's steps times dt"),
+        ("kind", 1, "the trajectory kind, an index of TRAJECTORY_KINDS (as a float)"),
+        ("lookaheads", 1, "look-ahead times in use (as a float)"),
+        ("lookahead", MAX_LOOKAHEAD_TIMES, "the look-ahead times [s]"),
+        ("trajectory", TCONF_SIZE, "the trajectory's parameters (quadenv.sim.trajectory.TCONF_FIELDS)"),
+        ("table_at", 1, "where the reference table starts in fconf (after the fixed course)"),
+        (
+            "table_rows",
+            1,
+            "its rows, one per step of the episode (0: no table, the reference is computed at"
+            " every step: a course drawn per episode)",
+        ),
+        ("table_width", 1, "floats per row: the reference now (9), then the look-ahead points (3 each)"),
+        ("course", COURSE_SIZE, "a random course's (COURSE_FIELDS)"),
+    ),
+    start=CONF_LAYOUT.size,
+)
+CONFIG_AT = CONFIG.at
+WEIGHT = CONFIG_AT.weights
 
 
 @njit(nogil=True)
 def _reference(t, i, ibuf, goals, fconf):
     """Env i's reference at time t: position, velocity, acceleration (a 9-tuple). Not inlined:
     the batch loops read the table where they can, and this function's code would crowd them."""
-    return reference_state(t, goals[i], ibuf[i, kn.IROW.count], int(fconf[_C.kind]), fconf,
-                           _C.trajectory)  # fmt: skip
+    kind = int(fconf[CONFIG_AT.kind])
+    return reference_state(t, goals[i], ibuf[i, IROW.count], kind, fconf, CONFIG_AT.trajectory)
 
 
 @njit(inline="always")
@@ -99,20 +138,31 @@ def _now(elapsed, i, ibuf, goals, fconf):
     """The reference at the episode's step ``elapsed``: from the table where the batch flies one
     reference (the values computed at batch construction, by the same function at the same
     times), else computed."""
-    if elapsed < int(fconf[_C.table_rows]):
-        p = int(fconf[_C.table_at]) + elapsed * int(fconf[_C.table_width])
-        return (fconf[p], fconf[p + 1], fconf[p + 2], fconf[p + 3], fconf[p + 4], fconf[p + 5],
-                fconf[p + 6], fconf[p + 7], fconf[p + 8])  # fmt: skip
-    return _reference(elapsed * fconf[_C.dt], i, ibuf, goals, fconf)
+    if elapsed < int(fconf[CONFIG_AT.table_rows]):
+        p = int(fconf[CONFIG_AT.table_at]) + elapsed * int(fconf[CONFIG_AT.table_width])
+        return (
+            fconf[p],
+            fconf[p + 1],
+            fconf[p + 2],
+            fconf[p + 3],
+            fconf[p + 4],
+            fconf[p + 5],
+            fconf[p + 6],
+            fconf[p + 7],
+            fconf[p + 8],
+        )
+    return _reference(elapsed * fconf[CONFIG_AT.dt], i, ibuf, goals, fconf)
 
 
 @njit(inline="always")
 def _ahead(elapsed, k, i, ibuf, goals, fconf):
     """The reference's position at look-ahead time k after the step ``elapsed``."""
-    if elapsed < int(fconf[_C.table_rows]):
-        p = int(fconf[_C.table_at]) + elapsed * int(fconf[_C.table_width]) + 9 + 3 * k
+    if elapsed < int(fconf[CONFIG_AT.table_rows]):
+        row = int(fconf[CONFIG_AT.table_at]) + elapsed * int(fconf[CONFIG_AT.table_width])
+        p = row + REFERENCE_WIDTH + 3 * k
         return fconf[p], fconf[p + 1], fconf[p + 2]
-    q = _reference(elapsed * fconf[_C.dt] + fconf[_C.lookahead + k], i, ibuf, goals, fconf)
+    t = elapsed * fconf[CONFIG_AT.dt] + fconf[CONFIG_AT.lookahead + k]
+    q = _reference(t, i, ibuf, goals, fconf)
     return q[0], q[1], q[2]
 
 
@@ -121,13 +171,13 @@ def _course(i, fbuf, ibuf, goals, fconf, draws, course_at, count):
     """The fixed points, or a random course drawn from the env's generator state (trajectory
     random): the start, then the waypoints of CheckpointTask.random_course, and the flight
     volume of :meth:`TrackTask.bounds`."""
-    if fconf[_C.course + COURSE.random] == 0.0:
-        kn.fixed_course(i, fbuf, ibuf, goals, fconf, draws, course_at, count)
+    at = CONFIG_AT.course
+    if fconf[at + COURSE.random] == 0.0:
+        fixed_course(i, fbuf, ibuf, goals, fconf, draws, course_at, count)
         return
     for j in range(3):  # the reference's start, then its waypoints
-        goals[i, 0, j] = fconf[_C.course + COURSE.start_position + j]
-    draw_into(i, fbuf, ibuf, goals, fconf, draws, _C.course, 1, kn.ROW.lo, kn.ROW.hi,
-              kn.IROW.count)  # fmt: skip
+        goals[i, 0, j] = fconf[at + COURSE.start_position + j]
+    draw_into(i, fbuf, ibuf, goals, fconf, draws, at, 1, ROW.lo, ROW.hi, IROW.count)
 
 
 @njit(inline="always")
@@ -136,27 +186,22 @@ def _begin(i, fbuf, ibuf, goals, fconf):
 
 
 @njit(inline="always")
-def _evaluate(i, s, R, a, a_hover, code, elapsed, fbuf, ibuf, goals, fconf):
+def _evaluate(i, s, R, a, code, elapsed, fbuf, ibuf, goals, fconf):
     r = _now(elapsed, i, ibuf, goals, fconf)
     ex, ey, ez = r[0] - s[0], r[1] - s[1], r[2] - s[2]
     e_p = math.sqrt(ex * ex + ey * ey + ez * ez)
     v = VEL_START
     ux, uy, uz = r[3] - s[v], r[4] - s[v + 1], r[5] - s[v + 2]
     e_v = math.sqrt(ux * ux + uy * uy + uz * uz)
-    effort = 0.0
-    for j in range(4):
-        d = a[j] - a_hover[j]
-        effort += d * d
-    crashed = code == kn.OUT_OF_BOUNDS or code == kn.TILT or code == kn.NON_FINITE
     terms = (
-        fconf[_W_ALIVE],
-        -fconf[_W_TRACKING] * e_p,
-        fconf[_W_PROXIMITY] * proximity(e_p, fconf[_C.inv_scale2]),
-        -fconf[_W_VELOCITY] * e_v,
-        -fconf[_W_ATTITUDE] * 0.5 * (3.0 - (R[0] + R[4] + R[8])),
-        -fconf[_W_RATES] * norm3(s, RATES_START),
-        -fconf[_W_EFFORT] * effort,
-        -fconf[_W_CRASH] if crashed else 0.0,
+        fconf[WEIGHT.alive],
+        -fconf[WEIGHT.tracking] * e_p,
+        fconf[WEIGHT.proximity] * proximity(e_p, fconf[CONFIG_AT.inv_scale2]),
+        -fconf[WEIGHT.velocity_error] * e_v,
+        -fconf[WEIGHT.attitude] * tilt_cost(R),
+        -fconf[WEIGHT.rates] * norm3(s, RATES_START),
+        -fconf[WEIGHT.effort] * hover_action_distance(a, fconf),
+        -fconf[WEIGHT.crash] if crashed(code) else 0.0,
     )
     return code, terms
 
@@ -165,16 +210,16 @@ def _evaluate(i, s, R, a, a_hover, code, elapsed, fbuf, ibuf, goals, fconf):
 def _observe(obs, i, s, R, elapsed, fbuf, ibuf, goals, fconf):
     r = _now(elapsed, i, ibuf, goals, fconf)
     for j in range(3):
-        obs[i, j] = r[j] - s[POS_START + j]  # position_error
-        obs[i, 3 + j] = r[3 + j] - s[VEL_START + j]  # velocity_error
-        obs[i, 6 + j] = r[6 + j]  # reference_acceleration
-    n = 9
-    for k in range(int(fconf[_C.lookaheads])):  # lookahead_error
+        obs[i, OBS_AT.position_error + j] = r[j] - s[POS_START + j]
+        obs[i, OBS_AT.velocity_error + j] = r[3 + j] - s[VEL_START + j]
+        obs[i, OBS_AT.reference_acceleration + j] = r[6 + j]
+    n = LOOKAHEAD_AT
+    for k in range(int(fconf[CONFIG_AT.lookaheads])):  # lookahead_error
         q = _ahead(elapsed, k, i, ibuf, goals, fconf)
         for j in range(3):
             obs[i, n + j] = q[j] - s[POS_START + j]
         n += 3
-    return kn.observe_body(obs, i, n, s, R)
+    return observe_body(obs, i, n, s, R)
 
 
 @dataclass(frozen=True)
@@ -201,10 +246,95 @@ class TrackRewardWeights(Weights):
     proximity_scale: float = 0.2
 
     TERMS = TRACK_REWARD_TERMS
+    SCALES = ("proximity_scale",)
 
 
 def _positive(name: str, value) -> float:
     return check_number(name, value, low=0.0, low_open=True)
+
+
+CARD = """
+    ## Description
+
+    Follow a time-parameterised reference trajectory: the paper's Section 5 as a task. The
+    default reference flies jounce legs (Eq. 28 with erratum E9, Section 5.1) from (0, 0, 1)
+    through the checkpoint task's L course, (1.5, 0, 1), (3, 0, 1), (3, 1.5, 1), (3, 3, 1), each
+    leg from rest to rest in 8 b + c = 6 s (b = 0.5 s, c = 2 s), then holds the last point for
+    ``final_hold`` = 1 s. ``trajectory="figure_eight"`` or ``"helix"`` follow a periodic shape
+    from rest; ``"random"`` draws a course per episode from ``np_random`` as the checkpoint task's
+    ``layout="random"`` does. The reference's time is the episode's steps times ``dt``. Physics,
+    control period and action modes as in :class:`HoverEnv`.
+
+    ## Action Space
+
+    {action_space}
+
+    ## Observation Space
+
+    {observation_space} The reference's present
+    point, velocity and acceleration, and its points at the look-ahead times ``lookahead`` =
+    (0.25, 0.5, 1) s (three entries each), relative to the vehicle. Names and slices:
+    ``env.unwrapped.observation_layout``.
+
+    {observation_table}
+
+    ``info`` holds ``state``, ``rotor_speeds``, ``reward_terms`` and, where the episode ended,
+    ``termination_reason``.
+
+    ## Rewards
+
+    Weighted named terms (:class:`quadenv.tasks.track.TrackRewardWeights`), logged weighted in
+    ``info["reward_terms"]``, with e = |r_ref(t) - r|:
+
+    | Term | Per step | Weight |
+    |------|----------|--------|
+    | alive | 1 | 0.5 |
+    | tracking | -e [m] | 0.5 |
+    | proximity | 1 / (1 + (e / proximity_scale)^2), scale 0.2 m | 1.0 |
+    | velocity_error | -norm of v_ref(t) - v [m/s] | 0.1 |
+    | attitude | -(1 - cos of the rotation angle from level, yaw 0) | 0.2 |
+    | rates | -norm of the body rates [rad/s] | 0.01 |
+    | effort | -squared distance of the action from the hover action | 0.02 |
+    | crash | -1 on a crash termination | 10.0 |
+
+    The baseline ``TrackPolicy`` (the paper's integrated PD, Eqs. 29-30, fed the reference with
+    the feed-forward of Eqs. 25-27) follows the default reference with an RMS error of a few
+    millimetres (tests/test_track_env.py states the bound).
+
+    ## Starting State
+
+    At rest and level at the reference's start, perturbed within 0.1 m per axis, 5 degrees per
+    Euler angle, 0.1 m/s and 0.1 rad/s per component. ``reset(options={"state": s})`` starts from
+    a given 12-state (within the limits of :class:`HoverEnv`'s).
+
+    ## Episode End
+
+    ### Termination
+    1. ``out_of_bounds``: the vehicle leaves the box around the whole reference (look-ahead
+       included) grown by ``arena_margin`` = 2 m;
+    2. ``tilt``: the tilt exceeds ``tilt_limit_deg`` = 75 degrees (below 90, where W_eta is
+       singular, erratum E1);
+    3. ``non_finite``: the integration produced a non-finite or diverging state (the last one is
+       kept).
+
+    ### Truncation
+    The time limit: 2500 steps (25 s: the default course's 24 s and its final hold).
+
+    ## Arguments
+
+    ``gymnasium.make("quadenv/Track-v0", action_mode="thrust_torque", ..., **task)`` with the
+    arguments of :class:`HoverEnv` and the task keywords of :class:`quadenv.tasks.track.TrackTask`:
+    ``trajectory``, ``checkpoints``, ``num_checkpoints``, ``leg_length``, ``max_climb``,
+    ``jounce_b``, ``jounce_c``, ``max_speed``, ``final_hold``, ``figure_eight_size``,
+    ``helix_radius``, ``helix_climb``, ``period``, ``ramp``, ``duration``, ``start_position``,
+    ``start``, ``lookahead``, ``arena_margin``, ``tilt_limit_deg``, ``reward``; or
+    ``task=TrackTask(...)``. A reference other than the default usually wants its own
+    ``max_episode_steps`` (``TrackTask.episode_duration`` / dt).
+
+    ## Version History
+
+    * v0: initial release.
+    """
 
 
 @dataclass(frozen=True)
@@ -254,6 +384,18 @@ class TrackTask(Task):
     reward_terms = TRACK_REWARD_TERMS
     config_fields = CONFIG
     kernel = TaskKernel(_course, _begin, _evaluate, _observe)
+    evaluation = Evaluation(
+        goal_error="position_error",
+        error_to="reference",
+        reference_entries=("velocity_error", "reference_acceleration"),
+        suites={
+            # Section 5's jounce legs through the L course (the tracking error to the reference)
+            "track": {},
+            "track_wind": {"kwargs": {"disturbances": dict(WIND)}},  # the same in wind and gusts
+        },
+        reference_policy="track_pd",
+    )
+    card = CARD
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
@@ -280,8 +422,10 @@ class TrackTask(Task):
         lookahead = self.lookahead
         if isinstance(lookahead, (int, float)) or not hasattr(lookahead, "__len__"):
             raise ValueError(f"lookahead must be a sequence of times [s], got {lookahead!r}")
-        times = [check_number(f"lookahead[{k}]", tau, low=0.0, high=_MAX_LOOKAHEAD)
-                 for k, tau in enumerate(lookahead)]  # fmt: skip
+        times = [
+            check_number(f"lookahead[{k}]", tau, low=0.0, high=_MAX_LOOKAHEAD)
+            for k, tau in enumerate(lookahead)
+        ]
         if len(times) > MAX_LOOKAHEAD_TIMES:
             raise ValueError(f"lookahead holds at most {MAX_LOOKAHEAD_TIMES} times, got {len(times)}")
         set_(self, "lookahead", tuple(times))
@@ -293,14 +437,17 @@ class TrackTask(Task):
 
     def _random_course_task(self) -> CheckpointTask:
         return CheckpointTask(
-            start_position=self.start_position, layout="random", num_checkpoints=self.num_checkpoints,
-            leg_length=self.leg_length, max_climb=self.max_climb,
-        )  # fmt: skip
+            start_position=self.start_position,
+            layout="random",
+            num_checkpoints=self.num_checkpoints,
+            leg_length=self.leg_length,
+            max_climb=self.max_climb,
+        )
 
     # The reference -------------------------------------------------------------------------
     @property
     def kind(self) -> int:
-        """The index of ``trajectory`` in :data:`~quadenv.trajectory.TRAJECTORY_KINDS`."""
+        """The index of ``trajectory`` in :data:`~quadenv.sim.trajectory.TRAJECTORY_KINDS`."""
         return kind_index(self.trajectory)
 
     @property
@@ -371,25 +518,24 @@ class TrackTask(Task):
                 hi = r0 + np.array([radius, 2.0 * radius, max(rise, 0.0)])
         return lo - self.arena_margin, hi + self.arena_margin
 
-    def sample_start(self, rng: np.random.Generator, points: np.ndarray) -> np.ndarray:
-        """The 12-state of an episode's start: the perturbation around the reference's start."""
-        return self.start.sample(rng, points[0])
-
     # The task interface (quadenv.tasks.base.Task) ------------------------------------------
     @property
     def observation(self) -> tuple[ObservationEntry, ...]:
         """The entries: the reference now, then ``lookahead_error`` (3 per look-ahead time)."""
-        labels = tuple(f"{axis}_ref(t + {tau:g} s) - {axis}" for tau in self.lookahead
-                       for axis in "xyz")  # fmt: skip
-        ahead = ObservationEntry("lookahead_error", 3 * len(self.lookahead), "m",
-                                 "r_ref(t + tau_k) - r per look-ahead time tau_k",
-                                 labels=labels)  # fmt: skip
+        labels = tuple(f"{axis}_ref(t + {tau:g} s) - {axis}" for tau in self.lookahead for axis in "xyz")
+        ahead = ObservationEntry(
+            "lookahead_error",
+            3 * len(self.lookahead),
+            "m",
+            "r_ref(t + tau_k) - r per look-ahead time tau_k",
+            labels=labels,
+        )
         return (*_ENTRIES, ahead, *BODY_ENTRIES)
 
     def check_limits(self) -> None:
         super().check_limits()
         check_position("start_position", self.start_position)
-        check_number("arena_margin", self.arena_margin, high=kn.POSITION_LIMIT)
+        check_number("arena_margin", self.arena_margin, high=POSITION_LIMIT)
         if self.checkpoints is not None:
             check_position("checkpoints", self.checkpoints)
         if self.trajectory == "random":
@@ -401,15 +547,27 @@ class TrackTask(Task):
         lookahead = np.zeros(MAX_LOOKAHEAD_TIMES)
         lookahead[: len(self.lookahead)] = self.lookahead
         table = self.config_tail(dt)
-        width = 9 + 3 * len(self.lookahead)
+        width = REFERENCE_WIDTH + 3 * len(self.lookahead)
         at = CONFIG.size + (0 if self.trajectory == "random" else 3 * self.max_points)
-        return np.concatenate([
-            self.reward.as_array(), [1.0 / self.reward.proximity_scale**2, dt, self.kind,
-                                     len(self.lookahead)], lookahead, self.parameters(),
-            [at, table.size // width, width],
-            course_config(self.kernel_draws_course(), self.num_checkpoints, self.leg_length,
-                          self.max_climb, self.start_position, self.arena_margin),
-        ])  # fmt: skip
+        scale = 1.0 / self.reward.proximity_scale**2
+        course = course_config(
+            self.draws_course,
+            self.num_checkpoints,
+            self.leg_length,
+            self.max_climb,
+            self.start_position,
+            self.arena_margin,
+        )
+        return np.concatenate(
+            [
+                self.reward.as_array(),
+                [scale, dt, self.kind, len(self.lookahead)],
+                lookahead,
+                self.parameters(),
+                [at, table.size // width, width],
+                course,
+            ]
+        )
 
     def config_tail(self, dt: float) -> np.ndarray:
         """The reference table of a batch that flies one reference: per step k of the episode
@@ -429,13 +587,19 @@ class TrackTask(Task):
         return self.max_points
 
     def fixed_episode(self):
-        if self.kernel_draws_course():
+        if self.draws_course:
             return None
         points = self.points()
         return (points, *self.bounds(points))
 
-    def kernel_draws_course(self) -> bool:
+    @property
+    def draws_course(self) -> bool:
+        """Whether every episode flies a course of its own (trajectory random)."""
         return self.trajectory == "random"
+
+    def goal_positions(self, times, course: np.ndarray) -> np.ndarray:
+        """Where the reference is at ``times`` [s] of an episode of ``course`` (..., 3)."""
+        return self.reference(times, course)[..., 0:3]
 
     def plan(self, rng: np.random.Generator, options: dict):
         points = self.points(rng)
@@ -443,8 +607,3 @@ class TrackTask(Task):
 
     def render_targets(self, course: np.ndarray, ints: np.ndarray, t: float) -> dict:
         return {"target": self.reference(t, course)[0:3]}
-
-
-def observation_layout(task: TrackTask, include_last_action: bool) -> dict[str, slice]:
-    """Name -> slice of the Track observation vector (``task.observation_layout``)."""
-    return task.observation_layout(include_last_action)

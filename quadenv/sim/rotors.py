@@ -5,7 +5,7 @@ produce a *wrench* ``[T, tau_phi, tau_theta, tau_psi]`` (``conventions.WRENCH_NA
 :func:`mix`.
 
 Yaw sign (erratum E2): ``tau_psi = b (-w1^2 + w2^2 - w3^2 + w4^2)``, not the plain sum of Eq. 8.
-This is the sign that Eq. 24 inverts; see :mod:`quadenv.conventions`.
+This is the sign that Eq. 24 inverts; see :mod:`quadenv.sim.conventions`.
 
 Saturation policy ``"attitude_first"``
     A wrench whose exact inverse (Eq. 24) needs rotor speeds outside ``[omega_min, omega_max]``
@@ -28,9 +28,9 @@ import math
 
 import numpy as np
 
-from quadenv import params as _params
 from quadenv._jit import njit
-from quadenv.params import I_M, MODEL_SIZE, OMEGA_MAX, OMEGA_MIN, B, K, L, QuadParams
+from quadenv.sim import params as _params
+from quadenv.sim.params import I_M, MODEL_SIZE, OMEGA_MAX, OMEGA_MIN, B, K, L, QuadParams
 
 SATURATION_POLICY = "attitude_first"
 
@@ -38,7 +38,7 @@ SATURATION_POLICY = "attitude_first"
 # The parameters of one env as a tuple in MODEL_FIELDS order: the per-env functions take their
 # parameters as a tuple, since passing values rather than an array keeps reference counting out of
 # the compiled hot loop. These two are the only places that spell the 15 entries out (written out:
-# a loop over a tuple's index would stop the vectoriser); quadenv.dynamics re-exports them.
+# a loop over a tuple's index would stop the vectoriser); quadenv.sim.dynamics re-exports them.
 @njit(inline="always")
 def model_strided(a, p, n):
     """The parameters held in a 1-D array at ``a[p], a[p + n], ..., a[p + 14 n]``."""
@@ -72,46 +72,46 @@ def load_params(model, row):
     return model_row(model, row, 0)
 
 
-# The actuator limits of quadenv.params (their one home), compiled for the per-env code.
+# The actuator limits of quadenv.sim.params (their one home), compiled for the per-env code.
 squared_speed_span = njit(inline="always")(_params.squared_speed_span)
 thrust_range = njit(inline="always")(_params.thrust_range)
 _torque_spans_of = njit(inline="always")(_params.torque_spans_of)
 
 
 @njit(inline="always")
-def torque_spans(nom):
-    """Largest (|tau_phi|, |tau_theta|, |tau_psi|) [N m] of the parameters ``nom``
-    (:func:`quadenv.params.torque_spans`, compiled)."""
-    return _torque_spans_of(nom, squared_speed_span(nom))
+def torque_spans(nominal):
+    """Largest (|tau_phi|, |tau_theta|, |tau_psi|) [N m] of the parameters ``nominal``
+    (:func:`quadenv.sim.params.torque_spans`, compiled)."""
+    return _torque_spans_of(nominal, squared_speed_span(nominal))
 
 
 @njit(inline="always")
-def thrust_from_unit(a0, nom):
-    """Collective thrust [N] of a normalised action entry a0 in [-1, 1] (quadenv.actions)."""
-    t_min, t_max = thrust_range(nom)
+def thrust_from_unit(a0, nominal):
+    """Collective thrust [N] of a normalised action entry a0 in [-1, 1] (quadenv.sim.actions)."""
+    t_min, t_max = thrust_range(nominal)
     return t_min + 0.5 * (a0 + 1.0) * (t_max - t_min)
 
 
 @njit(inline="always")
-def torques_from_unit(a1, a2, a3, nom):
+def torques_from_unit(a1, a2, a3, nominal):
     """Body torques [N m] of normalised action entries in [-1, 1] (``"thrust_torque"``).
 
     ``a_i * tau_max_i`` with tau_max of :func:`torque_spans`, multiplied left to right as the env
     kernel has always done (``a l k span``, not ``a (l k span)``), which rounds differently.
     """
-    k, l, b = nom[K], nom[L], nom[B]
-    span = squared_speed_span(nom)
+    k, l, b = nominal[K], nominal[L], nominal[B]
+    span = squared_speed_span(nominal)
     return a1 * l * k * span, a2 * l * k * span, a3 * 2.0 * b * span
 
 
 @njit(inline="always")
-def wrench_from_omega(w, prm):
+def wrench_from_omega(w, vehicle):
     """Thrust and body torques of one env's rotor speeds w (4-tuple) [rad/s]: Eqs. 7, 8 with E2.
 
-    prm: the env's parameters as a tuple in ``MODEL_FIELDS`` order (:func:`load_params`).
+    vehicle: the env's parameters as a tuple in ``MODEL_FIELDS`` order (:func:`load_params`).
     Returns ``(T, tau_phi, tau_theta, tau_psi)``.
     """
-    k, l, b = prm[K], prm[L], prm[B]
+    k, l, b = vehicle[K], vehicle[L], vehicle[B]
     u1, u2, u3, u4 = w[0] * w[0], w[1] * w[1], w[2] * w[2], w[3] * w[3]
     thrust = k * (u1 + u2 + u3 + u4)  # Eq. 7
     tau_phi = l * k * (u4 - u2)  # Eq. 8
@@ -121,10 +121,10 @@ def wrench_from_omega(w, prm):
 
 
 @njit(inline="always")
-def mixer_coefficients(thrust, tau_phi, tau_theta, tau_psi, prm):
+def mixer_coefficients(thrust, tau_phi, tau_theta, tau_psi, vehicle):
     """Eq. 24's collective, pitch, roll and yaw parts (c, a, r, y) of a wrench, in squared speeds:
     ``c = T / 4k``, ``a = tau_theta / 2kl``, ``r = tau_phi / 2kl``, ``y = tau_psi / 4b``."""
-    k, l, b = prm[K], prm[L], prm[B]
+    k, l, b = vehicle[K], vehicle[L], vehicle[B]
     c = thrust / (4.0 * k)
     a = tau_theta / (2.0 * k * l)
     r = tau_phi / (2.0 * k * l)
@@ -139,7 +139,7 @@ def squared_speeds(c, a, r, y):
 
 
 @njit(inline="always")
-def mix_one(thrust, tau_phi, tau_theta, tau_psi, prm):
+def mix_one(thrust, tau_phi, tau_theta, tau_psi, vehicle):
     """Rotor speeds (4-tuple) for one wrench, and whether saturation acted.
 
     Eq. 24 writes each squared speed as collective +- tilt +- yaw:
@@ -150,10 +150,10 @@ def mix_one(thrust, tau_phi, tau_theta, tau_psi, prm):
     Every case is computed and the right one selected (conditional expressions, no branches), so
     that a loop over a batch compiles to vector instructions.
     """
-    u_min = prm[OMEGA_MIN] * prm[OMEGA_MIN]
-    u_max = prm[OMEGA_MAX] * prm[OMEGA_MAX]
+    u_min = vehicle[OMEGA_MIN] * vehicle[OMEGA_MIN]
+    u_max = vehicle[OMEGA_MAX] * vehicle[OMEGA_MAX]
     span = u_max - u_min
-    c, a, r, y = mixer_coefficients(thrust, tau_phi, tau_theta, tau_psi, prm)
+    c, a, r, y = mixer_coefficients(thrust, tau_phi, tau_theta, tau_psi, vehicle)
     # 1. roll and pitch: each opposite pair needs a spread of 2|a| (resp. 2|r|) within the span.
     tilt = max(abs(a), abs(r))
     tilted = 2.0 * tilt > span
@@ -225,29 +225,29 @@ def rotor_lag(w0, w_cmd, e, inv_tau):
 
 
 @njit(inline="always")
-def rotor_inertia_yaw_torque(w_dot, prm):
+def rotor_inertia_yaw_torque(w_dot, vehicle):
     """Yaw reaction of accelerating rotors, the ``I_M w_dot_i`` term of Eq. 6, with E2's spins."""
-    return prm[I_M] * (-w_dot[0] + w_dot[1] - w_dot[2] + w_dot[3])
+    return vehicle[I_M] * (-w_dot[0] + w_dot[1] - w_dot[2] + w_dot[3])
 
 
 def _wrench_batch_py(omega, model, out):
     for i in range(omega.shape[0]):
         w = (omega[i, 0], omega[i, 1], omega[i, 2], omega[i, 3])
-        prm = load_params(model, i if model.shape[0] > 1 else 0)
-        out[i, 0], out[i, 1], out[i, 2], out[i, 3] = wrench_from_omega(w, prm)
+        vehicle = load_params(model, i if model.shape[0] > 1 else 0)
+        out[i, 0], out[i, 1], out[i, 2], out[i, 3] = wrench_from_omega(w, vehicle)
 
 
 def _mix_batch_py(wrench, model, out, saturated):
     for i in range(wrench.shape[0]):
-        prm = load_params(model, i if model.shape[0] > 1 else 0)
-        w, saturated[i] = mix_one(wrench[i, 0], wrench[i, 1], wrench[i, 2], wrench[i, 3], prm)
+        vehicle = load_params(model, i if model.shape[0] > 1 else 0)
+        w, saturated[i] = mix_one(wrench[i, 0], wrench[i, 1], wrench[i, 2], wrench[i, 3], vehicle)
         out[i, 0], out[i, 1], out[i, 2], out[i, 3] = w
 
 
 def _mixer_inverse_batch_py(wrench, model, out):
     for i in range(wrench.shape[0]):
-        prm = load_params(model, i if model.shape[0] > 1 else 0)
-        c, a, r, y = mixer_coefficients(wrench[i, 0], wrench[i, 1], wrench[i, 2], wrench[i, 3], prm)
+        vehicle = load_params(model, i if model.shape[0] > 1 else 0)
+        c, a, r, y = mixer_coefficients(wrench[i, 0], wrench[i, 1], wrench[i, 2], wrench[i, 3], vehicle)
         out[i, 0], out[i, 1], out[i, 2], out[i, 3] = squared_speeds(c, a, r, y)
 
 

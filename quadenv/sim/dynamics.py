@@ -1,6 +1,6 @@
 """The quadcopter's equations of motion in Newton-Euler form, and the integrators.
 
-State layout, frames and rotor conventions: :mod:`quadenv.conventions`. For one env with state
+State layout, frames and rotor conventions: :mod:`quadenv.sim.conventions`. For one env with state
 ``s = [xi, eta, xi_dot, nu]`` and rotor speeds ``w`` the derivative is
 
 * ``d xi / dt = xi_dot``;
@@ -11,8 +11,8 @@ State layout, frames and rotor conventions: :mod:`quadenv.conventions`. For one 
   torque ``Gamma = I_M (nu x e_z) omega_Gamma``, ``omega_Gamma = w1 - w2 + w3 - w4``, and
   ``tau_ext`` an external torque in the body frame.
 
-T and tau_B come from :func:`quadenv.rotors.wrench_from_omega` (Eqs. 7-8 with the yaw sign of
-erratum E2). The Euler-Lagrange form of :mod:`quadenv.lagrange` is an independent derivation of
+T and tau_B come from :func:`quadenv.sim.rotors.wrench_from_omega` (Eqs. 7-8 with the yaw sign of
+erratum E2). The Euler-Lagrange form of :mod:`quadenv.sim.lagrange` is an independent derivation of
 the same angular motion and the tests hold the two together.
 
 Everything here is written once, for one env, on tuples of floats (which the compiler keeps in
@@ -29,9 +29,10 @@ import numpy as np
 
 from quadenv._jit import njit, prange
 from quadenv.config import check_count, check_number
-from quadenv.conventions import ETA_START, POS, PSI, RATES_START, STATE_SIZE, VEL_START
-from quadenv.params import AX, AY, AZ, I_M, IXX, IYY, IZZ, MODEL_SIZE, MOTOR_TAU, G, M, QuadParams
-from quadenv.rotors import (
+from quadenv.sim.conventions import ETA_START, POS, PSI, RATES_START, STATE_SIZE, VEL_START
+from quadenv.sim.layout import Layout
+from quadenv.sim.params import AX, AY, AZ, I_M, IXX, IYY, IZZ, MODEL_SIZE, MOTOR_TAU, G, M, QuadParams
+from quadenv.sim.rotors import (
     as_batch,
     as_model,
     check_omega,
@@ -42,8 +43,8 @@ from quadenv.rotors import (
     rotor_lag,
     wrench_from_omega,
 )
-from quadenv.rotors import load_params as load_params  # re-exported: the kernel's helpers
-from quadenv.rotors import model_tuple as model_tuple
+from quadenv.sim.rotors import load_params as load_params  # re-exported: the kernel's helpers
+from quadenv.sim.rotors import model_tuple as model_tuple
 
 INTEGRATORS = ("rk4", "euler")
 RK4, EULER = 0, 1
@@ -121,18 +122,18 @@ def rotation_from_sincos(sc):
 
 
 @njit(inline="always")
-def derivative(s, w, w_dot, prm, force, torque, drag, gyroscopic):
+def derivative(s, w, w_dot, vehicle, force, torque, drag, gyroscopic):
     """Newton-Euler derivative of one env's state: a 12-tuple, for the state s (12-tuple).
 
     w, w_dot: rotor speeds [rad/s] and accelerations [rad/s^2] (4-tuples; the accelerations give
-    the ``I_M w_dot`` reaction torque of Eq. 6, zero unless a motor lag is on). prm: the
-    parameters as a tuple (:func:`quadenv.rotors.load_params`). force (3-tuple) [N, inertial]
+    the ``I_M w_dot`` reaction torque of Eq. 6, zero unless a motor lag is on). vehicle: the
+    parameters as a tuple (:func:`quadenv.sim.rotors.load_params`). force (3-tuple) [N, inertial]
     and torque (3-tuple) [N m, body] are external inputs; ``drag`` and ``gyroscopic`` switch
     Eq. 21's drag and Eq. 11's rotor term.
     """
-    m = prm[M]
-    thrust, tau_phi, tau_theta, tau_psi = wrench_from_omega(w, prm)
-    tau_psi += rotor_inertia_yaw_torque(w_dot, prm)
+    m = vehicle[M]
+    thrust, tau_phi, tau_theta, tau_psi = wrench_from_omega(w, vehicle)
+    tau_psi += rotor_inertia_yaw_torque(w_dot, vehicle)
     sc = sincos_angles(s)
     s_phi, c_phi, s_the, c_the, _, _ = sc
     vx, vy, vz = s[VEL_START], s[VEL_START + 1], s[VEL_START + 2]
@@ -148,18 +149,18 @@ def derivative(s, w, w_dot, prm, force, torque, drag, gyroscopic):
     R = rotation_from_sincos(sc)
     ax = thrust_m * R[2] + force[0] / m
     ay = thrust_m * R[5] + force[1] / m
-    az = thrust_m * R[8] - prm[G] + force[2] / m
+    az = thrust_m * R[8] - vehicle[G] + force[2] / m
     # the switches as factors 0 or 1 (exact), not branches: one basic block compiles fast
     on_drag = 1.0 if drag else 0.0
-    ax -= on_drag * (prm[AX] * vx / m)
-    ay -= on_drag * (prm[AY] * vy / m)
-    az -= on_drag * (prm[AZ] * vz / m)
+    ax -= on_drag * (vehicle[AX] * vx / m)
+    ay -= on_drag * (vehicle[AY] * vy / m)
+    az -= on_drag * (vehicle[AZ] * vz / m)
     # Eq. 11: Euler's equations with the rotor gyroscopic torque
-    ixx, iyy, izz = prm[IXX], prm[IYY], prm[IZZ]
+    ixx, iyy, izz = vehicle[IXX], vehicle[IYY], vehicle[IZZ]
     # Gamma = I_M (nu x e_z) omega_Gamma = I_M (q, -p, 0) omega_Gamma
     w_gamma = (1.0 if gyroscopic else 0.0) * (w[0] - w[1] + w[2] - w[3])
-    gx = prm[I_M] * q * w_gamma
-    gy = -prm[I_M] * p * w_gamma
+    gx = vehicle[I_M] * q * w_gamma
+    gy = -vehicle[I_M] * p * w_gamma
     p_dot = ((iyy - izz) * q * r - gx + tau_phi + torque[0]) / ixx
     q_dot = ((izz - ixx) * p * r - gy + tau_theta + torque[1]) / iyy
     r_dot = ((ixx - iyy) * p * q + tau_psi + torque[2]) / izz
@@ -182,7 +183,7 @@ def store_state(A, i, s):
 
 
 # The integrators run over blocks of up to BLOCK envs laid out as structure of arrays: quantity r
-# of the block's env c is ``work[r * BLOCK + c]`` of a flat work array of W_SIZE * BLOCK floats
+# of the block's env c is ``work[r * BLOCK + c]`` of a flat work array of WORK_ROWS_SIZE * BLOCK
 # (flat, with a constant row length, so that the compiler sees that rows never overlap). Each RK4
 # stage is one loop over the block's envs that evaluates :func:`derivative` once per env on
 # contiguous rows, so the compiler evaluates several envs per instruction (SIMD;
@@ -190,19 +191,27 @@ def store_state(A, i, s):
 # k_i = f(x_i), x_1 = s, x_2 = s + h/2 k_1, x_3 = s + h/2 k_2, x_4 = s + h k_3,
 # s' = s + h/6 (((k_1 + 2 k_2) + 2 k_3) + k_4); Euler: s' = s + h k_1.
 BLOCK = 64
-W_STATE = 0  # 12, the state at the start of the step
-W_ROTOR = 12  # 4, rotor speeds at the start of the step [rad/s]
-W_CMD = 16  # 4, the held rotor command [rad/s]
-W_PARAMS = 20  # MODEL_SIZE, the env's parameters (MODEL_FIELDS order)
-W_FORCE = W_PARAMS + MODEL_SIZE  # 3, external force [N, inertial]
-W_TORQUE = W_FORCE + 3  # 3, external torque [N m, body]
-W_LAG = W_TORQUE + 3  # 4, quadenv.rotors.lag_factors: e_0, e_h/2, e_h, 1/motor_tau
-W_X = W_LAG + 4  # 12, the state of the current stage
-W_SUM = W_X + 12  # 12, the weighted sum of the stage derivatives
-W_E = W_SUM + 12  # 1, the lag factor of the current stage
-W_SIZE = W_E + 1
-# RK4's stages: (row of the lag factor, weight in the sum, step from s to the next stage's state / h)
-_RK4_STAGES = ((W_LAG, 1.0, 0.5), (W_LAG + 1, 2.0, 0.5), (W_LAG + 1, 2.0, 1.0), (W_LAG + 2, 1.0, 0.0))
+WORK_ROWS = Layout("work", (
+    ("state", STATE_SIZE, "the state at the start of the step"),
+    ("rotor", 4, "rotor speeds at the start of the step [rad/s]"),
+    ("command", 4, "the held rotor command [rad/s]"),
+    ("params", MODEL_SIZE, "the env's parameters (MODEL_FIELDS order)"),
+    ("force", 3, "external force [N, inertial]"),
+    ("torque", 3, "external torque [N m, body]"),
+    ("lag", ("start", "half", "end", "inv_tau"),
+     "quadenv.sim.rotors.lag_factors: e_0, e_h/2, e_h, 1/motor_tau"),
+    ("stage", STATE_SIZE, "the state of the current stage"),
+    ("sum", STATE_SIZE, "the weighted sum of the stage derivatives"),
+    ("lag_now", 1, "the lag factor of the current stage"),
+))  # fmt: skip
+W = WORK_ROWS.at  # the rows' offsets by name
+WORK_ROWS_SIZE = WORK_ROWS.size  # rows of the integrator's work block
+_RK4_STAGES = (
+    (W.lag.start, 1.0, 0.5),
+    (W.lag.half, 2.0, 0.5),
+    (W.lag.half, 2.0, 1.0),
+    (W.lag.end, 1.0, 0.0),
+)
 
 
 @njit(inline="always")
@@ -242,26 +251,26 @@ def store4(work, r, c, x):
 @njit(inline="always")
 def work_state(work, c):
     """The state in column c of a work block, as a 12-tuple."""
-    return _row12(work, W_STATE, c)
+    return _row12(work, W.state, c)
 
 
 @njit(inline="always")
 def work_rotor(work, c):
     """The rotor speeds in column c of a work block, as a 4-tuple."""
-    return row4(work, W_ROTOR, c)
+    return row4(work, W.rotor, c)
 
 
 @njit(inline="always")
 def _work_inputs(work, c):
     """Column c's held inputs of a step, as tuples: command, parameters, force, torque."""
     n = BLOCK
-    cmd = row4(work, W_CMD, c)
-    prm = model_strided(work, W_PARAMS * n + c, n)
-    b = W_FORCE * n + c
+    cmd = row4(work, W.command, c)
+    vehicle = model_strided(work, W.params * n + c, n)
+    b = W.force * n + c
     force = (work[b], work[b + n], work[b + 2 * n])
-    b = W_TORQUE * n + c
+    b = W.torque * n + c
     torque = (work[b], work[b + n], work[b + 2 * n])
-    return cmd, prm, force, torque
+    return cmd, vehicle, force, torque
 
 
 @njit(inline="always")
@@ -269,13 +278,13 @@ def fill_state(work, c, s, w, w_cmd, force, torque):
     """Column c of a work block: state s, rotors w, command w_cmd, the external force and torque
     (tuples)."""
     for j in range(12):
-        work[(W_STATE + j) * BLOCK + c] = s[j]
+        work[(W.state + j) * BLOCK + c] = s[j]
     for j in range(4):
-        work[(W_ROTOR + j) * BLOCK + c] = w[j]
-        work[(W_CMD + j) * BLOCK + c] = w_cmd[j]
+        work[(W.rotor + j) * BLOCK + c] = w[j]
+        work[(W.command + j) * BLOCK + c] = w_cmd[j]
     for j in range(3):
-        work[(W_FORCE + j) * BLOCK + c] = force[j]
-        work[(W_TORQUE + j) * BLOCK + c] = torque[j]
+        work[(W.force + j) * BLOCK + c] = force[j]
+        work[(W.torque + j) * BLOCK + c] = torque[j]
 
 
 @njit(inline="always")
@@ -283,10 +292,10 @@ def fill_vehicle(work, c, model, row, col, h):
     """Column c of a work block: the parameters ``model[row, col : col + MODEL_SIZE]`` and the
     lag factors for steps of h."""
     for j in range(MODEL_SIZE):
-        work[(W_PARAMS + j) * BLOCK + c] = model[row, col + j]
+        work[(W.params + j) * BLOCK + c] = model[row, col + j]
     lag = lag_factors(model[row, col + MOTOR_TAU], h)
     for j in range(4):
-        work[(W_LAG + j) * BLOCK + c] = lag[j]
+        work[(W.lag.start + j) * BLOCK + c] = lag[j]
 
 
 @njit(inline="always")
@@ -311,18 +320,18 @@ def _axpy(x, a, k):
 @njit(nogil=True)
 def _stage(work, n, weight, next_step, drag, gyroscopic):
     """One stage for the first n envs of a block: k = f(x) with x in the stage rows and the
-    rotors at the lag factor in row W_E; adds weight k to the sum and sets x <- s + next_step k.
+    rotors at the lag factor in row W.lag_now; adds weight k to the sum and sets x <- s + next_step k.
     Every row offset is a constant, so the compiler proves the loop free of overlaps."""
     for c in range(n):
-        cmd, prm, force, torque = _work_inputs(work, c)
+        cmd, vehicle, force, torque = _work_inputs(work, c)
         w, w_dot = rotor_lag(
-            work_rotor(work, c), cmd, work[W_E * BLOCK + c], work[(W_LAG + 3) * BLOCK + c]
+            work_rotor(work, c), cmd, work[W.lag_now * BLOCK + c], work[W.lag.inv_tau * BLOCK + c]
         )
-        k = derivative(_row12(work, W_X, c), w, w_dot, prm, force, torque, drag, gyroscopic)
-        total = _row12(work, W_SUM, c)
+        k = derivative(_row12(work, W.stage, c), w, w_dot, vehicle, force, torque, drag, gyroscopic)
+        total = _row12(work, W.sum, c)
         s = work_state(work, c)
-        _store12(work, W_SUM, c, _axpy(total, weight, k))
-        _store12(work, W_X, c, _axpy(s, next_step, k))
+        _store12(work, W.sum, c, _axpy(total, weight, k))
+        _store12(work, W.stage, c, _axpy(s, next_step, k))
 
 
 @njit(inline="always")
@@ -338,7 +347,7 @@ def advance_work(work, n, h, steps, method, drag, gyroscopic):
     rotor rows end at the new state and rotor speeds.
 
     The rotors start at the rotor rows and follow the held command through the exact first-order
-    lag (:func:`quadenv.rotors.rotor_lag`), evaluated at each stage's own time, so the scheme
+    lag (:func:`quadenv.sim.rotors.rotor_lag`), evaluated at each stage's own time, so the scheme
     keeps its order with the lag on. method: ``RK4`` (classical fourth order) or ``EULER``
     (explicit, the paper's).
     """
@@ -346,23 +355,27 @@ def advance_work(work, n, h, steps, method, drag, gyroscopic):
     for _ in range(steps):
         for r in range(12):
             for c in range(n):
-                work[(W_SUM + r) * BLOCK + c] = 0.0
-        _copy_rows(work, W_X, W_STATE, 12, n)
+                work[(W.sum + r) * BLOCK + c] = 0.0
+        _copy_rows(work, W.stage, W.state, 12, n)
         for stage in range(1 if euler else 4):
             lag_row, weight, fraction = _RK4_STAGES[stage]
-            _copy_rows(work, W_E, lag_row, 1, n)
+            _copy_rows(work, W.lag_now, lag_row, 1, n)
             _stage(work, n, weight, (1.0 if euler else fraction) * h, drag, gyroscopic)
         if euler:
-            _copy_rows(work, W_STATE, W_X, 12, n)
+            _copy_rows(work, W.state, W.stage, 12, n)
         else:
             sixth = h / 6.0
             for r in range(12):
                 for c in range(n):
-                    work[(W_STATE + r) * BLOCK + c] += sixth * work[(W_SUM + r) * BLOCK + c]
+                    work[(W.state + r) * BLOCK + c] += sixth * work[(W.sum + r) * BLOCK + c]
         for c in range(n):  # the rotors at the end of the step: the lag at e_h
-            w, _ = rotor_lag(work_rotor(work, c), row4(work, W_CMD, c),
-                             work[(W_LAG + 2) * BLOCK + c], work[(W_LAG + 3) * BLOCK + c])  # fmt: skip
-            store4(work, W_ROTOR, c, w)
+            w, _ = rotor_lag(
+                work_rotor(work, c),
+                row4(work, W.command, c),
+                work[W.lag.end * BLOCK + c],
+                work[W.lag.inv_tau * BLOCK + c],
+            )
+            store4(work, W.rotor, c, w)
 
 
 def _derivative_batch_py(state, omega, model, force, torque, drag, gyroscopic, out):
@@ -384,7 +397,7 @@ def _derivative_batch_py(state, omega, model, force, torque, drag, gyroscopic, o
 
 def _integrate_batch_py(state, omega, model, force, torque, drag, gyroscopic, h, substeps, method):
     n = state.shape[0]
-    work = np.empty(W_SIZE * BLOCK)
+    work = np.empty(WORK_ROWS_SIZE * BLOCK)
     for start in range(0, n, BLOCK):
         m = min(BLOCK, n - start)
         for c in range(m):
@@ -392,35 +405,55 @@ def _integrate_batch_py(state, omega, model, force, torque, drag, gyroscopic, h,
             fi = i if force.shape[0] > 1 else 0
             ti = i if torque.shape[0] > 1 else 0
             w = (omega[i, 0], omega[i, 1], omega[i, 2], omega[i, 3])
-            fill_work(work, c, load_state(state, i), w, w, model, i if model.shape[0] > 1 else 0, 0,
-                      (force[fi, 0], force[fi, 1], force[fi, 2]),
-                      (torque[ti, 0], torque[ti, 1], torque[ti, 2]), h)  # fmt: skip
+            fill_work(
+                work,
+                c,
+                load_state(state, i),
+                w,
+                w,
+                model,
+                i if model.shape[0] > 1 else 0,
+                0,
+                (force[fi, 0], force[fi, 1], force[fi, 2]),
+                (torque[ti, 0], torque[ti, 1], torque[ti, 2]),
+                h,
+            )
         advance_work(work, m, h, substeps, method, drag, gyroscopic)
         for c in range(m):
             for j in range(12):
-                state[start + c, j] = work[(W_STATE + j) * BLOCK + c]
+                state[start + c, j] = work[(W.state + j) * BLOCK + c]
 
 
 derivative_batch = njit(_derivative_batch_py)
 integrate_batch = njit(nogil=True)(_integrate_batch_py)
 
 
-def _integrate_parts_py(state, omega, model, force, torque, drag, gyroscopic, h, substeps, method,
-                        parts):  # fmt: skip
+def _integrate_parts_py(
+    state, omega, model, force, torque, drag, gyroscopic, h, substeps, method, parts
+):
     n = state.shape[0]
     for part in prange(parts):  # one contiguous part of the batch per thread
         lo, hi = part * n // parts, (part + 1) * n // parts
-        integrate_batch(state[lo:hi], omega[lo:hi], model[lo:hi] if model.shape[0] > 1 else model,
-                        force[lo:hi] if force.shape[0] > 1 else force,
-                        torque[lo:hi] if torque.shape[0] > 1 else torque, drag, gyroscopic, h,
-                        substeps, method)  # fmt: skip
+        integrate_batch(
+            state[lo:hi],
+            omega[lo:hi],
+            model[lo:hi] if model.shape[0] > 1 else model,
+            force[lo:hi] if force.shape[0] > 1 else force,
+            torque[lo:hi] if torque.shape[0] > 1 else torque,
+            drag,
+            gyroscopic,
+            h,
+            substeps,
+            method,
+        )
 
 
 _integrate_parts = njit(nogil=True, parallel=True)(_integrate_parts_py)
 
 
-def integrate_batch_parallel(state, omega, model, force, torque, drag, gyroscopic, h, substeps, method,
-                             threads=None):  # fmt: skip
+def integrate_batch_parallel(
+    state, omega, model, force, torque, drag, gyroscopic, h, substeps, method, threads=None
+):
     """:func:`integrate_batch` with the batch split over ``threads`` threads (default: the cores;
     quadenv._threads)."""
     from quadenv._threads import may_run_parallel, thread_count
@@ -473,7 +506,7 @@ def state_derivative(
     """Newton-Euler state derivative (Eqs. 4, 7-8, 10-11, 21).
 
     Args:
-        state: shape (12,) or (N, 12), layout of :mod:`quadenv.conventions`.
+        state: shape (12,) or (N, 12), layout of :mod:`quadenv.sim.conventions`.
         omega: rotor speeds [rad/s], shape (4,) or (N, 4), non-negative.
         params: a :class:`QuadParams` (default Table 1) or packed rows (N, MODEL_SIZE).
         force: external force [N] in the inertial frame, (3,) or (N, 3).
@@ -517,7 +550,7 @@ def step(
     if np.any(model[:, MOTOR_TAU] > 0.0):
         raise ValueError(
             "params.motor_tau > 0: step() holds the rotor speeds; the motor lag needs the rotor"
-            " state that the environments carry (quadenv.disturbances.Disturbances.motor_tau)"
+            " state that the environments carry (quadenv.sim.disturbances.Disturbances.motor_tau)"
         )
     out = state.copy()
     integrate_batch(

@@ -116,9 +116,12 @@ def advance(state_hi, state_lo, inc_hi, inc_lo):
     low = state_lo * MULTIPLIER_LO + inc_lo  # mod 2^64
     carry = _ONE if low < inc_lo else _ZERO
     high = (
-        _mul_hi(state_lo, MULTIPLIER_LO) + state_lo * MULTIPLIER_HI + state_hi * MULTIPLIER_LO
-        + inc_hi + carry
-    )  # fmt: skip
+        _mul_hi(state_lo, MULTIPLIER_LO)
+        + state_lo * MULTIPLIER_HI
+        + state_hi * MULTIPLIER_LO
+        + inc_hi
+        + carry
+    )
     x, rot = high ^ low, high >> _S58
     return (x >> rot) | (x << ((_S64 - rot) & _S63)), high, low
 
@@ -151,8 +154,9 @@ def standard_normal(rows, i):
     8 of |x|'s bits), and any other layer accepts x under the density's wedge or starts again. The
     logarithms of ``1 - u`` and the exponential are libm's, as numpy's.
     """
-    x, high, low = normal_of_state(rows[i, STATE_HI], rows[i, STATE_LO], rows[i, INC_HI],
-                                   rows[i, INC_LO])  # fmt: skip
+    x, high, low = normal_of_state(
+        rows[i, STATE_HI], rows[i, STATE_LO], rows[i, INC_HI], rows[i, INC_LO]
+    )
     rows[i, STATE_HI] = high
     rows[i, STATE_LO] = low
     return x
@@ -250,8 +254,9 @@ def normal32(state_hi, state_lo, inc_hi, inc_lo, has, buffered):
     """The next float32 standard normal of a state held in variables, what
     ``Generator.standard_normal(dtype=numpy.float32)`` returns: (the normal, state_hi, state_lo,
     has, buffered)."""
-    r, state_hi, state_lo, has, buffered = _next_uint32(state_hi, state_lo, inc_hi, inc_lo, has,
-                                                        buffered)  # fmt: skip
+    r, state_hi, state_lo, has, buffered = _next_uint32(
+        state_hi, state_lo, inc_hi, inc_lo, has, buffered
+    )
     x, inside = _rectangle32(r)
     if inside:
         return x, state_hi, state_lo, has, buffered
@@ -271,8 +276,9 @@ def normal32_pair(state_hi, state_lo, inc_hi, inc_lo):
     if inside0 and inside1:
         return x0, x1, True, state_hi, state_lo, _ZERO, high
     if not inside0:
-        x0, state_hi, state_lo, has, high = _normal32_beyond(low, state_hi, state_lo, inc_hi,
-                                                             inc_lo, _ONE, high)  # fmt: skip
+        x0, state_hi, state_lo, has, high = _normal32_beyond(
+            low, state_hi, state_lo, inc_hi, inc_lo, _ONE, high
+        )
         return x0, x1, False, state_hi, state_lo, has, high
     return x0, x1, False, state_hi, state_lo, _ONE, high
 
@@ -290,23 +296,27 @@ def _normal32_beyond(r, state_hi, state_lo, inc_hi, inc_lo, has, buffered):
         if idx == _ZERO:
             while True:
                 u, state_hi, state_lo, has, buffered = _next_uint32(
-                    state_hi, state_lo, inc_hi, inc_lo, has, buffered)  # fmt: skip
+                    state_hi, state_lo, inc_hi, inc_lo, has, buffered
+                )
                 xx = -_NOR_INV_R_F * _log1pf(-(np.float32(_I64(u >> _S8)) * FLOATS))
                 u, state_hi, state_lo, has, buffered = _next_uint32(
-                    state_hi, state_lo, inc_hi, inc_lo, has, buffered)  # fmt: skip
+                    state_hi, state_lo, inc_hi, inc_lo, has, buffered
+                )
                 yy = -_log1pf(-(np.float32(_I64(u >> _S8)) * FLOATS))
                 if yy + yy > xx * xx:
                     x = -(_NOR_R_F + xx) if (rabs >> _S8) & _ONE else _NOR_R_F + xx
                     return x, state_hi, state_lo, has, buffered
         else:
             u, state_hi, state_lo, has, buffered = _next_uint32(
-                state_hi, state_lo, inc_hi, inc_lo, has, buffered)  # fmt: skip
+                state_hi, state_lo, inc_hi, inc_lo, has, buffered
+            )
             i = int(idx)
             f = (_FI_F[i - 1] - _FI_F[i]) * (np.float32(_I64(u >> _S8)) * FLOATS) + _FI_F[i]
             if f < math.exp(-0.5 * float(x) * float(x)):  # in doubles, as numpy's
                 return x, state_hi, state_lo, has, buffered
-        r, state_hi, state_lo, has, buffered = _next_uint32(state_hi, state_lo, inc_hi, inc_lo,
-                                                            has, buffered)  # fmt: skip
+        r, state_hi, state_lo, has, buffered = _next_uint32(
+            state_hi, state_lo, inc_hi, inc_lo, has, buffered
+        )
 
 
 if _KI is None:  # pragma: no cover - without numba
@@ -341,8 +351,14 @@ def load(generator: np.random.Generator, rows: np.ndarray, i: int) -> None:
     ``ValueError``)."""
     state = _pcg64_state(generator)
     s, inc = state["state"]["state"], state["state"]["inc"]
-    rows[i, :ROW] = (s >> 64, s & _MASK64, inc >> 64, inc & _MASK64, state["has_uint32"],
-                     state["uinteger"])  # fmt: skip
+    rows[i, :ROW] = (
+        s >> 64,
+        s & _MASK64,
+        inc >> 64,
+        inc & _MASK64,
+        state["has_uint32"],
+        state["uinteger"],
+    )
 
 
 def store(rows: np.ndarray, i: int, generator: np.random.Generator) -> None:

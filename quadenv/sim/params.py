@@ -29,33 +29,33 @@ PRESETS = ("luukkonen2011", "crazyflie21")
 _RAD_S_PER_RPM = 2.0 * math.pi / 60.0
 
 
-# The limits of the actuators, on parameters ``nom`` indexable in MODEL_FIELDS order (a tuple in the
+# The limits of the actuators, on parameters ``nominal`` indexable in MODEL_FIELDS order (a tuple in the
 # compiled kernels, :meth:`QuadParams.as_tuple` here). Their one home: QuadParams' properties, the
-# action encoders and (compiled, as quadenv.rotors.thrust_range and torque_spans) the env kernel
+# action encoders and (compiled, as quadenv.sim.rotors.thrust_range and torque_spans) the env kernel
 # call these. Plain Python, so that importing params imports no numba; squares as products, which
 # numba vectorises and which are correctly rounded (``x**2`` goes through the C library's pow).
-def squared_speed_span(nom):
+def squared_speed_span(nominal):
     """``omega_max^2 - omega_min^2`` [rad^2/s^2], the range of a rotor's squared speed."""
-    return nom[OMEGA_MAX] * nom[OMEGA_MAX] - nom[OMEGA_MIN] * nom[OMEGA_MIN]
+    return nominal[OMEGA_MAX] * nominal[OMEGA_MAX] - nominal[OMEGA_MIN] * nominal[OMEGA_MIN]
 
 
-def thrust_range(nom):
+def thrust_range(nominal):
     """(T_min, T_max) [N]: collective thrust with all four rotors at omega_min, at omega_max."""
-    t_min = 4.0 * nom[K] * (nom[OMEGA_MIN] * nom[OMEGA_MIN])
-    t_max = 4.0 * nom[K] * (nom[OMEGA_MAX] * nom[OMEGA_MAX])
+    t_min = 4.0 * nominal[K] * (nominal[OMEGA_MIN] * nominal[OMEGA_MIN])
+    t_max = 4.0 * nominal[K] * (nominal[OMEGA_MAX] * nominal[OMEGA_MAX])
     return t_min, t_max
 
 
-def torque_spans_of(nom, span):
-    """Largest (|tau_phi|, |tau_theta|, |tau_psi|) [N m] for ``span = squared_speed_span(nom)``:
+def torque_spans_of(nominal, span):
+    """Largest (|tau_phi|, |tau_theta|, |tau_psi|) [N m] for ``span = squared_speed_span(nominal)``:
     one rotor (roll, pitch) or one spin pair (yaw) at omega_max, the opposite at omega_min.
     (These functions call none of each other, so that numba can compile each one alone.)"""
-    return nom[L] * nom[K] * span, nom[L] * nom[K] * span, 2.0 * nom[B] * span
+    return nominal[L] * nominal[K] * span, nominal[L] * nominal[K] * span, 2.0 * nominal[B] * span
 
 
-def torque_spans(nom):
-    """:func:`torque_spans_of` the parameters ``nom``."""
-    return torque_spans_of(nom, squared_speed_span(nom))
+def torque_spans(nominal):
+    """:func:`torque_spans_of` the parameters ``nominal``."""
+    return torque_spans_of(nominal, squared_speed_span(nominal))
 
 
 @dataclass(frozen=True)

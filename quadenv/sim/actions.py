@@ -4,11 +4,11 @@ Every mode's action space is ``Box(-1, 1, (4,), float32)``; actions outside it a
 
 ``"rotor_speeds"``
     ``omega_i = omega_min + (a_i + 1) / 2 (omega_max - omega_min)``: the four rotor speeds over
-    their full range, in the rotor order of :mod:`quadenv.conventions`.
+    their full range, in the rotor order of :mod:`quadenv.sim.conventions`.
 ``"thrust_torque"``
     ``T = T_min + (a_0 + 1) / 2 (T_max - T_min)`` and ``tau = a_1:4 * tau_max`` with
     ``tau_max = (max_roll_torque, max_pitch_torque, max_yaw_torque)`` of :class:`QuadParams`;
-    then the Eq. 24 mixer with its saturation policy (:func:`quadenv.rotors.mix`). With the default
+    then the Eq. 24 mixer with its saturation policy (:func:`quadenv.sim.rotors.mix`). With the default
     parameters a_0 = 0 is a thrust of 1.005 m g, close to hover.
 ``"thrust_rates"``
     Thrust as above and body-rate set-points ``nu_c = a_1:4 * rate_max`` [rad/s], tracked by the
@@ -27,8 +27,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from quadenv import params as _params
-from quadenv.params import QuadParams
+from quadenv.sim import params as _params
+from quadenv.sim.params import QuadParams
 
 ACTION_MODES = ("rotor_speeds", "thrust_torque", "thrust_rates")
 ROTOR_SPEEDS, THRUST_TORQUE, THRUST_RATES = range(len(ACTION_MODES))
@@ -75,8 +75,8 @@ def check_mode(action_mode: str) -> int:
     return ACTION_MODES.index(action_mode)
 
 
-# The limits come from their one home in quadenv.params, which the env kernel's decoding also
-# calls (compiled, as quadenv.rotors.thrust_range and torque_spans).
+# The limits come from their one home in quadenv.sim.params, which the env kernel's decoding also
+# calls (compiled, as quadenv.sim.rotors.thrust_range and torque_spans).
 def thrust_range(params: QuadParams) -> tuple[float, float]:
     """(min_thrust, max_thrust) [N] of ``params``."""
     return _params.thrust_range(params.as_tuple())
@@ -132,7 +132,7 @@ def rates_for_torque(tau_B, nu, rate_loop: RateLoop, params: QuadParams) -> np.n
 def encode_wrench(wrench, action_mode: str, params: QuadParams, rate_loop: RateLoop, nu=None):
     """The action of ``action_mode`` that asks for ``wrench`` = [T, tau_phi, tau_theta, tau_psi].
 
-    For ``"rotor_speeds"`` through the mixer (:func:`quadenv.rotors.mix`); for ``"thrust_rates"``
+    For ``"rotor_speeds"`` through the mixer (:func:`quadenv.sim.rotors.mix`); for ``"thrust_rates"``
     the body rates nu (..., 3) are needed, to turn the torque into a rate set-point.
     """
     mode = check_mode(action_mode)
@@ -140,7 +140,7 @@ def encode_wrench(wrench, action_mode: str, params: QuadParams, rate_loop: RateL
     if mode == THRUST_TORQUE:
         return encode_thrust_torque(wrench, params)
     if mode == ROTOR_SPEEDS:
-        from quadenv.rotors import mix
+        from quadenv.sim.rotors import mix
 
         return encode_rotor_speeds(mix(wrench, params), params)
     if nu is None:

@@ -16,11 +16,11 @@ Ground
     (blue) axes from the floor's corner of lowest x and y, the vehicle's shadow (its arms projected
     straight down) and a drop line from the vehicle to the floor.
 Vehicle
-    The four arms and rotors (rotor 1 on body +x, 2 on +y, 3 on -x, 4 on -y, :mod:`quadenv.conventions`),
-    oriented by ``R_IB`` of :func:`quadenv.dynamics.rotation_matrix` and drawn ``vehicle_scale``
-    times their true size so the vehicle reads at room scale. Rotors are their projected discs
-    (ellipses when tilted); the front arm and rotor 1 are orange, the other rotors blue. Arms are
-    drawn far to near.
+    The four arms and rotors (rotor 1 on body +x, 2 on +y, 3 on -x, 4 on -y,
+    :mod:`quadenv.sim.conventions`), oriented by ``R_IB`` of
+    :func:`quadenv.sim.dynamics.rotation_matrix` and drawn ``vehicle_scale`` times their true size
+    so the vehicle reads at room scale. Rotors are their projected discs (ellipses when tilted); the
+    front arm and rotor 1 are orange, the other rotors blue. Arms are drawn far to near.
 Top-down inset
     A small plan view (x right, y up, the same centre and extent) in the top-right corner shows the
     course, trail, target and vehicle heading without the depth ambiguity of the oblique view.
@@ -39,9 +39,9 @@ import types
 
 import numpy as np
 
-from quadenv.conventions import ETA, POS, ROTOR_POSITIONS_B, STATE_SIZE
-from quadenv.dynamics import rotation_matrix
-from quadenv.params import QuadParams
+from quadenv.sim.conventions import ETA, POS, ROTOR_POSITIONS_B, STATE_SIZE
+from quadenv.sim.dynamics import rotation_matrix
+from quadenv.sim.params import QuadParams
 
 AZIMUTH_DEG = -60.0  # camera direction from the view centre, from +x towards +y
 ELEVATION_DEG = 30.0  # camera height above the horizontal
@@ -383,11 +383,17 @@ class Renderer:
         b = np.concatenate([np.c_[xs, np.full_like(xs, hi_y)], np.c_[np.full_like(ys, hi_x), ys]])
         fa = np.c_[a, np.full(len(a), fz)]
         fb = np.c_[b, np.full(len(b), fz)]
-        _draw_lines(img, self._project(fa, centre, extent), self._project(fb, centre, extent),
-                    COLORS["grid"], rect)  # fmt: skip
+        _draw_lines(
+            img,
+            self._project(fa, centre, extent),
+            self._project(fb, centre, extent),
+            COLORS["grid"],
+            rect,
+        )
         corners = np.array([[lo_x, lo_y, fz], [hi_x, lo_y, fz], [hi_x, hi_y, fz], [lo_x, hi_y, fz]])
-        _draw_polyline(img, self._project(corners[[0, 1, 2, 3, 0]], centre, extent),
-                       COLORS["floor_edge"], rect)  # fmt: skip
+        _draw_polyline(
+            img, self._project(corners[[0, 1, 2, 3, 0]], centre, extent), COLORS["floor_edge"], rect
+        )
         # Axes +x, +y, +z from the floor corner at the lowest x and y.
         origin = corners[0]
         ends = origin + (extent / 2.5) * np.eye(3)
@@ -484,8 +490,14 @@ class Renderer:
             _draw_polyline(img, proj(trail), COLORS["trail"], rect, 2)
 
         # Shadow and drop line.
-        _draw_lines(img, proj(on_floor(rotors[[0, 1]])), proj(on_floor(rotors[[2, 3]])),
-                    COLORS["shadow"], rect, thick)  # fmt: skip
+        _draw_lines(
+            img,
+            proj(on_floor(rotors[[0, 1]])),
+            proj(on_floor(rotors[[2, 3]])),
+            COLORS["shadow"],
+            rect,
+            thick,
+        )
         _draw_lines(img, proj(pos), proj(on_floor(pos)), COLORS["drop_line"], rect, 1)
 
         # Markers.
@@ -517,8 +529,18 @@ class Renderer:
             self._draw_arrow(img, pos_px, proj(pos + WIND_SCALE * wind), COLORS["wind"], rect, 2)
 
         if self._inset is not None:
-            self._draw_inset(img, centre, extent, pos, rotors, target, checkpoints, cp_colors,
-                             current_checkpoint, trail)  # fmt: skip
+            self._draw_inset(
+                img,
+                centre,
+                extent,
+                pos,
+                rotors,
+                target,
+                checkpoints,
+                cp_colors,
+                current_checkpoint,
+                trail,
+            )
         return img
 
     @staticmethod
@@ -532,9 +554,14 @@ class Renderer:
         head = min(10.0, 0.35 * length)
         u = d / length
         n = np.array([-u[1], u[0]])
-        _draw_lines(img, np.stack([b, b]), np.stack([b - head * u + 0.5 * head * n,
-                                                     b - head * u - 0.5 * head * n]),
-                    color, rect, thickness)  # fmt: skip
+        _draw_lines(
+            img,
+            np.stack([b, b]),
+            np.stack([b - head * u + 0.5 * head * n, b - head * u - 0.5 * head * n]),
+            color,
+            rect,
+            thickness,
+        )
 
     def _draw_inset(
         self, img, centre, extent, pos, rotors, target, checkpoints, cp_colors, current, trail

@@ -42,7 +42,7 @@ import math
 
 import numpy as np
 
-from quadenv import _aot
+from quadenv import _jit
 from quadenv._jit import njit
 
 TRAJECTORY_KINDS = ("course", "figure_eight", "helix", "random")
@@ -315,6 +315,6 @@ def reference_states(t, points, kind, tconf, base: int = 0, count: int | None = 
     out = np.empty((flat.shape[0], 9))
     tconf = np.ascontiguousarray(tconf, dtype=np.float64)
     # the install-built copy where there is one (a fresh process then compiles nothing here)
-    batch = _aot.function("reference_batch") or _reference_batch
+    batch = _jit.aot_function("reference_batch") or _reference_batch
     batch(np.ascontiguousarray(flat), points, count, int(kind), tconf, int(base), out)
     return out.reshape((*t.shape, 9))

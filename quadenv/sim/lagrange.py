@@ -1,6 +1,6 @@
 """The Euler-Lagrange form of the angular motion (Eqs. 16-20), kept as an independent cross-check.
 
-Newton-Euler (:mod:`quadenv.dynamics`) integrates body rates nu; the Lagrangian form works with the
+Newton-Euler (:mod:`quadenv.sim.dynamics`) integrates body rates nu; the Lagrangian form works with the
 Euler-angle rates eta_dot directly. Written from the paper's equations, not from the Newton-Euler
 code, so that their agreement (tested on random states) proves both.
 
@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from quadenv.params import QuadParams
+from quadenv.sim.params import QuadParams
 
 FORMS = ("corrected", "paper")
 
