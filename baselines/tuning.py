@@ -104,11 +104,11 @@ def closed_loop_step(controller, state, rotor, reference, plant: QuadParams, sub
     # speeds, so each substep holds the lag's mid-step speeds and reaction torque, and the rotors
     # then move on exactly to the end of the substep.
     _, e_half, e_end, inv_tau = _python(lag_factors)(plant.motor_tau, h)
-    prm = plant.as_tuple()
+    vehicle = plant.as_tuple()
     cmd = tuple(command.T)
     for _ in range(substeps):
         mid, rotor_dot = _python(rotor_lag)(tuple(rotor.T), cmd, e_half, inv_tau)
-        yaw = _python(rotor_inertia_yaw_torque)(rotor_dot, prm)
+        yaw = _python(rotor_inertia_yaw_torque)(rotor_dot, vehicle)
         torque = np.stack([np.zeros_like(yaw), np.zeros_like(yaw), yaw], axis=-1)
         state = step(state, np.stack(mid, axis=-1), h, rigid, torque=torque)
         rotor = np.stack(_python(rotor_lag)(tuple(rotor.T), cmd, e_end, inv_tau)[0], axis=-1)

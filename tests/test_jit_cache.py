@@ -117,8 +117,9 @@ def test_an_edit_of_the_physics_changes_the_env_kernel_s_numbers(tmp_path):
     assert warm["hits"] > 0, "the second process did not load the kernel from the cache"
     assert warm["obs"] == first["obs"]
 
-    # gravity doubled in the derivative that the kernel (envs/kernel.py) inlines (Eq. 10)
-    edit(root / "quadenv" / "dynamics.py", "- prm[G] + force[2] / m", "- 2.0 * prm[G] + force[2] / m")
+    # gravity doubled in the derivative that the kernel (sim/kernel.py) inlines (Eq. 10)
+    dynamics = root / "quadenv" / "sim" / "dynamics.py"
+    edit(dynamics, "- vehicle[G] + force[2] / m", "- 2.0 * vehicle[G] + force[2] / m")
     edited = run(root, ENV_CHILD, timeout=600)
     assert edited["hits"] == 0
     assert edited["obs"] != first["obs"], "the env stepped with the kernel compiled before the edit"

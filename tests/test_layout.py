@@ -8,18 +8,26 @@ import numpy as np
 import pytest
 
 import quadenv  # noqa: F401  (registers the envs)
-from quadenv.sim import rows as kn
+from quadenv.sim import rows as sim_rows
 from quadenv.sim.dynamics import WORK_ROWS
 from quadenv.sim.layout import Layout
 from quadenv.tasks import checkpoint, hover, track
 
-KERNEL_LAYOUTS = (kn.ROW_LAYOUT, kn.IROW_LAYOUT, kn.CONF_LAYOUT, kn.ICONF_LAYOUT, kn.OUT_LAYOUT,
-                  kn.INFO_LAYOUT, kn.WORK_LAYOUT, WORK_ROWS)  # fmt: skip
+KERNEL_LAYOUTS = (
+    sim_rows.ROW_LAYOUT,
+    sim_rows.IROW_LAYOUT,
+    sim_rows.CONF_LAYOUT,
+    sim_rows.ICONF_LAYOUT,
+    sim_rows.OUT_LAYOUT,
+    sim_rows.INFO_LAYOUT,
+    sim_rows.WORK_LAYOUT,
+    WORK_ROWS,
+)
 # (layout, the kernel layout it follows)
 TASK_LAYOUTS = (
-    (hover.FLOATS, kn.ROW_LAYOUT), (hover.CONFIG, kn.CONF_LAYOUT),
-    (checkpoint.FLOATS, kn.ROW_LAYOUT), (checkpoint.INTS, kn.IROW_LAYOUT),
-    (checkpoint.CONFIG, kn.CONF_LAYOUT), (track.CONFIG, kn.CONF_LAYOUT),
+    (hover.FLOATS, sim_rows.ROW_LAYOUT), (hover.CONFIG, sim_rows.CONF_LAYOUT),
+    (checkpoint.FLOATS, sim_rows.ROW_LAYOUT), (checkpoint.INTS, sim_rows.IROW_LAYOUT),
+    (checkpoint.CONFIG, sim_rows.CONF_LAYOUT), (track.CONFIG, sim_rows.CONF_LAYOUT),
 )  # fmt: skip
 ALL_DISTURBANCES = {
     "wind_velocity": (1.0, 0.5, 0.0), "gust_std": 0.5, "observation_noise_std": 0.01,
@@ -50,7 +58,8 @@ def test_a_task_s_fields_follow_the_kernel_s(layout, base):
 
 
 def test_work_rows_follow_the_integrator_s():
-    assert kn.WORK_LAYOUT.start == WORK_ROWS.size and kn.WORK_SIZE == kn.WORK_LAYOUT.size
+    assert sim_rows.WORK_LAYOUT.start == WORK_ROWS.size
+    assert sim_rows.WORK_SIZE == sim_rows.WORK_LAYOUT.size
 
 
 def test_layout_refuses_a_field_twice_and_bad_sizes():
@@ -93,8 +102,8 @@ def test_an_episode_start_writes_every_per_env_field(env_id, kwargs, num_envs):
     b.info_rows[:] = np.nan
     b.obs[:] = np.nan
     env.reset(seed=3)
-    rows = {"fbuf": (b.fbuf, type(b.task).float_fields, kn.ROW_LAYOUT),
-            "ibuf": (b.ibuf, type(b.task).int_fields, kn.IROW_LAYOUT)}  # fmt: skip
+    rows = {"fbuf": (b.fbuf, type(b.task).float_fields, sim_rows.ROW_LAYOUT),
+            "ibuf": (b.ibuf, type(b.task).int_fields, sim_rows.IROW_LAYOUT)}  # fmt: skip
     for array_name, (array, task_layout, kernel_layout) in rows.items():
         assert array.shape[1] == task_layout.size
         for layout in (kernel_layout, task_layout):

@@ -11,9 +11,8 @@ import numpy as np
 import pytest
 
 import quadenv  # noqa: F401  (registers the envs)
-from quadenv.sim import blocks
+from quadenv.sim import blocks, kernel
 from quadenv.sim import conventions as cv
-from quadenv.sim import kernel as kn
 from quadenv.sim import rows as sim_rows
 from quadenv.sim.actions import thrust_range as action_thrust_range
 from quadenv.sim.actions import torque_max
@@ -94,11 +93,12 @@ def test_table_1_gives_the_documented_actuator_limits():
 
 @pytest.mark.parametrize("params", PARAMS)
 def test_actuator_limits_are_the_closed_forms_everywhere(params):
-    nom = params.as_tuple()
+    nominal = params.as_tuple()
     thrusts, spans = closed_forms(params)
-    for got in (thrust_range(nom), (params.min_thrust, params.max_thrust), action_thrust_range(params)):
+    limits = (params.min_thrust, params.max_thrust)
+    for got in (thrust_range(nominal), limits, action_thrust_range(params)):
         assert tuple(got) == pytest.approx(thrusts, rel=1e-14)
-    for got in (torque_spans(nom), torque_max(params),
+    for got in (torque_spans(nominal), torque_max(params),
                 (params.max_roll_torque, params.max_pitch_torque, params.max_yaw_torque)):  # fmt: skip
         assert tuple(got) == pytest.approx(spans, rel=1e-14)
 
@@ -107,13 +107,13 @@ def test_actuator_limits_are_the_closed_forms_everywhere(params):
 def test_thrust_torque_decoding_is_the_documented_mapping(params):
     """T = T_min + (a_0 + 1) / 2 (T_max - T_min), tau = a_1:4 tau_max (quadenv.sim.actions), by the
     helpers and by the kernel's own copy."""
-    nom = params.as_tuple()
+    nominal = params.as_tuple()
     (t_min, t_max), spans = closed_forms(params)
     for a in (-1.0, -0.3, 0.0, 0.77, 1.0):
         action = (a, a, -0.5 * a, 0.25 * a)
         expected = (t_min + 0.5 * (a + 1.0) * (t_max - t_min), *np.multiply(action[1:], spans))
-        for got in ((thrust_from_unit(a, nom), *torques_from_unit(*action[1:], nom)),
-                    kn._thrust_torque_wrench(action, nom)):  # fmt: skip
+        for got in ((thrust_from_unit(a, nominal), *torques_from_unit(*action[1:], nominal)),
+                    kernel._thrust_torque_wrench(action, nominal)):  # fmt: skip
             assert got == pytest.approx(expected, rel=1e-14, abs=1e-15)
 
 

@@ -419,12 +419,12 @@ def test_a_partial_reset_keeps_the_pending_autoresets_of_the_other_envs():
 def test_one_vehicle_for_all_envs_steps_as_per_env_vehicles():
     """Without domain randomisation the kernel reads the batch's one vehicle instead of each
     env's row of parameters: the same numbers, bit for bit (motor lag on, so the lag rows count)."""
-    from quadenv.sim import rows as kn
+    from quadenv.sim import rows
 
     kwargs = {"num_envs": 70, "max_episode_steps": 30, "disturbances": {"motor_tau": 0.02}}
     shared, per_env = (gym.make_vec("quadenv/Hover-v0", **kwargs) for _ in range(2))
-    assert shared.unwrapped._batch.iconf[kn.ICONF.vehicles] == 0
-    per_env.unwrapped._batch.iconf[kn.ICONF.vehicles] = 1
+    assert shared.unwrapped._batch.iconf[rows.ICONF.vehicles] == 0
+    per_env.unwrapped._batch.iconf[rows.ICONF.vehicles] = 1
     shared.reset(seed=2)
     per_env.reset(seed=2)
     rng = np.random.default_rng(3)
