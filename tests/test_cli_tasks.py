@@ -41,8 +41,9 @@ def quadenv(args, cwd, cache, extra_path=None, check=True) -> subprocess.Complet
     env.pop("PYTHONPATH", None)
     if extra_path is not None:
         env["PYTHONPATH"] = str(extra_path)
-    done = subprocess.run([*quadenv_command(), *args], cwd=cwd, env=env, capture_output=True,
-                          text=True, timeout=1500)  # fmt: skip
+    done = subprocess.run(
+        [*quadenv_command(), *args], cwd=cwd, env=env, capture_output=True, text=True, timeout=1500
+    )
     if check and done.returncode != 0:
         raise AssertionError(
             f"quadenv {' '.join(args)}: exit {done.returncode}\n{done.stdout}\n{done.stderr}"
@@ -51,8 +52,9 @@ def quadenv(args, cwd, cache, extra_path=None, check=True) -> subprocess.Complet
 
 
 def test_import_names_the_module_it_cannot_find(tmp_path):
-    done = quadenv(["benchmark", "--import", "no_such_task_module"], tmp_path, tmp_path / "numba",
-                   check=False)  # fmt: skip
+    done = quadenv(
+        ["benchmark", "--import", "no_such_task_module"], tmp_path, tmp_path / "numba", check=False
+    )
     assert done.returncode == 2
     assert "--import no_such_task_module: no module 'no_such_task_module'" in done.stderr
 
@@ -62,8 +64,9 @@ def test_an_imported_task_s_suites_join_the_defaults(module, tmp_path):
     """``--import`` registers the task, and its declared suites are the benchmark's: a suite
     that is none of them is refused with every known one listed (nothing compiles)."""
     folder, _, suites, _ = TASKS[module]
-    done = quadenv(["benchmark", "--import", module, "--suite", "nowhere"], folder,
-                   tmp_path / "numba", check=False)  # fmt: skip
+    done = quadenv(
+        ["benchmark", "--import", module, "--suite", "nowhere"], folder, tmp_path / "numba", check=False
+    )
     assert done.returncode == 2 and "unknown suite(s) ['nowhere']" in done.stderr
     for suite in (*suites, "hover", "track_wind"):
         assert f"'{suite}'" in done.stderr
@@ -78,8 +81,7 @@ def test_an_entry_point_brings_the_task_in(tmp_path):
     (info / "METADATA").write_text("Metadata-Version: 2.1\nName: reach-plugin\nVersion: 0.1\n")
     (info / "entry_points.txt").write_text("[quadenv.tasks]\nreach = reach_task:register\n")
     shutil.copy(ROOT / "tests" / "data" / "reach_task.py", site / "reach_task.py")
-    done = quadenv(["benchmark", "--suite", "nowhere"], tmp_path, tmp_path / "numba", site,
-                   check=False)  # fmt: skip
+    done = quadenv(["benchmark", "--suite", "nowhere"], tmp_path, tmp_path / "numba", site, check=False)
     assert done.returncode == 2 and "'reach'" in done.stderr and "'reach_far'" in done.stderr
 
 

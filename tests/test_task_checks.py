@@ -54,8 +54,14 @@ def test_the_mistake_is_named_where_it_is_made(case):
 
 def test_interpreted_runs_name_the_same_mistakes():
     env = {**os.environ, "QUADENV_DISABLE_JIT": "1"}
-    out = subprocess.run([sys.executable, str(DATA / "mistaken_tasks.py")], env=env,
-                         capture_output=True, text=True, check=True, timeout=300)  # fmt: skip
+    out = subprocess.run(
+        [sys.executable, str(DATA / "mistaken_tasks.py")],
+        env=env,
+        capture_output=True,
+        text=True,
+        check=True,
+        timeout=300,
+    )
     messages = json.loads(out.stdout)
     for case, parts in EXPECTED.items():
         for part in parts:
@@ -66,6 +72,11 @@ def test_the_example_and_the_shipped_tasks_pass():
     from quadenv.envs import QuadBatch
     from quadenv.tasks import CheckpointTask, HoverTask, TrackTask
 
-    for task in (mt.land.LandTask(), HoverTask(), CheckpointTask(layout="random"), TrackTask(),
-                 TrackTask(trajectory="random")):  # fmt: skip
+    for task in (
+        mt.land.LandTask(),
+        HoverTask(),
+        CheckpointTask(layout="random"),
+        TrackTask(),
+        TrackTask(trajectory="random"),
+    ):
         QuadBatch(2, task)  # no TaskError

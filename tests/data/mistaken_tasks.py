@@ -60,8 +60,9 @@ def begin_uncompiled(i, fbuf, ibuf, goals, fconf):
     pass
 
 
-def mistaken(name: str, course=fixed_course, begin=land._begin, evaluate=land._evaluate,
-             observe=land._observe) -> type:  # fmt: skip
+def mistaken(
+    name: str, course=fixed_course, begin=land._begin, evaluate=land._evaluate, observe=land._observe
+) -> type:
     """The land task with the given functions, as a class of its own named ``name``."""
     kernel = TaskKernel(course, begin, evaluate, observe)
     cls = dataclass(frozen=True)(type(name, (land.LandTask,), {"kernel": kernel}))
