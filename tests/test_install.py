@@ -1,5 +1,6 @@
 """The install checks of benchmarks/ that CI runs: every README command from outside the clone
-(readme_commands.py) and the install orders in fresh venvs (install_matrix.py)."""
+(readme_commands.py), the install orders in fresh venvs (install_matrix.py), and a fresh install's
+first vector step of every shipped task (cold_start.py)."""
 
 from __future__ import annotations
 
@@ -35,3 +36,12 @@ def test_every_install_order_leaves_quadenv_working_from_anywhere():  # ~12 minu
     out = subprocess.run([sys.executable, str(BENCHMARKS / "install_matrix.py"), *args],
                          capture_output=True, text=True, timeout=1800, check=False)  # fmt: skip
     assert out.returncode == 0, out.stdout[-5000:] + out.stderr[-3000:]
+
+
+@pytest.mark.slow
+def test_a_fresh_install_steps_every_shipped_task_s_vector_env_with_an_empty_cache():  # ~8 minutes
+    command = [sys.executable, str(BENCHMARKS / "cold_start.py"), "--sizes", "16", "--runs", "1"]
+    out = subprocess.run(command, capture_output=True, text=True, timeout=1800, check=False)
+    assert out.returncode == 0, out.stdout[-5000:] + out.stderr[-3000:]
+    rows = [line for line in out.stdout.splitlines() if line.startswith("| quadenv/_kernels |")]
+    assert [row.split(" | ")[1] for row in rows] == list(load("cold_start").TASKS)
