@@ -44,7 +44,7 @@ import numpy as np
 # Only these of an agent's training keywords reach the envs it is evaluated in; the others
 # (reward weights, disturbances, task settings) belong to the suite, the same for every policy.
 INTERFACE_KEYS = ("action_mode", "include_last_action", "rate_loop", "dt")
-BASELINES = ("random", "pd_stabiliser", "cascade", "tracker", "track_pd")  # the paper's, and random
+BASELINES = ("random", "pd_stabiliser", "cascade", "tracker", "track_pd", "lqr", "mpc")
 ALL_AGENTS = "agents"  # the entry that stands for every shipped agent
 REFERENCE = "reference"  # the entry that stands for each task's own reference policy
 _SCRIPTED_CLASS = re.compile(r"[A-Za-z_][\w.]*:[A-Za-z_]\w*")  # module:Class
