@@ -52,7 +52,11 @@ def main(argv=None) -> int:
         "--without-shipped-cache", action="store_true", help="also time it without quadenv/_kernels"
     )
     args = parser.parse_args(argv)
-    work = Path(tempfile.mkdtemp(prefix="quadenv-cold-start-")).resolve()
+    # the venv's build puts its numba cache beside the work folder (install_matrix.Venv.install):
+    # both inside one temporary folder, removed at the end
+    root = Path(tempfile.mkdtemp(prefix="quadenv-cold-start-")).resolve()
+    work = root / "work"
+    work.mkdir()
     try:
         clone, outside = work / "clone", work / "outside"
         outside.mkdir()
@@ -84,7 +88,7 @@ def main(argv=None) -> int:
                         flush=True,
                     )
     finally:
-        shutil.rmtree(work, ignore_errors=True)
+        shutil.rmtree(root, ignore_errors=True)
     return 0
 
 
