@@ -21,7 +21,7 @@ No observation gives the rotor speeds; the policy estimates them from its own co
 :class:`LQRPolicy` closes the loop on the observation as the other baselines do
 (:mod:`quadenv.baselines.policies`), in every action mode: ``wrench = hover - K x`` (plus the
 reference's feed-forward on Track), saturated to the rotor-speed box by the env's own mixer
-(:func:`quadenv.rotors.mix`, roll and pitch kept first), then encoded for the env's action mode.
+(:func:`quadenv.sim.rotors.mix`, roll and pitch kept first), then encoded for the env's action mode.
 docs/baselines.md says how the weights were chosen and what the policy flies.
 """
 
@@ -34,8 +34,8 @@ import numpy as np
 
 from quadenv.baselines.inversion import attitude_and_thrust, drag_compensated
 from quadenv.baselines.policies import Estimate, ScriptedPolicy
-from quadenv.params import QuadParams
-from quadenv.rotors import lag_factors, rotor_lag
+from quadenv.sim.params import QuadParams
+from quadenv.sim.rotors import lag_factors, rotor_lag
 
 STATE_NAMES = ("x", "y", "z", "phi", "theta", "psi", "vx", "vy", "vz", "p", "q", "r")
 INTEGRATORS = ("rk4", "euler")
@@ -88,7 +88,7 @@ class LinearModel:
 
 def continuous_jacobians(params: QuadParams, drag: bool = True) -> tuple[np.ndarray, np.ndarray]:
     """``(A_c, B_c)`` of the Newton-Euler model at hover (level, yaw 0, at rest, T = m g), for the
-    state of :mod:`quadenv.conventions` and the wrench [N, N m] as input.
+    state of :mod:`quadenv.sim.conventions` and the wrench [N, N m] as input.
 
     At hover ``W_eta = I``, ``R e_3 = e_3`` with ``d(R e_3) / d theta = e_x``, ``d(R e_3) / d phi =
     -e_y``; the gyroscopic torque ``I_M (q, -p, 0) omega_Gamma`` and Euler's ``nu x I nu`` vanish
@@ -130,8 +130,8 @@ def discretise(A_c, B_c, dt: float, substeps: int = 1, integrator: str = "rk4"):
 
 def input_scale(params: QuadParams) -> np.ndarray:
     """The wrench of a unit of each ``thrust_torque`` action entry: ``(T_max - T_min) / 2`` and
-    the torque spans (:mod:`quadenv.actions`)."""
-    from quadenv.actions import thrust_range, torque_max
+    the torque spans (:mod:`quadenv.sim.actions`)."""
+    from quadenv.sim.actions import thrust_range, torque_max
 
     t_min, t_max = thrust_range(params)
     return np.concatenate([[0.5 * (t_max - t_min)], torque_max(params)])
@@ -168,10 +168,10 @@ def discretise_lagged(A_c, B_w, B_wdot, motor_tau: float, dt: float, substeps: i
     of ``[x; dw]' = A [x; dw] + B dw_cmd``, (16, 16) and (16, 4): the 12 rigid-body states x, the
     rotor speeds dw, the rotor command dw_cmd held over dt (both relative to hover [rad/s]).
 
-    As the env's step (:func:`quadenv.dynamics.advance_work`): in each physics step of ``h = dt /
+    As the env's step (:func:`quadenv.sim.dynamics.advance_work`): in each physics step of ``h = dt /
     substeps`` the rotors follow the exact lag ``w(t) = w_cmd + (w_0 - w_cmd) e_t``, ``w_dot(t) =
     (w_cmd - w(t)) / motor_tau``, ``e_t = exp(-t / motor_tau)`` at each stage's own time
-    (:func:`quadenv.rotors.lag_factors`: 0, h/2, h for RK4, 0 for Euler), and the rigid body takes
+    (:func:`quadenv.sim.rotors.lag_factors`: 0, h/2, h for RK4, 0 for Euler), and the rigid body takes
     the integrator's stages ``k = A_c x + B_w dw(t) + B_wdot dw_dot(t)`` (:func:`lagged_jacobians`).
     Each stage is linear in ``(x, dw_0, dw_cmd)`` at hover, so composing the stages gives the
     step's exact Jacobian; the rotors end the step at ``e_h dw_0 + (1 - e_h) dw_cmd``."""
@@ -292,7 +292,7 @@ model with its 72 ms motor lag (docs/baselines.md: a sweep on training seeds 0-9
 on that vehicle, ``benchmarks/lqr_crazyflie21.py``)."""
 
 VEHICLE_WEIGHTS = {"luukkonen2011": DEFAULT_WEIGHTS, "crazyflie21": CRAZYFLIE21_WEIGHTS}
-"""The shipped weights of each vehicle preset (:data:`quadenv.params.PRESETS`)."""
+"""The shipped weights of each vehicle preset (:data:`quadenv.sim.params.PRESETS`)."""
 
 
 def vehicle_weights(params: QuadParams | None = None) -> LQRWeights:
@@ -315,7 +315,7 @@ def lqr_gain(model: LinearModel, Q, R) -> tuple[np.ndarray, np.ndarray]:
 def saturate(wrench, params: QuadParams) -> np.ndarray:
     """The wrench the rotor-speed box realises for ``wrench`` (..., 4): the env's mixer and its
     saturation policy (roll and pitch first, then yaw, then thrust), then Eqs. 7-8."""
-    from quadenv.rotors import mix, rotor_wrench
+    from quadenv.sim.rotors import mix, rotor_wrench
 
     wrench = np.asarray(wrench, dtype=np.float64)
     flat = wrench.reshape(-1, 4)
@@ -339,11 +339,11 @@ def design_settings(env, substeps=None, integrator=None, drag=None) -> dict:
 def commanded_rotor_speeds(action, action_mode: str, params: QuadParams, rate_loop, nu) -> np.ndarray:
     """The rotor command (N, 4) [rad/s] that the env derives from ``action`` (N, 4): the action
     clipped to [-1, 1] as the env clips it, its mode's mapping on the nominal ``params``
-    (:mod:`quadenv.actions`), then the mixer (:func:`quadenv.rotors.mix`); in ``thrust_rates``
-    mode the rate loop (:class:`quadenv.actions.RateLoop`) at the body rates ``nu`` (N, 3), which
+    (:mod:`quadenv.sim.actions`), then the mixer (:func:`quadenv.sim.rotors.mix`); in ``thrust_rates``
+    mode the rate loop (:class:`quadenv.sim.actions.RateLoop`) at the body rates ``nu`` (N, 3), which
     the env evaluates at each physics step (one per control step at ``substeps = 1``)."""
-    from quadenv.actions import thrust_range, torque_max
-    from quadenv.rotors import mix
+    from quadenv.sim.actions import thrust_range, torque_max
+    from quadenv.sim.rotors import mix
 
     a = np.clip(np.asarray(action, dtype=np.float64).reshape(-1, 4), -1.0, 1.0)
     if action_mode == "rotor_speeds":
@@ -353,7 +353,7 @@ def commanded_rotor_speeds(action, action_mode: str, params: QuadParams, rate_lo
     wrench[:, 0] = t_min + 0.5 * (a[:, 0] + 1.0) * (t_max - t_min)
     if action_mode == "thrust_torque":
         wrench[:, 1:] = a[:, 1:] * torque_max(params)
-    else:  # the inner loop of quadenv.actions.RateLoop
+    else:  # the inner loop of quadenv.sim.actions.RateLoop
         nu = np.asarray(nu, dtype=np.float64).reshape(-1, 3)
         inertia = params.inertia
         set_point = a[:, 1:] * np.asarray(rate_loop.rate_max)
@@ -373,7 +373,7 @@ class LinearPolicy(ScriptedPolicy):
     (``last_action`` is the last command, not the speeds it has spun the rotors to). The lag is
     a known filter of the commands, and the policy sent them: it keeps, per env, the rotor speeds
     that its own commands give (:func:`commanded_rotor_speeds` of each action it returns, through
-    the lag of :func:`quadenv.rotors.rotor_lag` over each physics step of the control step),
+    the lag of :func:`quadenv.sim.rotors.rotor_lag` over each physics step of the control step),
     starting at the hover speed at which the envs start every episode. The estimate is the env's
     rotor speeds (to rounding) while the policy alone commands the vehicle, the simulated lag is
     the nominal one and, in ``thrust_rates`` mode, ``substeps = 1``; pass ``episode_start`` so
@@ -392,15 +392,15 @@ class LinearPolicy(ScriptedPolicy):
         ):
             raise ValueError(f"max_position_error must be a positive number, got {max_position_error!r}")
         self.weights = weights
-        if max_position_error is None and "checkpoint_error" in self.observation_layout:
+        if max_position_error is None and self.evaluation.goal_switch is not None:  # a course
             max_position_error = CHECKPOINT_POSITION_ERROR
         self.max_position_error = None if max_position_error is None else float(max_position_error)
         self.design = design_settings(env, substeps, integrator, drag)
         self.model = hover_model(self.params, self.dt, **self.design, motor_tau=motor_tau)
         self.Q, self.R = weights.state_cost(self.model.num_states), weights.R
         self.K, self.P = lqr_gain(self.model, self.Q, self.R)
-        self.track = "position_error" in self.observation_layout
-        # the lag over one physics step (quadenv.rotors.lag_factors): e_h and 1 / motor_tau
+        self.track = self.evaluation.moving_goal
+        # the lag over one physics step (quadenv.sim.rotors.lag_factors): e_h and 1 / motor_tau
         h = self.dt / self.design["substeps"]
         self._lag = _python(lag_factors)(self.model.motor_tau, h)[2:]
         self.rotor_estimate = np.zeros((0, 4))
@@ -456,7 +456,7 @@ class LinearPolicy(ScriptedPolicy):
                 self._allocate(n)
             reference = self.model.hover_omega
             if self.track:
-                from quadenv.rotors import mixer_inverse
+                from quadenv.sim.rotors import mixer_inverse
 
                 reference = np.sqrt(np.maximum(mixer_inverse(ff, self.params), 0.0))
             parts.append(self.rotor_estimate - reference)

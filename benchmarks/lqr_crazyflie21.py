@@ -93,8 +93,7 @@ class Suite:
 
     def run(self, make_policy, seed: int) -> dict:
         record = run_batch(self.env, make_policy(self.env, **self.spec), seed)
-        return episode_metrics(record, checkpoint=False, dt=self.env.dt, time_limit=1000,
-                               radius=0.1, window=1.0)  # fmt: skip
+        return episode_metrics(record, dt=self.env.dt, time_limit=1000, radius=0.1, window=1.0)
 
 
 def lqr(weights: LQRWeights, **kwargs):

@@ -54,13 +54,14 @@ import json
 import gymnasium as gym
 import numpy as np
 import quadenv
+from quadenv.envs.batch import task_kernels
 from quadenv.tasks.hover import HoverTask
 env = gym.make("quadenv/Hover-v0")
 obs, _ = env.reset(seed=0)
 for _ in range(20):
     obs, *_ = env.step(np.zeros(env.action_space.shape, env.action_space.dtype))
 print(json.dumps({"file": quadenv.__file__, "obs": obs.tolist(),
-                  "hits": sum(HoverTask.kernels().step_blocks.stats.cache_hits.values())}))
+                  "hits": sum(task_kernels(HoverTask).step_blocks.stats.cache_hits.values())}))
 """
 
 
@@ -116,8 +117,9 @@ def test_an_edit_of_the_physics_changes_the_env_kernel_s_numbers(tmp_path):
     assert warm["hits"] > 0, "the second process did not load the kernel from the cache"
     assert warm["obs"] == first["obs"]
 
-    # gravity doubled in the derivative that the kernel (envs/kernel.py) inlines (Eq. 10)
-    edit(root / "quadenv" / "dynamics.py", "- prm[G] + force[2] / m", "- 2.0 * prm[G] + force[2] / m")
+    # gravity doubled in the derivative that the kernel (sim/kernel.py) inlines (Eq. 10)
+    dynamics = root / "quadenv" / "sim" / "dynamics.py"
+    edit(dynamics, "- vehicle[G] + force[2] / m", "- 2.0 * vehicle[G] + force[2] / m")
     edited = run(root, ENV_CHILD, timeout=600)
     assert edited["hits"] == 0
     assert edited["obs"] != first["obs"], "the env stepped with the kernel compiled before the edit"

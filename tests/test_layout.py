@@ -8,17 +8,26 @@ import numpy as np
 import pytest
 
 import quadenv  # noqa: F401  (registers the envs)
-from quadenv.envs import kernel as kn
-from quadenv.layout import Layout
+from quadenv.sim import rows as sim_rows
+from quadenv.sim.dynamics import WORK_ROWS
+from quadenv.sim.layout import Layout
 from quadenv.tasks import checkpoint, hover, track
 
-KERNEL_LAYOUTS = (kn.ROW_LAYOUT, kn.IROW_LAYOUT, kn.CONF_LAYOUT, kn.ICONF_LAYOUT, kn.DRAW_LAYOUT,
-                  kn.OUT_LAYOUT, kn.INFO_LAYOUT, kn.WORK_LAYOUT)  # fmt: skip
+KERNEL_LAYOUTS = (
+    sim_rows.ROW_LAYOUT,
+    sim_rows.IROW_LAYOUT,
+    sim_rows.CONF_LAYOUT,
+    sim_rows.ICONF_LAYOUT,
+    sim_rows.OUT_LAYOUT,
+    sim_rows.INFO_LAYOUT,
+    sim_rows.WORK_LAYOUT,
+    WORK_ROWS,
+)
 # (layout, the kernel layout it follows)
 TASK_LAYOUTS = (
-    (hover.FLOATS, kn.ROW_LAYOUT), (hover.CONFIG, kn.CONF_LAYOUT),
-    (checkpoint.FLOATS, kn.ROW_LAYOUT), (checkpoint.INTS, kn.IROW_LAYOUT),
-    (checkpoint.CONFIG, kn.CONF_LAYOUT), (track.CONFIG, kn.CONF_LAYOUT),
+    (hover.FLOATS, sim_rows.ROW_LAYOUT), (hover.CONFIG, sim_rows.CONF_LAYOUT),
+    (checkpoint.FLOATS, sim_rows.ROW_LAYOUT), (checkpoint.INTS, sim_rows.IROW_LAYOUT),
+    (checkpoint.CONFIG, sim_rows.CONF_LAYOUT), (track.CONFIG, sim_rows.CONF_LAYOUT),
 )  # fmt: skip
 ALL_DISTURBANCES = {
     "wind_velocity": (1.0, 0.5, 0.0), "gust_std": 0.5, "observation_noise_std": 0.01,
@@ -37,9 +46,10 @@ def covers_without_overlap(layout: Layout) -> bool:
 @pytest.mark.parametrize("layout", [*KERNEL_LAYOUTS, *(t for t, _ in TASK_LAYOUTS)], ids=repr)
 def test_fields_cover_the_array_without_overlap(layout):
     assert covers_without_overlap(layout)
-    assert tuple(layout.at) == tuple(layout.offsets.values())
     for name in layout.names():
-        assert getattr(layout.at, name) == layout.slice(name).start
+        at = getattr(layout.at, name)
+        first = layout.slice(name).start
+        assert at == first or tuple(at) == tuple(range(first, layout.slice(name).stop)), name
 
 
 @pytest.mark.parametrize(("layout", "base"), TASK_LAYOUTS, ids=lambda x: repr(x)[:40])
@@ -48,9 +58,8 @@ def test_a_task_s_fields_follow_the_kernel_s(layout, base):
 
 
 def test_work_rows_follow_the_integrator_s():
-    from quadenv.dynamics import W_SIZE
-
-    assert kn.WORK_LAYOUT.start == W_SIZE and kn.WORK_SIZE == kn.WORK_LAYOUT.size
+    assert sim_rows.WORK_LAYOUT.start == WORK_ROWS.size
+    assert sim_rows.WORK_SIZE == sim_rows.WORK_LAYOUT.size
 
 
 def test_layout_refuses_a_field_twice_and_bad_sizes():
@@ -60,6 +69,15 @@ def test_layout_refuses_a_field_twice_and_bad_sizes():
         Layout("x", (("a", -1, ""),))
     layout = Layout("x", (("a", 2, ""), ("b", 3, "")), start=4)
     assert (layout.at.a, layout.at.b, layout.size, layout.slice("b")) == (4, 6, 9, slice(6, 9))
+    with pytest.raises(ValueError, match="components"):
+        Layout("x", (("a", ("ok", "not ok"), ""),))
+
+
+def test_a_field_s_components_have_offsets_by_name():
+    layout = Layout("x", (("a", 2, ""), ("weight", ("alive", "crash"), "")), start=1)
+    assert (layout.at.weight.alive, layout.at.weight.crash, layout.offsets["weight"]) == (3, 4, 3)
+    assert (layout.slice("weight"), layout.size) == (slice(3, 5), 5)
+    assert hover.CONFIG.at.weights.crash == hover.CONFIG.offsets["weights"] + 7
 
 
 @pytest.mark.parametrize(("env_id", "kwargs"), [
@@ -84,8 +102,8 @@ def test_an_episode_start_writes_every_per_env_field(env_id, kwargs, num_envs):
     b.info_rows[:] = np.nan
     b.obs[:] = np.nan
     env.reset(seed=3)
-    rows = {"fbuf": (b.fbuf, type(b.task).float_fields, kn.ROW_LAYOUT),
-            "ibuf": (b.ibuf, type(b.task).int_fields, kn.IROW_LAYOUT)}  # fmt: skip
+    rows = {"fbuf": (b.fbuf, type(b.task).float_fields, sim_rows.ROW_LAYOUT),
+            "ibuf": (b.ibuf, type(b.task).int_fields, sim_rows.IROW_LAYOUT)}  # fmt: skip
     for array_name, (array, task_layout, kernel_layout) in rows.items():
         assert array.shape[1] == task_layout.size
         for layout in (kernel_layout, task_layout):

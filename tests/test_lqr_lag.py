@@ -18,7 +18,6 @@ import pytest
 pytest.importorskip("scipy")
 
 import quadenv  # noqa: F401  (registers the environments)
-from quadenv.actions import ACTION_MODES
 from quadenv.baselines.lqr import (
     CRAZYFLIE21_WEIGHTS,
     DEFAULT_WEIGHTS,
@@ -31,7 +30,8 @@ from quadenv.baselines.lqr import (
     lqr_gain,
     vehicle_weights,
 )
-from quadenv.params import QuadParams
+from quadenv.sim.actions import ACTION_MODES
+from quadenv.sim.params import QuadParams
 
 HOVER = "quadenv/Hover-v0"
 TARGET = np.array([0.0, 0.0, 1.0])
@@ -265,8 +265,7 @@ def test_lqr_and_mpc_beat_the_cascade_on_the_crazyflies_hover_suite_episodes():
     for name, cls in (("cascade", HoverCascadePolicy), ("lqr", LQRPolicy), ("mpc", MPCPolicy)):
         env = gym.make_vec(HOVER, num_envs=10, params="crazyflie21")
         record = run_batch(env, cls(env), 100000)
-        metrics = episode_metrics(record, checkpoint=False, dt=env.dt, time_limit=1000, radius=0.1,
-                                  window=1.0)  # fmt: skip
+        metrics = episode_metrics(record, dt=env.dt, time_limit=1000, radius=0.1, window=1.0)
         assert metrics["crash_rate"] == 0.0 and metrics["success_rate"] == 1.0, name
         assert metrics["final_error_mean"] < 1e-6, name
         rms[name] = metrics["rms_error_mean"]
