@@ -43,6 +43,11 @@ COMMANDS = (
     ("quadenv eval runs/ppo-hover-s0 cascade", ["--episodes", "2"]),
     ("quadenv benchmark", ["--episodes", "2"]),
     ("quadenv record --policy ppo-hover --out hover.mp4", ["--steps", "50"]),
+    ("quadenv train --config train/hover-fast", [a for kv in TINY_TRAIN for a in ("--set", kv)]),
+    ("quadenv train --config train/checkpoint-fast",
+     [a for kv in TINY_TRAIN for a in ("--set", kv)]),
+    ("quadenv train --config train/track-fast", [a for kv in TINY_TRAIN for a in ("--set", kv)]),
+    ("python benchmarks/training.py", ["--quick"]),
     ("quadenv sweep --config sweep/ppo-hover",
      [*TINY_SWEEP, "--set", "num_samples=2", "--set", "grace_period=512"]),
     ("quadenv sweep --config sweep/ppo-hover-seeds",
@@ -56,7 +61,7 @@ COMMANDS = (
     ("quadenv reproduce", []),
 )  # fmt: skip
 INLINE = ("quadenv section3", "quadenv reproduce")  # named in the README's text, not in a block
-LEARN = ("model.learn(3_000_000)", "model.learn(1)")  # one rollout (64 envs x 128 steps)
+LEARN = ("model.learn(400_000)", "model.learn(8192)")  # one rollout (64 envs x 128 steps)
 
 SESSION = r"""
 import sys, traceback
@@ -130,7 +135,8 @@ def main(argv=None) -> int:
                 words[0] = str(bin_dir / "quadenv")
             elif words[0] == "python":
                 words[0] = sys.executable
-            words = [str(REPOSITORY / w) if w.startswith("configs/") else w for w in words]
+            words = [str(REPOSITORY / w) if w.startswith(("configs/", "benchmarks/")) else w
+                     for w in words]  # fmt: skip
             rows.append((readme, *run([*words, *extra], work)))
 
         blocks = readme_blocks("python")

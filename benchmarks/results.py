@@ -116,7 +116,7 @@ def agents_block(root: Path = ROOT / "agents") -> str:
 def losses_block(results: dict) -> str:
     """Every suite where a shipped agent is not the best policy by the headline score: the agent's
     figure against the best's, as a list (the README says where the agents lose)."""
-    from quadenv.train.benchmark import SUMMARY_OMITS, describe_suite, headline_score
+    from quadenv.train.benchmark import HOVER_ID, SUMMARY_OMITS, describe_suite, headline_score
 
     lines = []
     for suite in results["suites"].values():
@@ -126,16 +126,16 @@ def losses_block(results: dict) -> str:
         agents = [p for p in ran if results["policies"][p]["kind"] == "agent"]
         if not agents:
             continue
-        best = min(ran, key=lambda p: headline_score(ran[p], suite["task"]))
+        best = min(ran, key=lambda p: headline_score(ran[p], suite["headline"]))
         for agent in agents:
             if agent == best:
                 continue
-            lines.append(f"- {describe_suite(suite)}: `{agent}` {_figure(ran[agent], suite['task'])}"
-                         f" against `{best}`'s {_figure(ran[best], suite['task'])}.")  # fmt: skip
+            lines.append(f"- {describe_suite(suite)}: `{agent}` {_figure(ran[agent], suite['headline'])}"
+                         f" against `{best}`'s {_figure(ran[best], suite['headline'])}.")  # fmt: skip
         for agent in agents:
             m = ran[agent]
             if (
-                suite["task"] == "hover"
+                suite["env_id"] == HOVER_ID
                 and m["final_error_mean"] is not None
                 and m["final_error_mean"] > 0.005
             ):
@@ -147,9 +147,9 @@ def losses_block(results: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _figure(m: dict, task: str) -> str:
+def _figure(m: dict, headline: str) -> str:
     crashes = f", {100 * m['crash_rate']:.0f} % crashes" if m["crash_rate"] else ""
-    if task == "checkpoint":
+    if headline == "completion_time":
         time = m["completion_time_mean"]
         return (f"{100 * m['success_rate']:.0f} % success, completion"
                 f" {'-' if time is None else f'{time:.2f} s'}{crashes}")  # fmt: skip

@@ -221,8 +221,8 @@ CASES = {
         "agent.json",
         r"policy_kwargs\.optimizer_kwargs\.foreach is not an optimiser setting",
     ),
-    "kwargs_sb3_refuses_together": (
-        set_kwarg("squash_output", True),
+    "kwargs_sb3_refuses_together": (  # squash_output is valid with gSDE only
+        settings(lambda s: s["policy_kwargs"].update(use_sde=False, squash_output=True)),
         "agent.json",
         r"policy_kwargs do not build a ActorCriticPolicy: squash_output",
     ),
@@ -334,7 +334,7 @@ CASES = {
     "tensor_wrong_dtype": (
         tensors(lambda s: s.__setitem__("log_std", s["log_std"].double())),
         "policy.safetensors",
-        r"tensor 'log_std' is F64 of shape \(4,\), the policy's is F32",
+        r"tensor 'log_std' is F64 of shape \([\d, ]+\), the policy's is F32",
     ),
     "tensor_wrong_shape": (
         tensors(lambda s: s.__setitem__("action_net.weight", torch.zeros(64, 4))),

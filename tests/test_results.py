@@ -57,22 +57,29 @@ def test_the_committed_benchmark_covers_every_shipped_agent_and_suite():
     """The published run is the default benchmark: every suite, every baseline that applies and
     every shipped agent, 100 episodes each on the benchmark's seeds."""
     pytest.importorskip("yaml")
+    from quadenv.shipped import SHIPPED_TASKS
     from quadenv.train.agents import shipped_agents
     from quadenv.train.benchmark import BenchmarkConfig
 
     data = json.loads((RESULTS / "benchmark.json").read_text())
     default = BenchmarkConfig()
-    assert set(data["suites"]) == set(default.suites)
+    shipped = {env_id for env_id, _, _ in SHIPPED_TASKS}  # a user task a test imported adds its own
+    assert set(data["suites"]) == {n for n, s in default.suites.items() if s.env_id in shipped}
     assert data["seeds"] == list(range(default.seed, default.seed + default.episodes))
     assert set(shipped_agents()) <= set(data["policies"])
 
 
-def test_a_changed_figure_is_caught(tmp_path):
-    """Editing one RMS error in the JSON changes the block: the comparison above can fail."""
+def test_a_changed_figure_is_caught():
+    """Editing one RMS error of a policy the table shows changes the block: the comparison above
+    can fail."""
     results = results_module()
+    from quadenv.train.benchmark import SUMMARY_OMITS
+
     data = json.loads((RESULTS / "benchmark.json").read_text())
     suite = next(iter(data["suites"].values()))
-    policy = next(m for m in suite["policies"].values() if "skipped" not in m)
+    policy = next(
+        m for p, m in suite["policies"].items() if "skipped" not in m and p not in SUMMARY_OMITS
+    )
     before = results.benchmark_block(data)
     policy["rms_error_mean"] += 0.001
     assert results.benchmark_block(data) != before
