@@ -31,4 +31,5 @@ eval:
   freq: 250000
   episodes: 32
 checkpoint_freq: 0                 # no checkpoints: a short run is run again, not resumed
+name: checkpoint-fast              # the run folder runs/checkpoint-fast
 progress_bar: false

@@ -32,4 +32,5 @@ eval:
   freq: 100000
   episodes: 32
 checkpoint_freq: 0                 # no checkpoints: a run of seconds is run again, not resumed
+name: hover-fast                   # the run folder runs/hover-fast
 progress_bar: false

@@ -30,4 +30,5 @@ eval:
   freq: 250000
   episodes: 32
 checkpoint_freq: 0                 # no checkpoints: a short run is run again, not resumed
+name: track-fast                   # the run folder runs/track-fast
 progress_bar: false
