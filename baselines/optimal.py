@@ -164,7 +164,7 @@ def bound_settings(suite) -> BoundSettings | None:
     disturbances = kwargs.get("disturbances")
     if not isinstance(disturbances, Disturbances):
         disturbances = Disturbances.from_dict(disturbances or {})
-    if disturbances.has_wind or disturbances.randomises or (disturbances.motor_tau or 0.0) > 0.0:
+    if disturbances.has_wind or disturbances.vehicles_differ or (disturbances.motor_tau or 0.0) > 0.0:
         return None
     nominal = kwargs.get("params")
     if nominal is None:

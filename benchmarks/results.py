@@ -105,9 +105,13 @@ def agents_block(root: Path = ROOT / "agents") -> str:
         load = "" if busy is None else f", {busy:.1f} cores busy"
         command = record.get("command") or ""
         config = command.split("--config ")[1].split()[0] if "--config " in command else "?"
+        steps = f"{record.get('env_steps', 0) / 1e6:.2f} M"
+        cloned = record.get("pretrain")  # behaviour cloning's env steps, before the RL run's
+        if cloned:
+            steps += f" + {cloned['env_steps'] / 1e3:.0f} k cloning {cloned['teacher']}"
         lines.append(
             f"| `{name}` | {record.get('algo', settings['algo'])} | {task}, {interface} |"
-            f" {record.get('env_steps', 0) / 1e6:.2f} M | {'-' if wall is None else f'{wall:.0f} s'} |"
+            f" {steps} | {'-' if wall is None else f'{wall:.0f} s'} |"
             f" {machine}{load} | `quadenv train --config {config}` |"
         )
     return "\n".join(lines) + "\n"

@@ -242,12 +242,14 @@ BUSY_N = 4096  # the vector env timed beside a busy process
 TARGET_DISTURBED = 1.5  # a disturbance's time per step over the plain vector env's, at most
 ALL_DISTURBANCES = "all: wind, gusts, noise, randomisation, lag"  # their sum: no target of its own
 TARGET_TASK_VS_HOVER = 1.2  # Track-v0's time per step over Hover-v0's, at most
+TARGET_REALISM = 1.3  # a realism switch's time per step over the plain vector env's, at most
+REALISM = "realism: "  # the label prefix of the realism switches (their target: TARGET_REALISM)
 
 
 def disturbance_cases() -> list[tuple[Case, Case | None]]:
     """(case, its reference): Hover-v0 plain, with gusts, observation noise, domain randomisation
-    and all of them; Checkpoint-v0 with its fixed and its random course; Track-v0 against
-    Hover-v0. The vector env of BUSY_N envs on its default threads."""
+    and all of them, and with each realism switch; Checkpoint-v0 with its fixed and its random
+    course; Track-v0 against Hover-v0. The vector env of BUSY_N envs on its default threads."""
     n = BUSY_N
     hover = vector_case(n, label="Hover-v0 plain")[0]
     checkpoint = vector_case(n, env_id=CHECKPOINT, label="Checkpoint-v0, L course")[0]
@@ -261,6 +263,15 @@ def disturbance_cases() -> list[tuple[Case, Case | None]]:
             "mass_range": 0.2, "inertia_range": 0.2, "k_range": 0.1, "motor_tau": 0.02}),
     ):  # fmt: skip
         case = vector_case(n, label=f"Hover-v0, {label}", disturbances=disturbances)[0]
+        cases.append((case, hover))
+    for label, disturbances in (  # the switches of the sim-to-real gap (quadenv.sim.disturbances)
+        ("action latency 2 steps", {"action_delay": 2}),
+        ("observation delay 2 steps", {"observation_delay": 2}),
+        ("latency 1-2, delay 0-2 per episode", {"action_delay": (1, 2), "observation_delay": (0, 2)}),
+        ("k and b within 5 % per episode", {"k_range": 0.05, "b_range": 0.05}),
+        ("motor lag 20-80 ms per episode", {"motor_tau_range": (0.02, 0.08)}),
+    ):
+        case = vector_case(n, label=f"Hover-v0, {REALISM}{label}", disturbances=disturbances)[0]
         cases.append((case, hover))
     random = vector_case(n, env_id=CHECKPOINT, label="Checkpoint-v0, random course", layout="random")[0]
     cases.append((random, checkpoint))
@@ -680,7 +691,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         if case.name.endswith(ALL_DISTURBANCES):  # the sum of the ones above: information only
             print(line)
             continue
-        target = TARGET_TASK_VS_HOVER if case.name.startswith("Track") else TARGET_DISTURBED
+        if case.name.startswith("Track"):
+            target = TARGET_TASK_VS_HOVER
+        else:
+            target = TARGET_REALISM if REALISM in case.name else TARGET_DISTURBED
         disturbance_ratios.append((case.name, ratio, target))
         print(f"{line}  (target <= {target:g})  {verdict(ratio <= target)}")
     print()

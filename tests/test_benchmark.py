@@ -366,11 +366,16 @@ PLAIN_SUITES = {"quadenv/Hover-v0": "hover", "quadenv/Checkpoint-v0": "checkpoin
 FAST_EPISODES, FULL_EPISODES = 8, 100  # the first 8 of the benchmark's seeds, and all 100
 # (agent, baseline, episodes) where the agent loses today: strict xfails, which fail once it wins
 KNOWN_LOSSES = {
-    ("ppo-hover", "lqr", FAST_EPISODES): "the LQR holds the hover suite's target closer: 0.2166 m "
-    "RMS against ppo-hover's 0.2387 m over 8 episodes",
-    ("ppo-hover", "lqr", FULL_EPISODES): "0.1817 m RMS against ppo-hover's 0.2068 m over 100",
-    ("ppo-hover", "mpc", FAST_EPISODES): "the MPC: 0.2100 m against ppo-hover's 0.2387 m over 8",
-    ("ppo-hover", "mpc", FULL_EPISODES): "0.1791 m RMS against ppo-hover's 0.2068 m over 100",
+    ("ppo-hover", "mpc", FAST_EPISODES): "ppo-hover, the MPC's clone, holds the hover suite's "
+    "target a little less closely than the MPC: 0.2124 m RMS against 0.2100 m over 8 episodes",
+    ("ppo-hover", "mpc", FULL_EPISODES): "0.1808 m RMS against the MPC's 0.1791 m over 100",
+    ("ppo-hover-crazyflie21", "lqr", FAST_EPISODES): "the Crazyflie agent, the LQR's clone "
+    "trained across latency and lag, holds the nominal Crazyflie's target less closely than the "
+    "LQR: 0.2249 m RMS against 0.2199 m over 8 episodes",
+    ("ppo-hover-crazyflie21", "lqr", FULL_EPISODES): "0.1930 m RMS against the LQR's 0.1872 m over 100",
+    ("ppo-hover-crazyflie21", "mpc", FAST_EPISODES): "0.2249 m RMS against the MPC's 0.2178 m "
+    "over 8 episodes",
+    ("ppo-hover-crazyflie21", "mpc", FULL_EPISODES): "0.1930 m RMS against the MPC's 0.1864 m over 100",
     ("ppo-track", "track_pd", FULL_EPISODES): "ppo-track follows the track suite's reference less "
     "closely than track_pd over the benchmark's 100 episodes: 0.0211 m RMS against 0.0209 m (over "
     "the first 8 it is closer: 0.0212 against 0.0226 m)",
@@ -388,10 +393,21 @@ def needs_agents() -> None:
         pytest.importorskip(module)
 
 
+# the plain suite of an agent trained for another vehicle than the default (env kwarg params)
+VEHICLE_PLAIN_SUITES = {"crazyflie21": "hover_crazyflie"}
+
+
 def agent_tasks() -> dict[str, str]:
     """Each shipped agent's env id, read from its agent.json (which needs no torch)."""
     return {name: json.loads((folder / "agent.json").read_text())["env_id"]
             for name, folder in shipped_agents().items()}  # fmt: skip
+
+
+def agent_plain_suite(agent: str) -> str:
+    """The plain suite of a shipped agent: its task's, on the vehicle it was trained for."""
+    meta = json.loads((shipped_agents()[agent] / "agent.json").read_text())
+    params = (meta.get("env_kwargs") or {}).get("params")
+    return VEHICLE_PLAIN_SUITES[params] if params else PLAIN_SUITES[meta["env_id"]]
 
 
 def agent_baseline_pairs() -> list:
@@ -413,11 +429,10 @@ def agent_baseline_pairs() -> list:
 
 
 @functools.cache
-def plain_suite_metrics(policy: str, env_id: str, episodes: int) -> dict:
-    """The metrics of ``policy`` on the plain suite of the task ``env_id`` (hover, checkpoint_L,
-    track: no disturbance, the nominal vehicle), over its first ``episodes`` seeds."""
+def plain_suite_metrics(policy: str, suite: str, episodes: int) -> dict:
+    """The metrics of ``policy`` on the plain suite ``suite`` (hover, checkpoint_L, track,
+    hover_crazyflie: no disturbance, the nominal vehicle), over its first ``episodes`` seeds."""
     config = bm.BenchmarkConfig(episodes=episodes, plots=False)
-    suite = PLAIN_SUITES[env_id]
     with one_torch_thread():  # as the benchmark runs agents: on a busy machine 2 threads cost 100x
         results, _, _ = bm.run_suite(suite, config.suites[suite], resolve_all([policy]), config,
                                      log=lambda *a: None)  # fmt: skip
@@ -438,18 +453,21 @@ def test_every_shipped_agent_beats_each_baseline_of_its_task(agent, baseline, ep
     shipped agent beats the baseline's headline figure, the RMS error [m] with no more crashes
     (hover, track) or the completion time [s] with no lower success rate (checkpoint).
 
-    Measured over 8 episodes (100): ppo-hover 0.239 m (0.207) against random 1.158 (1.098,
+    Measured over 8 episodes (100): ppo-hover 0.212 m (0.181) against random 1.158 (1.098,
     every episode crashed), pd_stabiliser 1.166 (1.042), cascade 0.306 (0.266), tracker 0.442
-    (0.372); it loses to lqr 0.217 (0.182) and mpc 0.210 (0.179). ppo-checkpoint 3.15 s (3.15),
+    (0.372), lqr 0.217 (0.182); it loses to mpc 0.210 (0.179). ppo-hover-crazyflie21 on the
+    nominal Crazyflie 0.225 m (0.193) against random 1.219 (0.979), pd_stabiliser 1.561 (1.515),
+    cascade 0.308 (0.266), tracker 0.441 (0.370); it loses to lqr 0.220 (0.187) and mpc 0.218
+    (0.186). ppo-checkpoint 3.15 s (3.15),
     every course completed, against none completed by random or pd_stabiliser, cascade 6.81 s
     (6.81), tracker 9.54 s (9.54), lqr 3.61 s (3.59), mpc 3.61 s (3.60). ppo-track 0.0212 m
     (0.0211) against random 0.187 (0.289, every episode crashed) and track_pd 0.0226 (0.0209,
     which it loses over 100); it loses to lqr and mpc, 0.0128 (0.0119)
     (KNOWN_LOSSES)."""
     needs_agents()
-    env_id = agent_tasks()[agent]
-    ours = plain_suite_metrics(agent, env_id, episodes)
-    theirs = plain_suite_metrics(baseline, env_id, episodes)
+    env_id, suite = agent_tasks()[agent], agent_plain_suite(agent)
+    ours = plain_suite_metrics(agent, suite, episodes)
+    theirs = plain_suite_metrics(baseline, suite, episodes)
     if task_class(env_id).evaluation.headline == "completion_time":
         assert ours["success_rate"] >= theirs["success_rate"]
         assert ours["completion_time_mean"] is not None
@@ -465,7 +483,7 @@ def test_the_shipped_track_agent_follows_the_reference():
     reference (0.021 m, as over the benchmark's 100 episodes; random actions: 0.19 m, every
     episode crashed)."""
     needs_agents()
-    agent = plain_suite_metrics("ppo-track", "quadenv/Track-v0", FAST_EPISODES)
+    agent = plain_suite_metrics("ppo-track", "track", FAST_EPISODES)
     assert agent["crash_rate"] == 0.0 and agent["success_rate"] == 1.0
     assert agent["rms_error_mean"] < 0.035
 
@@ -489,3 +507,42 @@ def test_hover_suites_report_their_gap_to_the_optimal_control_bound(tmp_path):
     suite = bm.SuiteConfig("quadenv/Hover-v0", {"params": "crazyflie21"}, vehicle={"m": 1.1})
     kwargs, nominal = bm.suite_env_kwargs(suite, {})
     assert nominal.m == pytest.approx(0.027) and kwargs["params"].m == pytest.approx(0.0297)
+
+
+class CrazyflieStandIn(StandInAgent):
+    """The cascade through the rates interface on the Crazyflie preset: an agent trained for
+    that vehicle."""
+
+    def __init__(self) -> None:
+        import gymnasium as gym
+
+        from quadenv.baselines import HoverCascadePolicy
+
+        self.name = "cf_stand_in"
+        self.env_id = "quadenv/Hover-v0"
+        self.env_kwargs = {"action_mode": "thrust_rates", "params": "crazyflie21"}
+        self._policy = HoverCascadePolicy(gym.make(self.env_id, **self.env_kwargs))
+        self.calls = 0
+
+
+def test_an_agent_flies_only_the_suites_of_its_vehicle(tmp_path):
+    config = bm.load_benchmark_config(
+        "benchmark/quick", [f"out={tmp_path}", "suite_names=[hover, hover_crazyflie]", "plots=false"]
+    )
+    results = bm.run_benchmark(
+        config, ["cascade", CrazyflieStandIn(), StandInAgent()], log=lambda *a: None
+    )
+    hover, crazyflie = (results["suites"][s]["policies"] for s in ("hover", "hover_crazyflie"))
+    assert hover["cf_stand_in"]["skipped"] == (
+        "trained for the crazyflie21 vehicle, not the suite's luukkonen2011"
+    )
+    assert crazyflie["stand_in"]["skipped"] == (
+        "trained for the luukkonen2011 vehicle, not the suite's crazyflie21"
+    )
+    # on its own vehicle it flies as the Crazyflie's cascade does (the same controller), and the
+    # vehicle reaches its env: the Crazyflie's hover speed
+    assert crazyflie["cf_stand_in"]["crash_rate"] == 0.0
+    assert crazyflie["cf_stand_in"]["rms_error_mean"] == pytest.approx(
+        crazyflie["cascade"]["rms_error_mean"], rel=2e-2
+    )
+    assert results["policies"]["cf_stand_in"]["env_kwargs"]["params"] == "crazyflie21"

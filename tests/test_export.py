@@ -7,6 +7,7 @@ import importlib.util
 import json
 import shutil
 import subprocess
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -21,7 +22,7 @@ from quadenv.train.cli import main
 from quadenv.train.export import NumpyPolicy, export, policy_network
 from quadenv.train.training import load_train_config, train
 
-SHIPPED = ("ppo-hover", "ppo-checkpoint", "ppo-track")
+SHIPPED = ("ppo-hover", "ppo-checkpoint", "ppo-track", "ppo-hover-crazyflie21")
 TINY = ("sac", "td3")
 ACTION_TOLERANCE = 1e-5  # per action entry, against the torch agent
 FLIGHT_TOLERANCE = 1e-4  # [m], position over a closed-loop flight
@@ -512,3 +513,21 @@ def test_benchmark_script_prints_its_table(capsys):
     assert "ppo-hover: ppo, quadenv/Hover-v0, actor 22 -> 64 -> 64 -> 4" in out
     for row in ("torch (SB3 predict)", "numpy", "numpy (policy.npz)"):
         assert row in out
+
+
+SHIPPED_EXPORTS = Path(__file__).resolve().parent.parent / "docs" / "results" / "exports"
+
+
+@pytest.mark.parametrize("fmt", ["numpy", "c", "onnx"])
+def test_the_committed_crazyflie_exports_are_what_export_writes(fmt, tmp_path):
+    """docs/results/exports/ppo-hover-crazyflie21/ holds the shipped Crazyflie agent's three
+    exports (``quadenv export ppo-hover-crazyflie21 --format F --out ...``): byte for byte what
+    the command writes from the shipped agent, so they are never stale."""
+    if fmt == "onnx":
+        pytest.importorskip("onnx")
+    files = {"numpy": ["policy.npz"], "c": ["quadenv_policy.h", "quadenv_policy.c"],
+             "onnx": ["policy.onnx"]}[fmt]  # fmt: skip
+    assert main(["export", "ppo-hover-crazyflie21", "--format", fmt, "--out", str(tmp_path)]) == 0
+    for name in files:
+        committed = SHIPPED_EXPORTS / "ppo-hover-crazyflie21" / name
+        assert committed.read_bytes() == (tmp_path / name).read_bytes(), name

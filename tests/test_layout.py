@@ -87,14 +87,19 @@ def test_a_field_s_components_have_offsets_by_name():
     ("quadenv/Track-v0", {"trajectory": "random"}),
 ])  # fmt: skip
 @pytest.mark.parametrize("num_envs", [1, 5])
-def test_an_episode_start_writes_every_per_env_field(env_id, kwargs, num_envs):
+@pytest.mark.parametrize("delays", [False, True])
+def test_an_episode_start_writes_every_per_env_field(env_id, kwargs, num_envs, delays):
     """Every field of the per-env rows, filled with a sentinel, is written by the episode starts
     (every disturbance on, so that each one has something to write), the single env's and the
-    vector env's; the info rows and the observations too."""
+    vector env's; the info rows and the observations too. With delays the rows end with the
+    delays' queues, whose slots past an episode's delay are never read."""
+    disturbances = dict(ALL_DISTURBANCES)
+    if delays:
+        disturbances.update(action_delay=(1, 3), observation_delay=(0, 2))
     if num_envs == 1:
-        env = gym.make(env_id, disturbances=ALL_DISTURBANCES, **kwargs).unwrapped
+        env = gym.make(env_id, disturbances=disturbances, **kwargs).unwrapped
     else:
-        env = gym.make_vec(env_id, num_envs=num_envs, disturbances=ALL_DISTURBANCES,
+        env = gym.make_vec(env_id, num_envs=num_envs, disturbances=disturbances,
                            **kwargs).unwrapped  # fmt: skip
     b = env._batch
     b.fbuf[:] = np.nan
@@ -104,8 +109,10 @@ def test_an_episode_start_writes_every_per_env_field(env_id, kwargs, num_envs):
     env.reset(seed=3)
     rows = {"fbuf": (b.fbuf, type(b.task).float_fields, sim_rows.ROW_LAYOUT),
             "ibuf": (b.ibuf, type(b.task).int_fields, sim_rows.IROW_LAYOUT)}  # fmt: skip
+    queues = sim_rows.QUEUE_LAYOUT.size if delays else 0
+    assert b.fbuf.shape[1] == type(b.task).float_fields.size + queues
     for array_name, (array, task_layout, kernel_layout) in rows.items():
-        assert array.shape[1] == task_layout.size
+        array = array[:, : task_layout.size]
         for layout in (kernel_layout, task_layout):
             for name, first, end in layout.spans():
                 values = array[:, first:end]

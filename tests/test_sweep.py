@@ -47,7 +47,7 @@ SPACE = {
 def write_sweep(path: Path, **values) -> Path:
     import yaml
 
-    config = {"base": "train/ppo-hover", "overrides": TINY, "space": SPACE, "num_samples": 2,
+    config = {"base": "train/ppo-hover-plain", "overrides": TINY, "space": SPACE, "num_samples": 2,
               "out": str(path.parent / "sweeps"), "name": "tiny", **values}  # fmt: skip
     path.write_text(yaml.safe_dump(config))
     return path
@@ -96,7 +96,7 @@ def test_trial_overrides_round_trip_through_the_training_config():
     overrides = trial_overrides(
         config, {"hyperparams.learning_rate": 2e-4, "env_kwargs.reward.alive": 0.5}
     )
-    train_config = load_train_config("train/ppo-hover", overrides)
+    train_config = load_train_config("train/ppo-hover-plain", overrides)
     assert train_config.hyperparams["learning_rate"] == "lin_0.0002"
     assert train_config.env_kwargs["reward"] == {"alive": 0.5}
     assert train_config.timesteps == 1024

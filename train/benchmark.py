@@ -245,18 +245,12 @@ def load_benchmark_config(
 def suite_env_kwargs(suite: SuiteConfig, policy_env_kwargs: Mapping) -> tuple[dict, Any]:
     """The env keywords of ``suite`` for a policy (its interface on top of the suite's) and the
     vehicle parameters its controller assumes (None: the env's own)."""
-    from quadenv.sim.params import QuadParams
+    from quadenv.train.policies import nominal_vehicle
 
     kwargs = {**_copy(suite.kwargs), **_copy(dict(policy_env_kwargs))}
     if not suite.vehicle:
         return kwargs, None
-    nominal = kwargs.get("params")
-    if nominal is None:
-        nominal = QuadParams()
-    elif isinstance(nominal, str):  # a preset's name (QuadParams.preset)
-        nominal = QuadParams.preset(nominal)
-    elif not isinstance(nominal, QuadParams):
-        nominal = QuadParams.from_dict(nominal)
+    nominal = nominal_vehicle(kwargs.get("params"))
     changes = {name: getattr(nominal, name) * float(f) for name, f in suite.vehicle.items()}
     kwargs["params"] = nominal.replace(**changes)
     return kwargs, nominal
@@ -525,6 +519,9 @@ def run_suite(
     for source in sources:
         if not source.applies_to(suite.env_id):
             results[source.name] = {"skipped": source.why_not(suite.env_id)}
+            continue
+        if not source.flies_vehicle(suite.kwargs.get("params")):
+            results[source.name] = {"skipped": source.vehicle_why_not(suite.kwargs.get("params"))}
             continue
         kwargs, controller_params = suite_env_kwargs(suite, source.env_kwargs)
         env = gym.make_vec(suite.env_id, num_envs=config.episodes, **kwargs)

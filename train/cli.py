@@ -268,7 +268,11 @@ def run_eval(args: argparse.Namespace) -> int:
         else:
             names = tuple(
                 name for name, suite in config.suites.items()
-                if any(source.applies_to(suite.env_id) for source in sources)
+                if any(
+                    source.applies_to(suite.env_id)
+                    and source.flies_vehicle(suite.kwargs.get("params"))
+                    for source in sources
+                )
             )  # fmt: skip
         changes = {"policies": tuple(args.policies), "suite_names": names, "out": args.out}
         if args.episodes is not None:

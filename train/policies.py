@@ -37,17 +37,41 @@ import sys
 from collections.abc import Callable, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
 # The env keywords that make an agent's interface: what it observes and how its actions are read.
 # Only these of an agent's training keywords reach the envs it is evaluated in; the others
 # (reward weights, disturbances, task settings) belong to the suite, the same for every policy.
-INTERFACE_KEYS = ("action_mode", "include_last_action", "rate_loop", "dt")
+# The vehicle (``params``) is part of it: an agent flies the vehicle it was trained for, and only
+# the suites of that vehicle (PolicySource.flies_vehicle).
+INTERFACE_KEYS = ("action_mode", "include_last_action", "rate_loop", "dt", "params")
 BASELINES = ("random", "pd_stabiliser", "cascade", "tracker", "track_pd", "lqr", "mpc")
 ALL_AGENTS = "agents"  # the entry that stands for every shipped agent
 REFERENCE = "reference"  # the entry that stands for each task's own reference policy
 _SCRIPTED_CLASS = re.compile(r"[A-Za-z_][\w.]*:[A-Za-z_]\w*")  # module:Class
+
+
+def nominal_vehicle(params):
+    """The vehicle an env keyword ``params`` names (None: the default, a preset's name, a mapping
+    of QuadParams fields or a QuadParams), as :class:`quadenv.QuadParams`."""
+    from quadenv.sim.params import QuadParams
+
+    if params is None:
+        return QuadParams()
+    if isinstance(params, QuadParams):
+        return params
+    if isinstance(params, str):
+        return QuadParams.preset(params)
+    return QuadParams.from_dict(params)
+
+
+def vehicle_name(params) -> str:
+    """A vehicle in words: its preset's name, or "custom"."""
+    from quadenv.sim.params import PRESETS, QuadParams
+
+    return next((name for name in PRESETS if QuadParams.preset(name) == params), "custom")
 
 
 def task_evaluation(env_id: str):
@@ -104,6 +128,18 @@ class PolicySource:
     ignored_env_kwargs: dict = field(default_factory=dict)
     flies: Callable | None = field(default=None, repr=False, compare=False)
     flies_what: str = ""
+    vehicle: Any = None  # an agent's nominal vehicle (QuadParams); None: any vehicle (baselines)
+
+    def flies_vehicle(self, params) -> bool:
+        """Whether it flies a suite whose env keyword ``params`` is ``params`` (its nominal
+        vehicle: a suite's ``vehicle`` factors change the simulated one alone)."""
+        return self.vehicle is None or nominal_vehicle(params) == self.vehicle
+
+    def vehicle_why_not(self, params) -> str:
+        return (
+            f"trained for the {vehicle_name(self.vehicle)} vehicle, not the suite's"
+            f" {vehicle_name(nominal_vehicle(params))}"
+        )
 
     def applies_to(self, env_id: str) -> bool:
         if self.flies is None:
@@ -237,6 +273,7 @@ def agent_source(agent) -> PolicySource:
         build=lambda env, params=None, seed=None: agent,
         env_kwargs={k: v for k, v in trained.items() if k in INTERFACE_KEYS},
         ignored_env_kwargs={k: v for k, v in trained.items() if k not in INTERFACE_KEYS},
+        vehicle=nominal_vehicle(trained.get("params")),
     )
 
 

@@ -52,6 +52,7 @@ from quadenv.train.agents import check_env_id
 from quadenv.train.backends import ALGORITHMS, activation, algorithm_class
 from quadenv.train.config import check_mapping, load_config, to_dict
 from quadenv.train.machine import MachineLoad, environment_info, process_age_s
+from quadenv.train.pretrain import PretrainConfig, check_pretrain
 
 EVAL_SEED = 10_000  # evaluation episodes during training: apart from training (0..) and the
 # benchmark's seeds (quadenv.train.benchmark)
@@ -115,6 +116,8 @@ class TrainConfig:
     num_envs: envs of the training vector env; seed: training seed (torch, SB3, the envs).
     timesteps: env steps to train; time_limit_s: stop earlier once this much wall time has passed
     (None: no limit), checked after each rollout or gradient step.
+    pretrain: behaviour cloning of a baseline before the RL run (:mod:`quadenv.train.pretrain`;
+    off by default).
     checkpoint_freq: env steps between checkpoints (0: none).
     torch_threads: torch's intra-op threads (1 is fastest for small networks on a few cores, as
     the env steps in between).
@@ -131,6 +134,7 @@ class TrainConfig:
     time_limit_s: float | None = None
     normalize: NormalizeConfig = field(default_factory=NormalizeConfig)
     eval: EvalConfig = field(default_factory=EvalConfig)
+    pretrain: PretrainConfig = field(default_factory=PretrainConfig)
     checkpoint_freq: int = 1_000_000
     torch_threads: int = 1
     progress_bar: bool = True
@@ -165,6 +169,7 @@ class TrainConfig:
             not isinstance(self.name, str) or "/" in self.name or not self.name
         ):
             raise ValueError(f"name must be a folder name, got {self.name!r}")
+        check_pretrain(self)
 
     @property
     def run_name(self) -> str:
@@ -454,8 +459,17 @@ def train(config: TrainConfig, *, resume: str | Path | None = None, verbose: int
     else:
         model = cls("MlpPolicy", env, seed=config.seed, device="cpu", verbose=verbose,
                     tensorboard_log=tensorboard, **algorithm_kwargs(config, env))  # fmt: skip
+    pretrained = None
+    if config.pretrain.enabled and checkpoint is None:  # a resumed run's model has it already
+        from quadenv.train.pretrain import clone_teacher
+
+        pretrained = clone_teacher(model, env, config)
     started = time.perf_counter()
     callbacks, evaluation, limit = _callbacks(config, run_dir, eval_env, started, on_evaluation)
+    if config.pretrain.enabled:
+        from quadenv.train.pretrain import hold_callback
+
+        callbacks.insert(0, hold_callback(config.pretrain))
     if checkpoint is not None and evaluation is not None:
         _restore_evaluations(evaluation, run_dir, done_before)
     remaining = max(0, config.timesteps - done_before)
@@ -496,6 +510,8 @@ def train(config: TrainConfig, *, resume: str | Path | None = None, verbose: int
         "steps_per_second": round((steps - done_before) / wall, 1) if wall > 0 else None,
         "stopped_by": "time_limit" if limit.reached else "timesteps",
         "resumed_from_steps": done_before if checkpoint is not None else None,
+        # behaviour cloning before the RL run: its env steps are not in env_steps
+        "pretrain": pretrained,
         "best_evaluation": best_entry,
         "last_evaluation": history[-1] if history else None,
         "machine": environment_info()["machine"],

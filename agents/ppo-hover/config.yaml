@@ -17,11 +17,10 @@ hyperparams:
   n_epochs: 5
   gamma: 0.99
   gae_lambda: 0.95
-  learning_rate: lin_5e-4
+  learning_rate: lin_1e-4
   clip_range: 0.2
   ent_coef: 0.0
-  use_sde: true
-  sde_sample_freq: 8
+  use_sde: false
   policy_kwargs:
     net_arch:
       pi:
@@ -30,10 +29,10 @@ hyperparams:
       vf:
       - 64
       - 64
-    log_std_init: -3.0
+    log_std_init: -4.5
 num_envs: 128
 seed: 0
-timesteps: 4000000
+timesteps: 1000000
 time_limit_s: null
 normalize:
   obs: false
@@ -41,10 +40,20 @@ normalize:
   clip_obs: 10.0
   clip_reward: 10.0
 eval:
-  freq: 500000
+  freq: 250000
   episodes: 128
   seed: 10000
-checkpoint_freq: 1000000
+pretrain:
+  teacher: mpc
+  rounds: 6
+  steps_per_round: 256
+  epochs: 30
+  batch_size: 4096
+  learning_rate: 0.001
+  critic_warmup: 300000
+  hold_log_std: true
+checkpoint_freq: 0
 torch_threads: 1
 progress_bar: false
 out: runs
+name: ppo-hover

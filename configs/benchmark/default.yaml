@@ -20,10 +20,10 @@ success_window: 1.0  # s: ... over the last second of the episode, without a cra
 suite_names: null    # run only these suites (default: all)
 
 # The suites: every registered task's own (its Evaluation.suites: hover, hover_wind, hover_heavy,
-# hover_light, checkpoint_L, checkpoint_random, checkpoint_wind, track, track_wind for the shipped
-# tasks; a task of one's own adds its suites where its module is imported, --import MODULE). A
-# suite given here overrides only the keys it names (kwargs and vehicle merged key by key), a new
-# name adds one, null drops one:
+# hover_light, hover_crazyflie, hover_crazyflie_gap, checkpoint_L, checkpoint_random,
+# checkpoint_wind, track, track_wind for the shipped tasks; a task of one's own adds its suites
+# where its module is imported, --import MODULE). A suite given here overrides only the keys it
+# names (kwargs and vehicle merged key by key), a new name adds one, null drops one:
 #   suites:
 #     hover_wind: {kwargs: {disturbances: {gust_std: 1.0}}}
 #     hover_far: {env_id: quadenv/Hover-v0, kwargs: {target: [0, 0, 3]}}

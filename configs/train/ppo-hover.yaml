@@ -1,5 +1,6 @@
 # PPO on quadenv/Hover-v0: the shipped agent agents/ppo-hover (quadenv train --config train/ppo-hover).
-# The task's own reward (its env card); docs/training.md explains the settings.
+# The policy starts as a clone of the MPC (behaviour cloning, docs/training.md), which PPO then
+# fine-tunes on randomised vehicles and disturbances with the task's own reward (its env card).
 env_id: quadenv/Hover-v0
 env_kwargs:
   action_mode: thrust_rates        # body-rate set-points: the inner rate loop damps, PPO steers
@@ -14,27 +15,33 @@ env_kwargs:
     observation_noise_std: 0.005   # in the units of each observation entry
 algo: ppo
 num_envs: 128                      # one native vector env; 128 x 128-step rollouts = 16384 samples
-seed: 0                            # training envs 0..127; evaluation 10000..10031; benchmark 100000..
-timesteps: 4000000                 # the learning rate decays to 0 by then
+seed: 0                            # training envs 0..127; evaluation 10000..10127; benchmark 100000..
+timesteps: 1000000                 # PPO's env steps after the cloning (its own are in summary.json)
+pretrain:
+  teacher: mpc                     # constrained linear MPC at hover (quadenv.baselines.MPCPolicy)
+  rounds: 6                        # DAgger: the MPC flies the first round, the clone the others
+  steps_per_round: 256             # x 128 envs: 197 k labelled observations in all
+  epochs: 30
+  critic_warmup: 300000            # the value function fits the clone before the policy moves
+  hold_log_std: true               # the exploration stays at log_std_init
 hyperparams:
   n_steps: 128
   batch_size: 4096                 # four minibatches per epoch
-  n_epochs: 5                      # half SB3's 10: fewer optimiser steps per sample, as many samples
+  n_epochs: 5
   gamma: 0.99                      # a 1 s horizon at 100 Hz: what the approach and the hold need
   gae_lambda: 0.95
-  learning_rate: lin_5e-4          # linear decay to 0: from 1e-3, rare starts fly away
+  learning_rate: lin_1e-4          # small: it fine-tunes a policy that already flies
   clip_range: 0.2
   ent_coef: 0.0
-  use_sde: true                    # state-dependent exploration (docs/training.md)
-  sde_sample_freq: 8
+  use_sde: false                   # a small Gaussian noise (1 % of the action range) explores
   policy_kwargs:
     net_arch: {pi: [64, 64], vf: [64, 64]}
-    log_std_init: -3.0             # gSDE's exploration matrix: exp(-3) = 0.05 per feature
+    log_std_init: -4.5             # exp(-4.5) = 0.011
 normalize:
-  obs: false                       # the raw observation is well scaled (m, m/s, rad/s, R, actions)
+  obs: false                       # the teacher and the policy see the raw observation
   reward: true                     # returns scaled to unit variance for the value function
 eval:
-  freq: 500000
+  freq: 250000
   episodes: 128                    # the best model chosen on 128 starts, so a rare failure shows
-checkpoint_freq: 1000000
+checkpoint_freq: 0
 progress_bar: false

@@ -43,6 +43,7 @@ from quadenv.sim.rows import (
     IROW,
     OUT,
     OUT_LAYOUT,
+    QUEUE_LAYOUT,
     ROW_LAYOUT,
     START_RATE_LIMIT,
     START_SPEED_LIMIT,
@@ -56,6 +57,13 @@ from quadenv.tasks.base import Task, cos_deg, option_array
 from quadenv.tasks.checks import check_task
 
 _SHIPPED = {path for _, path, _ in SHIPPED_TASKS}  # "module:Class" of the shipped tasks
+
+
+def _row_width(task: Task, disturbances: Disturbances) -> int:
+    """The floats of an env's row: the step's and the task's fields, then the delays' queues
+    where the disturbances delay anything (quadenv.sim.rows.QUEUE_LAYOUT)."""
+    delays = disturbances.action_delay[1] + disturbances.observation_delay[1] > 0
+    return task.float_fields.size + (QUEUE_LAYOUT.size if delays else 0)
 
 
 def task_kernels(task: type) -> TaskKernels:
@@ -329,6 +337,8 @@ class QuadBatch:
             conf("gust_decay", decay)
             conf("gust_spread", d.gust_std * np.sqrt(1.0 - decay**2))
         conf("noise_std", d.observation_noise_std)
+        if d.motor_tau_range is not None:
+            conf("motor_tau_range", d.motor_tau_range)
         fconf[task_conf.start : task_conf.size] = task.config_values(self.dt)
         if self._fixed_goals is not None:
             _, lo, hi = self._fixed_goals
@@ -346,7 +356,8 @@ class QuadBatch:
             ("gyro", gyroscopic),
             ("last_action", self.include_last_action),
             ("course", course.shape[0]),
-            ("vehicles", d.randomises),
+            ("vehicles", d.vehicles_differ),
+            ("motor_taus", d.motor_tau_range is not None),
             ("wind", d.has_wind),
             ("gusts", d.gust_std > 0.0),
             ("noise", d.observation_noise_std > 0.0),
@@ -354,11 +365,14 @@ class QuadBatch:
             ("noise_masked", not noise_mask.all()),
         ):
             iconf[ICONF_LAYOUT.offsets[name]] = int(value)
+        iconf[ICONF_LAYOUT.slice("action_delay")] = d.action_delay
+        iconf[ICONF_LAYOUT.slice("observation_delay")] = d.observation_delay
+        iconf[ICONF.queues_at] = task.float_fields.size  # the delays' queues, where there are any
 
         capacity = task.capacity
         # One float row and one integer row per env (layouts in quadenv.sim.rows); the named
         # arrays below are views into them.
-        self.fbuf = np.zeros((n, task.float_fields.size))
+        self.fbuf = np.zeros((n, _row_width(task, d)))
         self.ibuf = np.zeros((n, task.int_fields.size), dtype=np.int64)
         self._bind_views()
         self.model[:] = true.as_array()
@@ -386,7 +400,8 @@ class QuadBatch:
         self._counts = np.zeros(self.threads, dtype=np.int64)  # ended episodes per thread
         self._blocks = getattr(num_blocks, "py_func", num_blocks)(n)  # nothing to compile
         # the task's functions checked before anything compiles them (quadenv.tasks.checks)
-        check_task(task, self.fbuf, self.ibuf, self.goals, self.fconf, self.obs, self._fixed_goals)
+        task_rows = self.fbuf[:, : task.float_fields.size]  # without the delays' queues
+        check_task(task, task_rows, self.ibuf, self.goals, self.fconf, self.obs, self._fixed_goals)
         self._kernels = task_kernels(type(task))
         notice = compile_notice(type(task), self._kernels, self.threads > 1)
         if notice is not None:
@@ -430,7 +445,7 @@ class QuadBatch:
         # rows laid out by another version of quadenv would be read past their ends by the step
         task = state["task"]
         for name, size in (
-            ("fbuf", task.float_fields.size),
+            ("fbuf", _row_width(task, state["disturbances"])),
             ("ibuf", task.int_fields.size),
             ("draws", DRAW_SIZE),
         ):
@@ -739,8 +754,12 @@ class QuadBatch:
 
     def vehicle_params(self, i: int) -> QuadParams:
         """The simulated vehicle of env i this episode (differs from ``params`` under domain
-        randomisation or a disturbance motor lag)."""
+        randomisation, a disturbance motor lag or a motor-lag range)."""
         return QuadParams(**dict(zip(MODEL_FIELDS, self.model[i].tolist())))
+
+    def episode_delays(self, i: int) -> tuple[int, int]:
+        """Env i's action latency and observation delay this episode [control steps]."""
+        return int(self.ibuf[i, IROW.action_delay]), int(self.ibuf[i, IROW.observation_delay])
 
     # The single env's info --------------------------------------------------------------------
     def info(self) -> dict:

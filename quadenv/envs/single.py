@@ -140,6 +140,12 @@ class QuadEnv(BatchConfig, gym.Env):
         return self._batch.vehicle_params(0)
 
     @property
+    def delays(self) -> tuple[int, int]:
+        """This episode's action latency and observation delay [control steps] (see
+        :class:`quadenv.sim.disturbances.Disturbances`)."""
+        return self._batch.episode_delays(0)
+
+    @property
     def state(self) -> np.ndarray:
         """The physical 12-state (a copy; layout of :mod:`quadenv.sim.conventions`)."""
         return self._batch.state[0].copy()

@@ -119,6 +119,11 @@ class QuadVectorEnv(BatchConfig, VectorEnv):
         """Env i's simulated vehicle this episode (see the single env's ``vehicle_params``)."""
         return self._batch.vehicle_params(i)
 
+    def env_delays(self, i: int) -> tuple[int, int]:
+        """Env i's action latency and observation delay this episode (the single env's
+        ``delays``)."""
+        return self._batch.episode_delays(i)
+
     def env_np_random(self, i: int) -> np.random.Generator | None:
         """Env i's generator, up to date (the single env's ``np_random``; None before its first
         reset)."""

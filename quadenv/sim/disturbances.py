@@ -1,4 +1,5 @@
-"""Disturbances and variation: wind and gusts, observation noise, motor lag, domain randomisation.
+"""Disturbances and variation: wind and gusts, observation noise, motor lag, domain randomisation,
+action latency and observation delay.
 
 All off by default, so the default env is the paper's model. One frozen dataclass configures
 them, from keyword arguments (``gymnasium.make(id, disturbances={...})``) or YAML.
@@ -20,16 +21,38 @@ Observation noise
     observation's precision) from the env's generator, times the standard deviation in float32.
 Motor lag
     ``motor_tau`` [s] overrides ``QuadParams.motor_tau`` of the simulated vehicle (None keeps it).
+    ``motor_tau_range = (lo, hi)`` [s] draws each episode's instead, uniform in [lo, hi]
+    (``lo + (hi - lo) u``); the flight controller's model keeps the nominal vehicle's.
 Domain randomisation
     At every reset the simulated vehicle's mass, inertia (one factor for Ixx, Iyy, Izz), k and b
     are drawn as ``nominal * (1 + U(-f, f))`` with the fractions ``mass_range``, ``inertia_range``,
     ``k_range`` and ``b_range``. The controller side (action mapping, mixer, rate loop) keeps the
     nominal values, as a real flight controller would.
+Action latency
+    ``action_delay = d`` control steps (0 to MAX_DELAY): the action given at step t is applied at
+    step t + d; the first d steps of an episode apply the hover action. The vehicle flies
+    ``a_applied(t) = a(t - d)``, while the reward's effort term and the ``last_action``
+    observation see the action as given (what the policy controls). A pair ``(lo, hi)`` draws
+    each episode's d uniformly among lo..hi (``lo + floor((hi - lo + 1) u)``).
+Observation delay
+    ``observation_delay = d`` control steps (0 to MAX_DELAY): the observation at step t is the
+    task's observation of the state of step t - d (the start state for t < d), as a state
+    estimate that lags the vehicle; what the controller knows of itself is current (its task's
+    progress, the reference at the present time, the ``last_action``). Termination, reward and
+    ``info["state"]`` use the true present state. A pair draws per episode as for the latency.
+
+Draws at an episode start, in this order after the start state: the vehicle (4 uniforms, where
+any fraction is above 0), the motor lag (1 uniform, with ``motor_tau_range``), the gust (3
+normals, where gusts blow), the action delay and the observation delay (1 uniform each, where its
+pair spans more than one value). Each is drawn only where it is on, so switching one on leaves
+every other's numbers as they were.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+
+import numpy as np
 
 from quadenv.config import check_number, check_vector, from_mapping
 
@@ -37,11 +60,28 @@ from quadenv.config import check_number, check_vector, from_mapping
 # size flies in (100 m/s is a category-5 hurricane's wind), and they keep the forces finite.
 WIND_LIMIT = 100.0  # [m/s] per axis of wind_velocity, and gust_std
 NOISE_LIMIT = 100.0  # observation_noise_std, in the units of each entry
+MAX_DELAY = 5  # [control steps] action_delay and observation_delay: 50 ms at 100 Hz
+
+
+def _delay_range(name: str, value) -> tuple[int, int]:
+    """``(lo, hi)`` of a delay given as a count or a pair of counts within 0..MAX_DELAY."""
+    pair = value if isinstance(value, (tuple, list)) else (value, value)
+    ok = len(pair) == 2 and all(
+        isinstance(v, (int, np.integer)) and not isinstance(v, bool) and 0 <= v <= MAX_DELAY
+        for v in pair
+    )
+    if not ok or pair[0] > pair[1]:
+        raise ValueError(
+            f"Disturbances.{name} must be a whole number of control steps within 0..{MAX_DELAY}, or"
+            f" a pair (lo, hi) of them with lo <= hi, got {value!r}"
+        )
+    return int(pair[0]), int(pair[1])
 
 
 @dataclass(frozen=True)
 class Disturbances:
-    """Wind, gusts, observation noise, motor lag and domain randomisation (module docstring)."""
+    """Wind, gusts, observation noise, motor lag, domain randomisation, action latency and
+    observation delay (module docstring)."""
 
     wind_velocity: tuple[float, float, float] = (0.0, 0.0, 0.0)
     gust_std: float = 0.0
@@ -52,6 +92,9 @@ class Disturbances:
     inertia_range: float = 0.0
     k_range: float = 0.0
     b_range: float = 0.0
+    motor_tau_range: tuple[float, float] | None = None
+    action_delay: int | tuple[int, int] = 0
+    observation_delay: int | tuple[int, int] = 0
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
@@ -84,6 +127,21 @@ class Disturbances:
             # below 1, so that a randomised mass, inertia or rotor constant stays positive
             value = check_number(f"Disturbances.{name}", getattr(self, name), low=0.0, high=0.9)
             set_(self, name, value)
+        if self.motor_tau_range is not None:
+            lo, hi = check_vector("Disturbances.motor_tau_range", self.motor_tau_range, size=2)
+            if not 0.0 <= lo <= hi:
+                raise ValueError(
+                    "Disturbances.motor_tau_range must be (lo, hi) seconds with 0 <= lo <= hi, got"
+                    f" {self.motor_tau_range!r}"
+                )
+            if self.motor_tau is not None:
+                raise ValueError(
+                    "Disturbances.motor_tau and Disturbances.motor_tau_range exclude each other:"
+                    " give one fixed motor lag or a range to draw it from"
+                )
+            set_(self, "motor_tau_range", (lo, hi))
+        set_(self, "action_delay", _delay_range("action_delay", self.action_delay))
+        set_(self, "observation_delay", _delay_range("observation_delay", self.observation_delay))
 
     @property
     def has_wind(self) -> bool:
@@ -92,6 +150,11 @@ class Disturbances:
     @property
     def randomises(self) -> bool:
         return any(getattr(self, n) > 0.0 for n in ("mass_range", "inertia_range", "k_range", "b_range"))
+
+    @property
+    def vehicles_differ(self) -> bool:
+        """Whether each episode draws its own vehicle (randomisation or a motor-lag range)."""
+        return self.randomises or self.motor_tau_range is not None
 
     @classmethod
     def from_dict(cls, values) -> Disturbances:

@@ -17,8 +17,10 @@ start a new episode), commands (the action mappings and the mixer, several envs 
 instruction), physics (:func:`quadenv.sim.dynamics.advance_work`, the integrator of the public
 model API, several envs per instruction) and finish (per env: store the state, the flight-safety
 termination, the task's goal logic, termination and reward terms (``evaluate``), truncation;
-then for stepped envs and new episodes alike the task's observation (``observe``), the
-observation noise, the info row and the outputs).
+then for stepped envs and new episodes alike the task's observation (``observe``, of the state
+of d steps ago under observation delay), the observation noise, the info row and the outputs).
+Under action latency the load phase flies the action given d steps ago and queues the given one,
+which the task's reward and the ``last_action`` observation see.
 
 Every random number comes from the env's own generator, whose state is the env's row of
 ``draws`` (:mod:`quadenv.sim.pcg64`: numpy's PCG64, the numbers numpy's Generator gives from that
@@ -62,7 +64,7 @@ from quadenv.sim.dynamics import (
     work_rotor,
     work_state,
 )
-from quadenv.sim.params import AX, IXX, IYY, IZZ, MODEL_SIZE, OMEGA_MAX, OMEGA_MIN
+from quadenv.sim.params import AX, IXX, IYY, IZZ, MODEL_SIZE, MOTOR_TAU, OMEGA_MAX, OMEGA_MIN
 from quadenv.sim.params import B as P_B
 from quadenv.sim.params import K as P_K
 from quadenv.sim.params import M as P_M
@@ -77,6 +79,7 @@ from quadenv.sim.rows import (
     NON_FINITE,
     OUT,
     OUT_OF_BOUNDS,
+    QUEUE,
     ROW,
     RUNNING,
     STATE_LIMIT,
@@ -123,22 +126,107 @@ def _thrust_torque_wrench(a, nominal):
 
 
 @njit(inline="always")
-def _draw_vehicle(i, fbuf, fconf, draws):
-    """Env i's randomised vehicle from its generator's state: the simulated vehicle's mass,
-    inertia, k and b times 1 + U(-1, 1) times their fractions (``Generator.uniform(-1, 1)``'s
-    numbers: ``-1 + 2 u`` for the generator's next double u)."""
-    f_m = (-1.0 + 2.0 * pcg64.next_double(draws, i)) * fconf[CONF.ranges.mass]
-    f_i = (-1.0 + 2.0 * pcg64.next_double(draws, i)) * fconf[CONF.ranges.inertia]
-    f_k = (-1.0 + 2.0 * pcg64.next_double(draws, i)) * fconf[CONF.ranges.k]
-    f_b = (-1.0 + 2.0 * pcg64.next_double(draws, i)) * fconf[CONF.ranges.b]
+def _draw_vehicle(i, fbuf, fconf, iconf, draws):
+    """Env i's drawn vehicle from its generator's state. Under domain randomisation the simulated
+    vehicle's mass, inertia, k and b times 1 + U(-1, 1) times their fractions
+    (``Generator.uniform(-1, 1)``'s numbers: ``-1 + 2 u`` for the generator's next double u);
+    then, with a motor-lag range, its motor lag ``lo + (hi - lo) u``."""
     for p in range(MODEL_SIZE):
         fbuf[i, ROW.model + p] = fconf[CONF.true + p]
-    fbuf[i, ROW.model + P_M] = fconf[CONF.true + P_M] * (1.0 + f_m)
-    fbuf[i, ROW.model + IXX] = fconf[CONF.true + IXX] * (1.0 + f_i)
-    fbuf[i, ROW.model + IYY] = fconf[CONF.true + IYY] * (1.0 + f_i)
-    fbuf[i, ROW.model + IZZ] = fconf[CONF.true + IZZ] * (1.0 + f_i)
-    fbuf[i, ROW.model + P_K] = fconf[CONF.true + P_K] * (1.0 + f_k)
-    fbuf[i, ROW.model + P_B] = fconf[CONF.true + P_B] * (1.0 + f_b)
+    ranges = CONF.ranges
+    if fconf[ranges.mass] + fconf[ranges.inertia] + fconf[ranges.k] + fconf[ranges.b] > 0.0:
+        f_m = (-1.0 + 2.0 * pcg64.next_double(draws, i)) * fconf[ranges.mass]
+        f_i = (-1.0 + 2.0 * pcg64.next_double(draws, i)) * fconf[ranges.inertia]
+        f_k = (-1.0 + 2.0 * pcg64.next_double(draws, i)) * fconf[ranges.k]
+        f_b = (-1.0 + 2.0 * pcg64.next_double(draws, i)) * fconf[ranges.b]
+        fbuf[i, ROW.model + P_M] = fconf[CONF.true + P_M] * (1.0 + f_m)
+        fbuf[i, ROW.model + IXX] = fconf[CONF.true + IXX] * (1.0 + f_i)
+        fbuf[i, ROW.model + IYY] = fconf[CONF.true + IYY] * (1.0 + f_i)
+        fbuf[i, ROW.model + IZZ] = fconf[CONF.true + IZZ] * (1.0 + f_i)
+        fbuf[i, ROW.model + P_K] = fconf[CONF.true + P_K] * (1.0 + f_k)
+        fbuf[i, ROW.model + P_B] = fconf[CONF.true + P_B] * (1.0 + f_b)
+    if iconf[ICONF.motor_taus] != 0:
+        lo, hi = fconf[CONF.motor_tau_range], fconf[CONF.motor_tau_range + 1]
+        fbuf[i, ROW.model + MOTOR_TAU] = lo + (hi - lo) * pcg64.next_double(draws, i)
+
+
+@njit(inline="always")
+def _draw_delay(i, iconf, at, draws):
+    """An episode's delay from the range (lo, hi) at ``iconf[at:at + 2]``: lo where hi is lo
+    (nothing drawn), else ``lo + floor((hi - lo + 1) u)``."""
+    lo, hi = iconf[at], iconf[at + 1]
+    if hi == lo:
+        return lo
+    return lo + math.floor((hi - lo + 1) * pcg64.next_double(draws, i))
+
+
+SLOT = STATE_SIZE + 9  # a slot of the state queue: a state and its R_IB
+
+
+@njit(inline="always")
+def _start_delays(i, fbuf, ibuf, fconf, iconf, draws):
+    """Env i's delays for a new episode (:func:`_draw_delay`), its action queue filled with the
+    hover action (its state queue is filled where the episode is first observed,
+    :func:`_fill_state_queue`)."""
+    at = iconf[ICONF.queues_at]
+    d = _draw_delay(i, iconf, ICONF.action_delay, draws)
+    ibuf[i, IROW.action_delay] = d
+    for slot in range(d):
+        for j in range(4):
+            fbuf[i, at + QUEUE.action_queue + 4 * slot + j] = fconf[CONF.action_hover + j]
+    ibuf[i, IROW.observation_delay] = _draw_delay(i, iconf, ICONF.observation_delay, draws)
+
+
+@njit(inline="always")
+def _fill_state_queue(i, s, R, fbuf, ibuf, at):
+    """Every slot of env i's state queue holds the start state s and its R_IB."""
+    for slot in range(ibuf[i, IROW.observation_delay]):
+        q = at + QUEUE.state_queue + SLOT * slot
+        for j in range(STATE_SIZE):
+            fbuf[i, q + j] = s[j]
+        for j in range(9):
+            fbuf[i, q + STATE_SIZE + j] = R[j]
+
+
+@njit(inline="always")
+def _delayed_action(i, a, fbuf, ibuf, at):
+    """The action env i's vehicle flies at this step under action latency d: the one given d steps
+    ago (the queue's slot ``elapsed % d``; the queues start at ``at`` in the row), which ``a``,
+    the action given now, replaces in it."""
+    d = ibuf[i, IROW.action_delay]
+    if d == 0:
+        return a
+    q = at + QUEUE.action_queue + 4 * (ibuf[i, IROW.elapsed] % d)
+    queued = (fbuf[i, q], fbuf[i, q + 1], fbuf[i, q + 2], fbuf[i, q + 3])
+    fbuf[i, q], fbuf[i, q + 1], fbuf[i, q + 2], fbuf[i, q + 3] = a[0], a[1], a[2], a[3]
+    return queued
+
+
+@njit(inline="always")
+def _delayed_state(i, s, R, elapsed, fbuf, ibuf, at):
+    """The state and R_IB env i's observation sees under observation delay d, after the step that
+    gave state ``s`` (attitude ``R``) at step count ``elapsed``: those of d steps ago (the queue's
+    slot ``elapsed % d``; the queues start at ``at`` in the row), which ``s`` and ``R`` replace
+    in it. Unchanged where d is 0."""
+    d = ibuf[i, IROW.observation_delay]
+    if d == 0:
+        return s, R
+    q = at + QUEUE.state_queue + SLOT * (elapsed % d)
+    old = (
+        fbuf[i, q], fbuf[i, q + 1], fbuf[i, q + 2], fbuf[i, q + 3], fbuf[i, q + 4], fbuf[i, q + 5],
+        fbuf[i, q + 6], fbuf[i, q + 7], fbuf[i, q + 8], fbuf[i, q + 9], fbuf[i, q + 10],
+        fbuf[i, q + 11],
+    )  # fmt: skip
+    r = q + STATE_SIZE
+    old_R = (
+        fbuf[i, r], fbuf[i, r + 1], fbuf[i, r + 2], fbuf[i, r + 3], fbuf[i, r + 4],
+        fbuf[i, r + 5], fbuf[i, r + 6], fbuf[i, r + 7], fbuf[i, r + 8],
+    )  # fmt: skip
+    for j in range(STATE_SIZE):
+        fbuf[i, q + j] = s[j]
+    for j in range(9):
+        fbuf[i, r + j] = R[j]
+    return old, old_R
 
 
 @njit(nogil=True)
@@ -390,10 +478,11 @@ def _start_episode(i, todo, fbuf, ibuf, fconf, iconf, goals, draws):
     """Env i's new episode, drawn from its generator in this order: its course (TODO_RESET: the
     task's ``course``, the fixed one or one it draws), its start state (12 uniforms about
     CONF.center, or about the centre Python wrote into its state for TODO_GIVEN_COURSE; none for
-    TODO_GIVEN_STATE, whose state Python wrote), its vehicle where the vehicles are randomised (4
-    uniforms), its gust where gusts blow (3 normals). The rotors spin at hover speed; the task's
-    ``begin`` sets its fields; the finish phase observes the episode with the hover action as its
-    last action and no reward terms yet."""
+    TODO_GIVEN_STATE, whose state Python wrote), its vehicle where the vehicles are drawn (4
+    uniforms under randomisation, 1 for a motor-lag range), its gust where gusts blow (3
+    normals), its delays where they are drawn (1 uniform each). The rotors spin at hover speed;
+    the task's ``begin`` sets its fields; the finish phase observes the episode with the hover
+    action as its last action and no reward terms yet."""
     if todo == TODO_RESET:
         task_course(i, fbuf, ibuf, goals, fconf, draws, COURSE_AT, iconf[ICONF.course])
         for j in range(STATE_SIZE):
@@ -403,14 +492,17 @@ def _start_episode(i, todo, fbuf, ibuf, fconf, iconf, goals, draws):
         for j in range(STATE_SIZE):
             u = pcg64.next_double(draws, i)
             fbuf[i, ROW.state + j] = start_value(fbuf[i, ROW.state + j], fconf[CONF.half + j], u)
-    ranges = CONF.ranges
-    randomised = fconf[ranges.mass] + fconf[ranges.inertia] + fconf[ranges.k] + fconf[ranges.b] > 0.0
-    if randomised:  # the vehicle: 4 uniforms, after the state
-        _draw_vehicle(i, fbuf, fconf, draws)
+    if iconf[ICONF.vehicles] != 0:  # the vehicle: 4 uniforms, and 1 for its motor lag
+        _draw_vehicle(i, fbuf, fconf, iconf, draws)
     if iconf[ICONF.gusts] != 0:  # from the gusts' stationary law
         _draw_gust(i, fbuf, fconf, draws)
     if iconf[ICONF.wind] != 0:  # the force of the first step's air, reported by the start's info
         _air_force(i, fbuf, fconf, draws, False)
+    if iconf[ICONF.action_delay + 1] + iconf[ICONF.observation_delay + 1] > 0:
+        _start_delays(i, fbuf, ibuf, fconf, iconf, draws)
+    else:
+        ibuf[i, IROW.action_delay] = 0
+        ibuf[i, IROW.observation_delay] = 0
     for j in range(4):
         fbuf[i, ROW.rotor + j] = fconf[CONF.hover_omega]
     task_begin(i, fbuf, ibuf, goals, fconf)
@@ -431,6 +523,7 @@ def _load_block(start, stop, fbuf, ibuf, action, fconf, iconf, goals, draws, wor
     per_env = iconf[ICONF.vehicles] != 0  # else step_blocks wrote the batch's vehicle once per call
     wind = iconf[ICONF.wind] != 0
     gusts = iconf[ICONF.gusts] != 0
+    latency = iconf[ICONF.action_delay + 1] > 0
     m = 0
     k = 0  # new episodes, kept in the WORK.new row until m is known
     for i in range(start, stop):
@@ -455,6 +548,9 @@ def _load_block(start, stop, fbuf, ibuf, action, fconf, iconf, goals, draws, wor
             min(max(a[2], -1.0), 1.0),
             min(max(a[3], -1.0), 1.0),
         )
+        if latency:  # the action given now is queued, the one given d steps ago flown
+            store4(work, WORK.given, m, a)
+            a = _delayed_action(i, a, fbuf, ibuf, iconf[ICONF.queues_at])
         store4(work, WORK.action, m, a)
         if wind:
             _air_force(i, fbuf, fconf, draws, gusts)
@@ -504,13 +600,15 @@ def _finish_block(work, m, total, fbuf, ibuf, fconf, iconf, goals, draws, obs, i
     wind = iconf[ICONF.wind] != 0
     noise = iconf[ICONF.noise] != 0
     mask_at, masked = iconf[ICONF.noise_at], iconf[ICONF.noise_masked] != 0
+    given = WORK.given if iconf[ICONF.action_delay + 1] > 0 else WORK.action
+    delayed = iconf[ICONF.observation_delay + 1] > 0
     n = fbuf.shape[0]
     for c in range(total):
         i = _env(work, c)
         s = work_state(work, c)  # the new state, the last one if the new one is not finite, or
         w = work_rotor(work, c)  # the present one of an env not stepped
         R = _work_attitude(work, c)
-        a = row4(work, WORK.action, c) if c < m else a_hover
+        a = row4(work, given, c) if c < m else a_hover  # the action as given
         terminated = truncated = False  # a new episode's: no reward terms yet
         terms = TASK_ZERO_TERMS
         elapsed = ibuf[i, IROW.elapsed]
@@ -551,6 +649,11 @@ def _finish_block(work, m, total, fbuf, ibuf, fconf, iconf, goals, draws, obs, i
         if wind:
             for j in range(3):
                 info[i, INFO.force + j] = fbuf[i, ROW.force + j]
+        if delayed:  # the state of d steps ago and its attitude; a new episode fills the queue
+            if c < m:
+                s, R = _delayed_state(i, s, R, elapsed, fbuf, ibuf, iconf[ICONF.queues_at])
+            else:
+                _fill_state_queue(i, s, R, fbuf, ibuf, iconf[ICONF.queues_at])
         k = task_observe(obs, i, s, R, elapsed, fbuf, ibuf, goals, fconf)
         if last_action:
             for j in range(4):

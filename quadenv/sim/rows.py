@@ -15,6 +15,7 @@ from __future__ import annotations
 
 from quadenv.sim import pcg64
 from quadenv.sim.conventions import STATE_SIZE
+from quadenv.sim.disturbances import MAX_DELAY
 from quadenv.sim.dynamics import WORK_ROWS
 from quadenv.sim.layout import Layout
 from quadenv.sim.params import MODEL_SIZE
@@ -62,6 +63,28 @@ ROW_LAYOUT = Layout(
 )
 ROW = ROW_LAYOUT.at
 
+# The delays' queues (quadenv.sim.disturbances), at the end of fbuf's rows, after the task's
+# fields (from ICONF.queues_at on), in the envs that have delays only: an env without them has
+# rows as short as before.
+QUEUE_LAYOUT = Layout(
+    "fbuf",
+    (
+        (
+            "action_queue",
+            4 * MAX_DELAY,
+            "under action latency, the actions given and not yet applied: the one of step e in"
+            " slot e % d (IROW.action_delay d)",
+        ),
+        (
+            "state_queue",
+            (STATE_SIZE + 9) * MAX_DELAY,
+            "under observation delay, the last d states, each with its R_IB (row-major), as the"
+            " observation reads them (IROW.observation_delay d): the one of step e in slot e % d",
+        ),
+    ),
+)
+QUEUE = QUEUE_LAYOUT.at
+
 # Per-env integer row ``ibuf`` (N, ...); a task's own fields follow.
 IROW_LAYOUT = Layout(
     "ibuf",
@@ -70,6 +93,8 @@ IROW_LAYOUT = Layout(
         ("code", 1, "termination code of the last step (TERMINATION_REASONS; INVALID_ACTION)"),
         ("todo", 1, "what the next call of the step does with the env (TODO_*)"),
         ("elapsed", 1, "steps of the episode so far"),
+        ("action_delay", 1, "the episode's action latency [control steps]"),
+        ("observation_delay", 1, "the episode's observation delay [control steps]"),
     ),
 )
 IROW = IROW_LAYOUT.at
@@ -102,6 +127,7 @@ CONF_LAYOUT = Layout(
         ("gust_decay", 1, "exp(-dt / gust_timescale): a gust's decay over a control step"),
         ("gust_spread", 1, "gust_std sqrt(1 - decay^2): the standard deviation of its innovation"),
         ("noise_std", 1, "the observation noise's standard deviation"),
+        ("motor_tau_range", 2, "(lo, hi) [s] each episode draws its motor lag from (ICONF.motor_taus)"),
     ),
 )
 CONF = CONF_LAYOUT.at
@@ -130,6 +156,10 @@ ICONF_LAYOUT = Layout(
             " the noise reaches it, else 0.0",
         ),
         ("noise_masked", 1, "1: the mask has a 0.0 (an entry the noise does not reach)"),
+        ("motor_taus", 1, "1: each episode draws its motor lag (CONF.motor_tau_range)"),
+        ("action_delay", 2, "(lo, hi): the action latency's range [control steps]; hi 0: none"),
+        ("observation_delay", 2, "(lo, hi): the observation delay's range [control steps]; hi 0: none"),
+        ("queues_at", 1, "where the delays' queues (QUEUE_LAYOUT) start in fbuf's rows"),
     ),
 )
 ICONF = ICONF_LAYOUT.at
@@ -181,7 +211,8 @@ WORK_LAYOUT = Layout(
     (
         ("attitude", 9, "R_IB of the new states, row-major"),
         ("finite", 1, "1.0 if the step gave a finite state, else 0.0"),
-        ("action", 4, "the clipped action"),
+        ("action", 4, "the clipped action the vehicle flies (under latency, a queued one)"),
+        ("given", 4, "under action latency, the clipped action given at this step"),
         ("env", 1, "the env of the column (a float holding an index)"),
         ("new", 1, "the envs starting an episode, until the stepped columns are counted"),
     ),

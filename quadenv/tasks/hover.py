@@ -53,6 +53,18 @@ FLOAT_AT, CONFIG_AT = FLOATS.at, CONFIG.at
 
 # The benchmark's wind: a steady 1.1 m/s (0.28 N, 6 % of the weight) with gusts.
 WIND = {"wind_velocity": [1.0, 0.5, 0.0], "gust_std": 0.5, "gust_timescale": 1.0}
+# The Crazyflie's gap to the real vehicle (docs/model.md): a command latency of 1-2 control steps
+# (10-20 ms, drawn per episode), its motor lag between 60 and 85 ms around the identified 72 ms,
+# thrust and torque coefficients within 5 %, light gusts and sensor noise.
+CRAZYFLIE_GAP = {
+    "action_delay": [1, 2],
+    "motor_tau_range": [0.06, 0.085],
+    "k_range": 0.05,
+    "b_range": 0.05,
+    "gust_std": 0.2,
+    "gust_timescale": 1.0,
+    "observation_noise_std": 0.005,
+}
 
 
 def _hover_weights() -> RewardWeights:
@@ -183,7 +195,8 @@ CARD = """
     * ``dt``: control period [s]; ``substeps``: physics steps per control period;
       ``integrator``: ``"rk4"`` or ``"euler"``.
     * ``disturbances``: :class:`quadenv.sim.disturbances.Disturbances` or a mapping: wind and gusts,
-      observation noise, motor lag, domain randomisation (all off by default).
+      observation noise, motor lag, domain randomisation, action latency and observation delay
+      (all off by default; docs/model.md).
     * ``rate_loop``: :class:`quadenv.sim.actions.RateLoop` of the ``thrust_rates`` mode.
     * ``drag``, ``gyroscopic``: switch Eq. 21's drag and Eq. 11's rotor term (bools; so is
       ``include_last_action``).
@@ -229,6 +242,9 @@ class HoverTask(Task):
             # the simulated vehicle 20 % heavier (lighter) than the nominal one the controllers assume
             "hover_heavy": {"vehicle": {"m": 1.2}},
             "hover_light": {"vehicle": {"m": 0.8}},
+            # the Crazyflie 2.1 preset, nominal and with the gap to the real vehicle
+            "hover_crazyflie": {"kwargs": {"params": "crazyflie21"}},
+            "hover_crazyflie_gap": {"kwargs": {"params": "crazyflie21", "disturbances": CRAZYFLIE_GAP}},
         },
         reference_policy="cascade",
     )

@@ -188,7 +188,8 @@ def _begin(i, fbuf, ibuf, goals, fconf):
 @njit(inline="always")
 def _evaluate(i, s, R, a, code, elapsed, fbuf, ibuf, goals, fconf):
     r = _now(elapsed, i, ibuf, goals, fconf)
-    ex, ey, ez = r[0] - s[0], r[1] - s[1], r[2] - s[2]
+    x = POS_START
+    ex, ey, ez = r[0] - s[x], r[1] - s[x + 1], r[2] - s[x + 2]
     e_p = math.sqrt(ex * ex + ey * ey + ez * ez)
     v = VEL_START
     ux, uy, uz = r[3] - s[v], r[4] - s[v + 1], r[5] - s[v + 2]
