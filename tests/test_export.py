@@ -519,15 +519,21 @@ SHIPPED_EXPORTS = Path(__file__).resolve().parent.parent / "docs" / "results" / 
 
 
 @pytest.mark.parametrize("fmt", ["numpy", "c", "onnx"])
-def test_the_committed_crazyflie_exports_are_what_export_writes(fmt, tmp_path):
+def test_the_committed_crazyflie_exports_act_as_the_shipped_agent(fmt, agents, observations, tmp_path):
     """docs/results/exports/ppo-hover-crazyflie21/ holds the shipped Crazyflie agent's three
-    exports (``quadenv export ppo-hover-crazyflie21 --format F --out ...``): byte for byte what
-    the command writes from the shipped agent, so they are never stale."""
-    if fmt == "onnx":
+    exports (``quadenv export ppo-hover-crazyflie21 --format F --out ...``): each, as committed,
+    acts as the shipped torch agent on its flights' observations, so a stale file fails."""
+    committed = SHIPPED_EXPORTS / "ppo-hover-crazyflie21"
+    agent, obs = agents["ppo-hover-crazyflie21"], observations["ppo-hover-crazyflie21"]
+    expected, _ = agent.predict(obs, deterministic=True)
+    if fmt == "numpy":
+        got, _ = NumpyPolicy(committed / "policy.npz").predict(obs)
+    elif fmt == "onnx":
         pytest.importorskip("onnx")
-    files = {"numpy": ["policy.npz"], "c": ["quadenv_policy.h", "quadenv_policy.c"],
-             "onnx": ["policy.onnx"]}[fmt]  # fmt: skip
-    assert main(["export", "ppo-hover-crazyflie21", "--format", fmt, "--out", str(tmp_path)]) == 0
-    for name in files:
-        committed = SHIPPED_EXPORTS / "ppo-hover-crazyflie21" / name
-        assert committed.read_bytes() == (tmp_path / name).read_bytes(), name
+        pytest.importorskip("onnxruntime")
+        got, _ = OnnxPolicy(committed / "policy.onnx").predict(obs)
+    else:
+        for name in ("quadenv_policy.h", "quadenv_policy.c"):
+            shutil.copy(committed / name, tmp_path / name)
+        got = run_c(build_c(tmp_path), obs, 4, tmp_path)
+    np.testing.assert_allclose(got, expected, rtol=0, atol=ACTION_TOLERANCE)
