@@ -102,10 +102,18 @@ def check_entries(layout: dict, evaluation) -> None:
             "a scripted policy reads the observation entries the task's evaluation names; the"
             " task declares none (Task.evaluation), and none was given (evaluation=)"
         )
-    for name in (*evaluation.entries(), "velocity", "rotation", "rates"):
+    for name in evaluation.entries():
         if name not in layout:
             raise ValueError(
                 f"observation_layout has no {name!r} entry (named by the task's evaluation):"
+                f" {sorted(layout)}"
+            )
+    for name in ("velocity", "rotation", "rates"):
+        if name not in layout:
+            raise ValueError(
+                f"observation_layout has no {name!r} entry: a scripted policy flies on the state's"
+                " body entries (velocity, rotation, rates), which an env made with"
+                f" observation_mode='imu' does not give (it would need a state estimator):"
                 f" {sorted(layout)}"
             )
 

@@ -24,7 +24,8 @@ site-packages.
 
 Lean by design: numpy, gymnasium, numba and setuptools are installed once into a folder that each
 venv reads through a ``.pth`` file, quadenv installs with ``--no-deps --no-build-isolation``, and
-its builds share one numba cache (``NUMBA_CACHE_DIR``, which only the builds see); no extra is
+its builds share one numba cache (``NUMBA_CACHE_DIR``, which only the builds see) and one build
+cache (``QUADENV_BUILD_CACHE``: the builds after the first copy its compiled files); no extra is
 installed (the checks need none). It prints each step's result as a table with the machine and the
 versions; the exit status is 1 when a step failed.
 """
@@ -123,12 +124,16 @@ class Venv:
         sh([self.python, "-m", "pip", "--quiet", *args], env=self.env(), cwd=self.work)
 
     def install(self, tree: Path, editable: bool = False) -> None:
-        # the builds share numba's cache (setup.py's own default is its build folder): each build
-        # after the first compiles the install-time step from it (~25 s instead of ~2 minutes)
+        # the builds share numba's cache (setup.py's own default is its build folder) and
+        # quadenv's build cache (quadenv._aot.BuildCache), both in the run's folder: the first
+        # build of each kind compiles (2-4 minutes), the others copy its files
         target = ["-e", str(tree)] if editable else [str(tree)]
         command = [self.python, "-m", "pip", "--quiet", "install", "--no-deps", "--no-build-isolation"]
-        build_cache = str(self.work.parent / "build-numba-cache")
-        sh([*command, *target], env=self.env(NUMBA_CACHE_DIR=build_cache), cwd=self.work)
+        caches = {
+            "NUMBA_CACHE_DIR": str(self.work.parent / "build-numba-cache"),
+            "QUADENV_BUILD_CACHE": str(self.work.parent / "build-cache"),
+        }
+        sh([*command, *target], env=self.env(**caches), cwd=self.work)
 
     def package_files(self) -> set[str]:
         folder = self.site / "quadenv"

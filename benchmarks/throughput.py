@@ -264,14 +264,18 @@ def disturbance_cases() -> list[tuple[Case, Case | None]]:
     ):  # fmt: skip
         case = vector_case(n, label=f"Hover-v0, {label}", disturbances=disturbances)[0]
         cases.append((case, hover))
-    for label, disturbances in (  # the switches of the sim-to-real gap (quadenv.sim.disturbances)
-        ("action latency 2 steps", {"action_delay": 2}),
-        ("observation delay 2 steps", {"observation_delay": 2}),
-        ("latency 1-2, delay 0-2 per episode", {"action_delay": (1, 2), "observation_delay": (0, 2)}),
-        ("k and b within 5 % per episode", {"k_range": 0.05, "b_range": 0.05}),
-        ("motor lag 20-80 ms per episode", {"motor_tau_range": (0.02, 0.08)}),
+    imu = {"observation_mode": "imu"}
+    both = {"action_delay": (1, 2), "observation_delay": (0, 2)}
+    for label, disturbances, kwargs in (  # the switches of the sim-to-real gap
+        ("action latency 2 steps", {"action_delay": 2}, {}),
+        ("observation delay 2 steps", {"observation_delay": 2}, {}),
+        ("latency 1-2, delay 0-2 per episode", both, {}),
+        ("k and b within 5 % per episode", {"k_range": 0.05, "b_range": 0.05}, {}),
+        ("motor lag 20-80 ms per episode", {"motor_tau_range": (0.02, 0.08)}, {}),
+        ("IMU observation, gyro bias 0.02 rad/s", {"gyro_bias_std": 0.02}, imu),
     ):
-        case = vector_case(n, label=f"Hover-v0, {REALISM}{label}", disturbances=disturbances)[0]
+        label = f"Hover-v0, {REALISM}{label}"
+        case = vector_case(n, label=label, disturbances=disturbances, **kwargs)[0]
         cases.append((case, hover))
     random = vector_case(n, env_id=CHECKPOINT, label="Checkpoint-v0, random course", layout="random")[0]
     cases.append((random, checkpoint))

@@ -149,3 +149,101 @@ def test_source_digest_follows_every_source_path_and_byte(tmp_path):
     (tmp_path / "d.py").write_text("")
     digests.append(_jit.source_digest(str(tmp_path)))
     assert len(set(digests)) == len(digests)
+
+
+# ------------------------------------------------------------------------------------------------
+# The build cache: what an install of sources built before copies instead of compiling
+
+
+def _built_files(folder, text):
+    """A stand-in for a build's outputs: an extension module file and a vector steps' folder."""
+    folder.mkdir(parents=True, exist_ok=True)
+    module = folder / "_step_aot.cpython-311-x86_64-linux-gnu.so"
+    module.write_bytes(text.encode() * 100)
+    kernels = folder / "_kernels"
+    kernels.mkdir(exist_ok=True)
+    (kernels / "step.nbi").write_text(text)
+    (kernels / "step.1.nbc").write_text(text * 2)
+    return str(module), str(kernels)
+
+
+def test_the_build_cache_gives_back_what_a_build_kept(tmp_path):
+    cache = _aot.BuildCache(tmp_path / "cache", "key")
+    module, kernels = _built_files(tmp_path / "build", "compiled")
+    cache.save(module, kernels)
+    target = tmp_path / "install"
+    target.mkdir()
+    into = str(target / os.path.basename(module))
+    assert cache.restore_module(into)
+    assert cache.restore_kernels(str(target / "_kernels"))
+    assert open(into, "rb").read() == open(module, "rb").read()
+    assert sorted(os.listdir(target / "_kernels")) == ["step.1.nbc", "step.nbi"]
+    assert (target / "_kernels" / "step.1.nbc").read_text() == "compiledcompiled"
+
+
+def test_an_entry_without_the_vector_steps_restores_the_module_only(tmp_path):
+    cache = _aot.BuildCache(tmp_path / "cache", "key")
+    module, _ = _built_files(tmp_path / "build", "editable")
+    cache.save(module, None)  # an editable build compiles no vector steps
+    assert cache.restore_module(str(tmp_path / os.path.basename(module)))
+    assert not cache.restore_kernels(str(tmp_path / "_kernels"))
+    assert not (tmp_path / "_kernels").exists()
+    # a later wheel build adds them; an editable build after it keeps them
+    module, kernels = _built_files(tmp_path / "build2", "wheel")
+    cache.save(module, kernels)
+    cache.save(module, None)
+    assert cache.restore_kernels(str(tmp_path / "_kernels"))
+
+
+def test_an_empty_cache_restores_nothing(tmp_path):
+    cache = _aot.BuildCache(tmp_path / "cache", "key")
+    assert not cache.restore_module(str(tmp_path / "_step_aot.so"))
+    assert not cache.restore_kernels(str(tmp_path / "_kernels"))
+    assert not (tmp_path / "_step_aot.so").exists()
+
+
+def test_the_build_cache_keeps_the_newest_entries_only(tmp_path):
+    folder = tmp_path / "cache"
+    for n in range(_aot.BUILD_CACHE_KEEP + 2):
+        module, kernels = _built_files(tmp_path / f"build{n}", f"build {n}")
+        _aot.BuildCache(folder, f"key{n}").save(module, kernels)
+        os.utime(folder / f"key{n}", (1e9 + n, 1e9 + n))  # one second apart
+    kept = sorted(p.name for p in folder.iterdir())
+    assert len(kept) == _aot.BUILD_CACHE_KEEP
+    assert "key0" not in kept and "key1" not in kept
+    module, kernels = _built_files(tmp_path / "last", "last")
+    _aot.BuildCache(folder, "key-last").save(module, kernels)
+    assert "key-last" in os.listdir(folder) and "key2" not in os.listdir(folder)
+
+
+def test_an_unwritable_build_cache_is_a_build_like_any_other(tmp_path):
+    blocker = tmp_path / "a-file"
+    blocker.write_text("")
+    cache = _aot.BuildCache(blocker / "cache", "key")  # its folder cannot be made
+    module, kernels = _built_files(tmp_path / "build", "x")
+    cache.save(module, kernels)  # no error
+    assert not cache.restore_module(str(tmp_path / "copy.so"))
+
+
+def test_the_build_cache_s_folder_and_off_switch(tmp_path, monkeypatch):
+    setup = tmp_path / "setup.py"
+    setup.write_text("setup()\n")
+    monkeypatch.setenv(_aot.BUILD_CACHE_ENV, str(tmp_path / "mine"))
+    assert _aot.BuildCache.for_build(str(setup)).folder == tmp_path / "mine"
+    for off in ("off", "0", "OFF", ""):
+        monkeypatch.setenv(_aot.BUILD_CACHE_ENV, off)
+        assert _aot.BuildCache.for_build(str(setup)) is None
+    monkeypatch.delenv(_aot.BUILD_CACHE_ENV)
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+    assert _aot.BuildCache.for_build(str(setup)).folder == tmp_path / "xdg" / "quadenv" / "build"
+
+
+def test_the_build_key_follows_the_sources_the_build_script_and_the_compiler(monkeypatch):
+    key = _aot.build_key(b"setup()\n")
+    assert key == _aot.build_key(b"setup()\n")
+    assert _aot.build_key(b"setup(ext_modules=[])\n") != key
+    monkeypatch.setenv("NUMBA_CPU_NAME", "generic")  # numba told to compile for another CPU
+    assert _aot.build_key(b"setup()\n") != key
+    monkeypatch.delenv("NUMBA_CPU_NAME")
+    monkeypatch.setattr(_aot, "source_digest", lambda: 12345)  # other sources of the package
+    assert _aot.build_key(b"setup()\n") != key

@@ -32,6 +32,7 @@ TASK_LAYOUTS = (
 ALL_DISTURBANCES = {
     "wind_velocity": (1.0, 0.5, 0.0), "gust_std": 0.5, "observation_noise_std": 0.01,
     "motor_tau": 0.02, "mass_range": 0.2, "inertia_range": 0.2, "k_range": 0.1, "b_range": 0.1,
+    "gyro_bias_std": 0.01,
 }  # fmt: skip
 
 

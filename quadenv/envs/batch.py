@@ -28,10 +28,12 @@ from quadenv.config import check_bool, check_config_value, check_count, check_nu
 from quadenv.shipped import SHIPPED_TASKS
 from quadenv.sim import actions as act
 from quadenv.sim import pcg64
+from quadenv.sim.blocks import BODY_SIZE, IMU_SIZE
 from quadenv.sim.disturbances import Disturbances
 from quadenv.sim.dynamics import BLOCK
 from quadenv.sim.kernel import TaskKernels, assemble, num_blocks
 from quadenv.sim.params import MODEL_FIELDS, PRESETS, QuadParams
+from quadenv.sim.rotors import lag_factors
 from quadenv.sim.rows import (
     CONF,
     CONF_LAYOUT,
@@ -189,6 +191,7 @@ CONFIG_KEYS = (
     "substeps",
     "integrator",
     "include_last_action",
+    "observation_mode",
     "disturbances",
     "rate_loop",
     "drag",
@@ -231,6 +234,12 @@ class BatchConfig:
         return dict(self._batch.observation_layout)
 
     @property
+    def observation_mode(self) -> str:
+        """``"state"`` (the task's entries) or ``"imu"`` (a quaternion and the body rates in place
+        of the velocity, R_IB and rates)."""
+        return self._batch.observation_mode
+
+    @property
     def evaluation(self):
         """The task's declared evaluation (:class:`quadenv.tasks.base.Evaluation`), or None."""
         return type(self._batch.task).evaluation
@@ -250,6 +259,7 @@ class QuadBatch:
         substeps: int = 1,
         integrator: str = "rk4",
         include_last_action: bool = False,
+        observation_mode: str = "state",
         disturbances: Disturbances | dict | None = None,
         rate_loop: act.RateLoop | dict | None = None,
         drag: bool = True,
@@ -281,9 +291,13 @@ class QuadBatch:
         self.rate_loop = from_mapping(act.RateLoop, rate_loop, "rate_loop")
         if mode == act.THRUST_RATES:
             act.check_rate_loop_stable(self.rate_loop, self.dt / self.substeps)
-        self.observation_layout = task.observation_layout(self.include_last_action)
+        entries = task.observation_entries(self.include_last_action, observation_mode)
+        self.observation_mode = observation_mode
+        self.observation_layout = task.observation_layout(self.include_last_action, observation_mode)
         self.obs_size = max(s.stop for s in self.observation_layout.values())
-        entries = task.observation_entries(self.include_last_action)
+        # the rows the step writes: the task's entries, where the IMU observation is made of them
+        imu = observation_mode == "imu"
+        self._row_size = self.obs_size + (BODY_SIZE - IMU_SIZE if imu else 0)
         # what the observation noise reaches (the measured entries) and the observation bounds
         sizes = [e.size for e in entries]
         noise_mask = np.repeat([e.noisy for e in entries], sizes)
@@ -339,6 +353,7 @@ class QuadBatch:
         conf("noise_std", d.observation_noise_std)
         if d.motor_tau_range is not None:
             conf("motor_tau_range", d.motor_tau_range)
+        conf("gyro_bias_std", d.gyro_bias_std)
         fconf[task_conf.start : task_conf.size] = task.config_values(self.dt)
         if self._fixed_goals is not None:
             _, lo, hi = self._fixed_goals
@@ -358,6 +373,9 @@ class QuadBatch:
             ("course", course.shape[0]),
             ("vehicles", d.vehicles_differ),
             ("motor_taus", d.motor_tau_range is not None),
+            ("gyro_bias", d.gyro_bias_std > 0.0),
+            ("imu", imu),
+            ("obs_size", self.obs_size),
             ("wind", d.has_wind),
             ("gusts", d.gust_std > 0.0),
             ("noise", d.observation_noise_std > 0.0),
@@ -376,6 +394,8 @@ class QuadBatch:
         self.ibuf = np.zeros((n, task.int_fields.size), dtype=np.int64)
         self._bind_views()
         self.model[:] = true.as_array()
+        lag = getattr(lag_factors, "py_func", lag_factors)  # nothing to compile
+        self.fbuf[:, ROW_LAYOUT.slice("lag")] = lag(true.motor_tau, self.fconf[CONF.h])
         self.todo[:] = TODO_STEP
         self.draws = np.zeros((n, DRAW_SIZE), dtype=np.uint64)  # each env's generator state
         self.action = np.zeros((n, 4))  # the next step's actions
@@ -383,6 +403,9 @@ class QuadBatch:
         self._action0 = self.action[0]
         self.goals = np.zeros((n, capacity, 3))
         self.obs = np.zeros((n, self.obs_size), dtype=np.float32)
+        # what the step writes into: the observations themselves, or rows wide enough for the
+        # task's entries, whose IMU observation run() copies out
+        self._obs_rows = None if not imu else np.zeros((n, self._row_size), dtype=np.float32)
         # the last step's info arrays (layout sim.rows.INFO_LAYOUT, then the terms)
         self.info_rows = np.zeros((n, INFO_TERMS + self.num_terms))
         self.out = np.zeros((OUT_LAYOUT.size, n))  # the last step's rewards and flags (sim.rows.OUT)
@@ -627,6 +650,8 @@ class QuadBatch:
             marked = self._serial(*self._args)
         else:
             marked = self._run_serial(action)
+        if self._obs_rows is not None:  # the IMU observations, the first entries of their rows
+            np.copyto(self.obs, self._obs_rows[:, : self.obs_size])
         return marked
 
     def _run_serial(self, action: np.ndarray | None) -> int:
@@ -644,7 +669,7 @@ class QuadBatch:
             self.iconf,
             self.goals,
             self.draws,
-            self.obs,
+            self.obs if self._obs_rows is None else self._obs_rows,
             self.info_rows,
             self.out,
         )

@@ -11,6 +11,7 @@ import math
 
 from quadenv._jit import njit
 from quadenv.sim.conventions import POS_START, RATES_START, VEL_START
+from quadenv.sim.dynamics import quaternion_from_rotation
 from quadenv.sim.rotors import model_tuple
 from quadenv.sim.rows import CONF, IROW, ROW
 
@@ -64,6 +65,23 @@ def observe_body(obs, i, n, s, R):
     for j in range(3):
         obs[i, n + 12 + j] = s[RATES_START + j]
     return n + 15
+
+
+BODY_SIZE = 15  # entries observe_body writes
+IMU_SIZE = 7  # entries observe_imu writes
+
+
+@njit(inline="always")
+def observe_imu(obs, i, n, s, R):
+    """The IMU-like replacement of :func:`observe_body`'s entries, from obs[i, n] on: the
+    attitude as the unit quaternion of R_IB (4, ``q_w >= 0``) and the body rates (3); no velocity.
+    Returns the index after them."""
+    q = quaternion_from_rotation(R)
+    for j in range(4):
+        obs[i, n + j] = q[j]
+    for j in range(3):
+        obs[i, n + 4 + j] = s[RATES_START + j]
+    return n + IMU_SIZE
 
 
 @njit(inline="always")

@@ -1,5 +1,5 @@
-"""Disturbances and variation: wind and gusts, observation noise, motor lag, domain randomisation,
-action latency and observation delay.
+"""Disturbances and variation: wind and gusts, observation noise, gyro bias, motor lag, domain
+randomisation, action latency and observation delay.
 
 All off by default, so the default env is the paper's model. One frozen dataclass configures
 them, from keyword arguments (``gymnasium.make(id, disturbances={...})``) or YAML.
@@ -19,6 +19,11 @@ Observation noise
     every physical observation entry (not to ``last_action`` or ``checkpoint_progress``): one of
     numpy's float32 normals per entry and step (``standard_normal(dtype=numpy.float32)``, the
     observation's precision) from the env's generator, times the standard deviation in float32.
+Gyro bias
+    ``gyro_bias_std`` [rad/s]: each episode draws a bias per body axis, ``N(0, gyro_bias_std^2)``,
+    constant through the episode, added to the observed body rates (the ``rates`` entry, or the
+    ``gyro`` entry of ``observation_mode="imu"``) before the observation noise: the slowly
+    drifting offset of a MEMS gyroscope, which a controller must not integrate into its attitude.
 Motor lag
     ``motor_tau`` [s] overrides ``QuadParams.motor_tau`` of the simulated vehicle (None keeps it).
     ``motor_tau_range = (lo, hi)`` [s] draws each episode's instead, uniform in [lo, hi]
@@ -44,8 +49,8 @@ Observation delay
 Draws at an episode start, in this order after the start state: the vehicle (4 uniforms, where
 any fraction is above 0), the motor lag (1 uniform, with ``motor_tau_range``), the gust (3
 normals, where gusts blow), the action delay and the observation delay (1 uniform each, where its
-pair spans more than one value). Each is drawn only where it is on, so switching one on leaves
-every other's numbers as they were.
+pair spans more than one value), the gyro bias (3 normals, where ``gyro_bias_std`` is above 0).
+Each is drawn only where it is on, so switching one on leaves every other's numbers as they were.
 """
 
 from __future__ import annotations
@@ -59,7 +64,7 @@ from quadenv.config import check_number, check_vector, from_mapping
 # Wind, gust and noise levels beyond these are refused: far past any weather a quadcopter of this
 # size flies in (100 m/s is a category-5 hurricane's wind), and they keep the forces finite.
 WIND_LIMIT = 100.0  # [m/s] per axis of wind_velocity, and gust_std
-NOISE_LIMIT = 100.0  # observation_noise_std, in the units of each entry
+NOISE_LIMIT = 100.0  # observation_noise_std (in the units of each entry) and gyro_bias_std [rad/s]
 MAX_DELAY = 5  # [control steps] action_delay and observation_delay: 50 ms at 100 Hz
 
 
@@ -80,8 +85,8 @@ def _delay_range(name: str, value) -> tuple[int, int]:
 
 @dataclass(frozen=True)
 class Disturbances:
-    """Wind, gusts, observation noise, motor lag, domain randomisation, action latency and
-    observation delay (module docstring)."""
+    """Wind, gusts, observation noise, gyro bias, motor lag, domain randomisation, action latency
+    and observation delay (module docstring)."""
 
     wind_velocity: tuple[float, float, float] = (0.0, 0.0, 0.0)
     gust_std: float = 0.0
@@ -95,6 +100,7 @@ class Disturbances:
     motor_tau_range: tuple[float, float] | None = None
     action_delay: int | tuple[int, int] = 0
     observation_delay: int | tuple[int, int] = 0
+    gyro_bias_std: float = 0.0
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
@@ -120,6 +126,11 @@ class Disturbances:
                 low=0.0,
                 high=NOISE_LIMIT,
             ),
+        )
+        set_(
+            self,
+            "gyro_bias_std",
+            check_number("Disturbances.gyro_bias_std", self.gyro_bias_std, low=0.0, high=NOISE_LIMIT),
         )
         if self.motor_tau is not None:
             set_(self, "motor_tau", check_number("Disturbances.motor_tau", self.motor_tau, low=0.0))

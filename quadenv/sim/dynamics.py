@@ -25,6 +25,8 @@ rate would hold them.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from quadenv._jit import njit, prange
@@ -119,6 +121,36 @@ def rotation_from_sincos(sc):
         c_the * s_phi,
         c_the * c_phi,
     )
+
+
+@njit(inline="always")
+def quaternion_from_rotation(R):
+    """The unit quaternion ``(q_w, q_x, q_y, q_z)`` of the rotation R_IB (row-major 9-tuple), the
+    sign chosen so that ``q_w >= 0`` (q and -q are the same rotation): Shepperd's method, which
+    takes the square root of the largest of ``1 + trace`` and ``1 + 2 R_kk - trace``, so that it
+    never divides by a small number. The one home of the conversion (the IMU observation,
+    :mod:`quadenv.sim.blocks`, and :func:`quaternion_from_euler` in numpy)."""
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = R
+    trace = r00 + r11 + r22
+    if trace > 0.0:  # a rotation by less than 120 degrees (trace = 1 + 2 cos angle)
+        f = 2.0 * math.sqrt(trace + 1.0)
+        g = 1.0 / f
+        w, x, y, z = 0.25 * f, (r21 - r12) * g, (r02 - r20) * g, (r10 - r01) * g
+    elif r00 > r11 and r00 > r22:
+        f = 2.0 * math.sqrt(1.0 + r00 - r11 - r22)
+        g = 1.0 / f
+        w, x, y, z = (r21 - r12) * g, 0.25 * f, (r01 + r10) * g, (r02 + r20) * g
+    elif r11 > r22:
+        f = 2.0 * math.sqrt(1.0 + r11 - r00 - r22)
+        g = 1.0 / f
+        w, x, y, z = (r02 - r20) * g, (r01 + r10) * g, 0.25 * f, (r12 + r21) * g
+    else:
+        f = 2.0 * math.sqrt(1.0 + r22 - r00 - r11)
+        g = 1.0 / f
+        w, x, y, z = (r10 - r01) * g, (r02 + r20) * g, (r12 + r21) * g, 0.25 * f
+    if w < 0.0:
+        return -w, -x, -y, -z
+    return w, x, y, z
 
 
 @njit(inline="always")
@@ -288,12 +320,11 @@ def fill_state(work, c, s, w, w_cmd, force, torque):
 
 
 @njit(inline="always")
-def fill_vehicle(work, c, model, row, col, h):
-    """Column c of a work block: the parameters ``model[row, col : col + MODEL_SIZE]`` and the
-    lag factors for steps of h."""
+def fill_vehicle(work, c, model, row, col, lag):
+    """Column c of a work block: the parameters ``model[row, col : col + MODEL_SIZE]`` and their
+    motor lag's factors ``lag`` (:func:`~quadenv.sim.rotors.lag_factors` for the physics step)."""
     for j in range(MODEL_SIZE):
         work[(W.params + j) * BLOCK + c] = model[row, col + j]
-    lag = lag_factors(model[row, col + MOTOR_TAU], h)
     for j in range(4):
         work[(W.lag.start + j) * BLOCK + c] = lag[j]
 
@@ -304,7 +335,7 @@ def fill_work(work, c, s, w, w_cmd, model, row, col, force, torque, h):
     ``model[row, col : col + MODEL_SIZE]``, the external force and torque (tuples) and the lag
     factors for steps of h."""
     fill_state(work, c, s, w, w_cmd, force, torque)
-    fill_vehicle(work, c, model, row, col, h)
+    fill_vehicle(work, c, model, row, col, lag_factors(model[row, col + MOTOR_TAU], h))
 
 
 @njit(inline="always")
@@ -579,6 +610,16 @@ def rotation_from_sincos_array(phi, theta, psi) -> tuple[np.ndarray, ...]:
     """The nine entries of R_IB (:func:`rotation_from_sincos`, row-major) for arrays of angles."""
     sc = (np.sin(phi), np.cos(phi), np.sin(theta), np.cos(theta), np.sin(psi), np.cos(psi))
     return getattr(rotation_from_sincos, "py_func", rotation_from_sincos)(sc)
+
+
+def quaternion_from_euler(eta) -> np.ndarray:
+    """The unit quaternion ``(q_w, q_x, q_y, q_z)`` of R_IB (Eq. 3) for Z-Y-X Euler angles eta,
+    ``q_w >= 0``: shape (4,) or (N, 4) (:func:`quaternion_from_rotation` on each)."""
+    eta = np.asarray(eta, dtype=np.float64)
+    R = rotation_matrix(eta).reshape((-1, 9))
+    convert = getattr(quaternion_from_rotation, "py_func", quaternion_from_rotation)
+    q = np.array([convert(tuple(row)) for row in R])
+    return q.reshape((*eta.shape[:-1], 4))
 
 
 def hover_state(position=(0.0, 0.0, 0.0), yaw: float = 0.0) -> np.ndarray:

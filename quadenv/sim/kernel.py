@@ -49,7 +49,7 @@ import numpy as np
 from quadenv._jit import njit, prange
 from quadenv.sim import pcg64
 from quadenv.sim.actions import ROTOR_SPEEDS, THRUST_RATES
-from quadenv.sim.blocks import nominal_params, start_value
+from quadenv.sim.blocks import BODY_SIZE, nominal_params, observe_imu, start_value
 from quadenv.sim.conventions import RATES_START, STATE_SIZE
 from quadenv.sim.dynamics import (
     BLOCK,
@@ -68,7 +68,7 @@ from quadenv.sim.params import AX, IXX, IYY, IZZ, MODEL_SIZE, MOTOR_TAU, OMEGA_M
 from quadenv.sim.params import B as P_B
 from quadenv.sim.params import K as P_K
 from quadenv.sim.params import M as P_M
-from quadenv.sim.rotors import mix_one, thrust_from_unit, torques_from_unit
+from quadenv.sim.rotors import lag_factors, mix_one, thrust_from_unit, torques_from_unit
 from quadenv.sim.rows import (
     CONF,
     ICONF,
@@ -148,6 +148,10 @@ def _draw_vehicle(i, fbuf, fconf, iconf, draws):
     if iconf[ICONF.motor_taus] != 0:
         lo, hi = fconf[CONF.motor_tau_range], fconf[CONF.motor_tau_range + 1]
         fbuf[i, ROW.model + MOTOR_TAU] = lo + (hi - lo) * pcg64.next_double(draws, i)
+    # its lag factors, once for the episode rather than at every step
+    lag = lag_factors(fbuf[i, ROW.model + MOTOR_TAU], fconf[CONF.h])
+    for j in range(4):
+        fbuf[i, ROW.lag + j] = lag[j]
 
 
 @njit(inline="always")
@@ -259,8 +263,9 @@ def _draw_gust(i, fbuf, fconf, draws):
 
 
 @njit(nogil=True, _nrt=False)
-def _observation_noise(obs, i, fconf, draws, mask_at, masked):
-    """Gaussian noise on env i's observation, one float32 normal per entry from its generator
+def _observation_noise(obs, i, fconf, draws, mask_at, masked, size):
+    """Gaussian noise on env i's observation (its first ``size`` entries: the observation the
+    env hands out), one float32 normal per entry from its generator
     state, two from each 64-bit output (:func:`pcg64.normal32_pair`), times the standard
     deviation in float32 and added where the mask is 1.0 (elsewhere +0.0; ``masked``: some
     entry's is 0.0): ``Generator.standard_normal(dtype=float32)``'s numbers. Without reference
@@ -276,20 +281,21 @@ def _observation_noise(obs, i, fconf, draws, mask_at, masked):
     )
     inc_hi, inc_lo = draws[i, pcg64.INC_HI], draws[i, pcg64.INC_LO]
     if masked:
-        state = _noise_entries(obs, i, std, fconf, mask_at, True, state, inc_hi, inc_lo)
+        state = _noise_entries(obs, i, size, std, fconf, mask_at, True, state, inc_hi, inc_lo)
     else:  # every entry: a loop that reads no mask
-        state = _noise_entries(obs, i, std, fconf, mask_at, False, state, inc_hi, inc_lo)
+        state = _noise_entries(obs, i, size, std, fconf, mask_at, False, state, inc_hi, inc_lo)
     draws[i, pcg64.STATE_HI], draws[i, pcg64.STATE_LO] = state[0], state[1]
     draws[i, pcg64.HAS_UINT32], draws[i, pcg64.UINTEGER] = state[2], state[3]
 
 
 @njit(inline="always")
-def _noise_entries(obs, i, std, fconf, mask_at, masked, state, inc_hi, inc_lo):
-    """:func:`_observation_noise`'s draws into env i's entries from the generator ``state``
+def _noise_entries(obs, i, count, std, fconf, mask_at, masked, state, inc_hi, inc_lo):
+    """:func:`_observation_noise`'s draws into env i's first ``count`` entries from the generator
+    ``state``
     (state_hi, state_lo, has, buffered): returns the state after them. ``masked`` is a constant
     at each call, so that each gets a loop of its own. The indices are unsigned: no sign check."""
     high, low, has, buffered = state
-    size, j, one = np.uint64(obs.shape[1]), np.uint64(0), np.uint64(1)
+    size, j, one = np.uint64(count), np.uint64(0), np.uint64(1)
     while j < size:
         if has == 0 and j + one < size:  # two entries from one output
             x, y, pair, high, low, has, buffered = pcg64.normal32_pair(high, low, inc_hi, inc_lo)
@@ -480,7 +486,8 @@ def _start_episode(i, todo, fbuf, ibuf, fconf, iconf, goals, draws):
     CONF.center, or about the centre Python wrote into its state for TODO_GIVEN_COURSE; none for
     TODO_GIVEN_STATE, whose state Python wrote), its vehicle where the vehicles are drawn (4
     uniforms under randomisation, 1 for a motor-lag range), its gust where gusts blow (3
-    normals), its delays where they are drawn (1 uniform each). The rotors spin at hover speed;
+    normals), its delays where they are drawn (1 uniform each), its gyro bias where it has one
+    (3 normals). The rotors spin at hover speed;
     the task's ``begin`` sets its fields; the finish phase observes the episode with the hover
     action as its last action and no reward terms yet."""
     if todo == TODO_RESET:
@@ -503,6 +510,9 @@ def _start_episode(i, todo, fbuf, ibuf, fconf, iconf, goals, draws):
     else:
         ibuf[i, IROW.action_delay] = 0
         ibuf[i, IROW.observation_delay] = 0
+    if iconf[ICONF.gyro_bias] != 0:  # 3 normals
+        for j in range(3):
+            fbuf[i, ROW.gyro_bias + j] = fconf[CONF.gyro_bias_std] * pcg64.standard_normal(draws, i)
     for j in range(4):
         fbuf[i, ROW.rotor + j] = fconf[CONF.hover_omega]
     task_begin(i, fbuf, ibuf, goals, fconf)
@@ -519,7 +529,6 @@ def _load_block(start, stop, fbuf, ibuf, action, fconf, iconf, goals, draws, wor
     the code INVALID_ACTION and nothing else (nothing drawn). Returns (m, total): the m stepped
     envs hold columns 0..m-1, the new episodes columns m..total-1 with their states; the WORK.env
     row maps columns to envs."""
-    h = fconf[CONF.h]
     per_env = iconf[ICONF.vehicles] != 0  # else step_blocks wrote the batch's vehicle once per call
     wind = iconf[ICONF.wind] != 0
     gusts = iconf[ICONF.gusts] != 0
@@ -563,7 +572,8 @@ def _load_block(start, stop, fbuf, ibuf, action, fconf, iconf, goals, draws, wor
         for j in range(3):
             work[(W.force + j) * BLOCK + m] = fbuf[i, ROW.force + j]
         if per_env:
-            fill_vehicle(work, m, fbuf, i, ROW.model, h)
+            lag = (fbuf[i, ROW.lag], fbuf[i, ROW.lag + 1], fbuf[i, ROW.lag + 2], fbuf[i, ROW.lag + 3])
+            fill_vehicle(work, m, fbuf, i, ROW.model, lag)
         work[WORK.env * BLOCK + m] = i
         m += 1
     for q in range(k):  # after the stepped columns (the physics only touches those)
@@ -602,6 +612,8 @@ def _finish_block(work, m, total, fbuf, ibuf, fconf, iconf, goals, draws, obs, i
     mask_at, masked = iconf[ICONF.noise_at], iconf[ICONF.noise_masked] != 0
     given = WORK.given if iconf[ICONF.action_delay + 1] > 0 else WORK.action
     delayed = iconf[ICONF.observation_delay + 1] > 0
+    imu, gyro_bias = iconf[ICONF.imu] != 0, iconf[ICONF.gyro_bias] != 0
+    obs_size = iconf[ICONF.obs_size]
     n = fbuf.shape[0]
     for c in range(total):
         i = _env(work, c)
@@ -655,11 +667,16 @@ def _finish_block(work, m, total, fbuf, ibuf, fconf, iconf, goals, draws, obs, i
             else:
                 _fill_state_queue(i, s, R, fbuf, ibuf, iconf[ICONF.queues_at])
         k = task_observe(obs, i, s, R, elapsed, fbuf, ibuf, goals, fconf)
+        if imu:  # the body entries the task wrote last, as an IMU measures them
+            k = observe_imu(obs, i, k - BODY_SIZE, s, R)
+        if gyro_bias:  # the body rates end the task's entries in either observation
+            for j in range(3):
+                obs[i, k - 3 + j] += fbuf[i, ROW.gyro_bias + j]
         if last_action:
             for j in range(4):
                 obs[i, k + j] = a[j]
         if noise:
-            _observation_noise(obs, i, fconf, draws, mask_at, masked)
+            _observation_noise(obs, i, fconf, draws, mask_at, masked, obs_size)
     return listed
 
 
@@ -678,8 +695,9 @@ def step_blocks(first, last, fbuf, ibuf, action, fconf, iconf, goals, draws, obs
     outer, inner = (substeps, 1) if rates else (1, substeps)
     if iconf[ICONF.vehicles] == 0:  # every env flies the same vehicle: its rows once for all blocks
         vehicle = fconf.reshape((1, fconf.shape[0]))
+        lag = lag_factors(fconf[CONF.true + MOTOR_TAU], h)
         for c in range(min(BLOCK, n)):
-            fill_vehicle(work, c, vehicle, 0, CONF.true, h)
+            fill_vehicle(work, c, vehicle, 0, CONF.true, lag)
     for j in range(3):  # no external torque (the torque rows are the physics' input)
         for c in range(min(BLOCK, n)):
             work[(W.torque + j) * BLOCK + c] = 0.0

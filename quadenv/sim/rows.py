@@ -59,6 +59,13 @@ ROW_LAYOUT = Layout(
             "the simulated vehicle's parameters (MODEL_FIELDS order); read where the vehicles"
             " differ (ICONF.vehicles), else the batch's (CONF.true)",
         ),
+        (
+            "lag",
+            4,
+            "the lag factors of the simulated vehicle's motor lag for a physics step"
+            " (quadenv.sim.rotors.lag_factors), set with ROW.model",
+        ),
+        ("gyro_bias", 3, "the episode's gyro bias [rad/s], added to the observed body rates"),
     ),
 )
 ROW = ROW_LAYOUT.at
@@ -128,6 +135,7 @@ CONF_LAYOUT = Layout(
         ("gust_spread", 1, "gust_std sqrt(1 - decay^2): the standard deviation of its innovation"),
         ("noise_std", 1, "the observation noise's standard deviation"),
         ("motor_tau_range", 2, "(lo, hi) [s] each episode draws its motor lag from (ICONF.motor_taus)"),
+        ("gyro_bias_std", 1, "the standard deviation of each episode's gyro bias per axis [rad/s]"),
     ),
 )
 CONF = CONF_LAYOUT.at
@@ -160,6 +168,14 @@ ICONF_LAYOUT = Layout(
         ("action_delay", 2, "(lo, hi): the action latency's range [control steps]; hi 0: none"),
         ("observation_delay", 2, "(lo, hi): the observation delay's range [control steps]; hi 0: none"),
         ("queues_at", 1, "where the delays' queues (QUEUE_LAYOUT) start in fbuf's rows"),
+        ("gyro_bias", 1, "1: each episode draws a gyro bias (CONF.gyro_bias_std > 0)"),
+        (
+            "imu",
+            1,
+            "1: the IMU-like observation: the task's body entries (velocity, R_IB, rates) become a"
+            " quaternion and the rates (sim.blocks.observe_imu)",
+        ),
+        ("obs_size", 1, "entries of the observation the env hands out (the noise's reach)"),
     ),
 )
 ICONF = ICONF_LAYOUT.at

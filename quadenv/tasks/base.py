@@ -269,6 +269,28 @@ BODY_ENTRIES = (
         labels=("body roll rate p", "body pitch rate q", "body yaw rate r"),
     ),
 )
+# What replaces BODY_ENTRIES in an env made with observation_mode="imu" (sim.blocks.observe_imu):
+# what an inertial measurement unit and its attitude filter give a flight controller.
+IMU_ENTRIES = (
+    ObservationEntry(
+        "attitude",
+        4,
+        "1",
+        "unit quaternion of R_IB, (q_w, q_x, q_y, q_z) with q_w >= 0",
+        -1.0,
+        1.0,
+        labels=("q_w", "q_x", "q_y", "q_z"),
+    ),
+    ObservationEntry(
+        "gyro",
+        3,
+        "rad/s",
+        "body rates nu = (p, q, r), with the episode's gyro bias",
+        labels=("gyro roll rate p", "gyro pitch rate q", "gyro yaw rate r"),
+    ),
+)
+# observation_mode: "state", the task's own entries; "imu", IMU_ENTRIES in place of BODY_ENTRIES
+OBSERVATION_MODES = ("state", "imu")
 LAST_ACTION = ObservationEntry(
     "last_action",
     4,
@@ -469,14 +491,37 @@ class Task:
         return reason_names(cls.termination_reasons)
 
     # -- construction --------------------------------------------------------------------------
-    def observation_layout(self, include_last_action: bool) -> dict[str, slice]:
+    def observation_layout(
+        self, include_last_action: bool, observation_mode: str = "state"
+    ) -> dict[str, slice]:
         """Name -> slice of the observation vector."""
-        layout = entry_layout(self.observation_entries(include_last_action))
+        layout = entry_layout(self.observation_entries(include_last_action, observation_mode))
         return {name: layout.slice(name) for name in layout.names()}
 
-    def observation_entries(self, include_last_action: bool) -> tuple[ObservationEntry, ...]:
-        """The observation's entries, in order (``observation``, then the last action)."""
-        return tuple(self.observation) + ((LAST_ACTION,) if include_last_action else ())
+    def observation_entries(
+        self, include_last_action: bool, observation_mode: str = "state"
+    ) -> tuple[ObservationEntry, ...]:
+        """The observation's entries, in order: ``observation`` (with ``observation_mode="imu"``,
+        :data:`IMU_ENTRIES` in place of the :data:`BODY_ENTRIES` it ends with), then the last
+        action. ``ValueError`` for another mode, or "imu" for a task whose observation does not
+        end with the body entries."""
+        entries = tuple(self.observation)
+        if observation_mode == "imu":
+            body = len(BODY_ENTRIES)
+            if entries[-body:] != BODY_ENTRIES:
+                raise ValueError(
+                    f"observation_mode='imu' replaces the body entries (velocity, rotation, rates:"
+                    f" quadenv.tasks.base.BODY_ENTRIES) that a task's observation ends with;"
+                    f" {type(self).__name__}'s ends with"
+                    f" {', '.join(e.name for e in entries[-body:])}"
+                )
+            entries = entries[:-body] + IMU_ENTRIES
+        elif observation_mode != "state":
+            raise ValueError(
+                f"observation_mode must be one of {', '.join(map(repr, OBSERVATION_MODES))},"
+                f" got {observation_mode!r}"
+            )
+        return entries + ((LAST_ACTION,) if include_last_action else ())
 
     def check_limits(self) -> None:
         """Refuse (``ValueError`` naming the field) what would take an observation or a reward

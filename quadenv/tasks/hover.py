@@ -184,8 +184,8 @@ CARD = """
     ## Arguments
 
     ``gymnasium.make("quadenv/Hover-v0", action_mode="thrust_torque", params=None, dt=0.01,
-    substeps=1, integrator="rk4", include_last_action=False, disturbances=None, rate_loop=None,
-    drag=True, gyroscopic=True, render_mode=None, **task)``
+    substeps=1, integrator="rk4", include_last_action=False, observation_mode="state",
+    disturbances=None, rate_loop=None, drag=True, gyroscopic=True, render_mode=None, **task)``
 
     * ``action_mode``: ``"rotor_speeds"``, ``"thrust_torque"`` or ``"thrust_rates"``.
     * ``params``: :class:`quadenv.QuadParams`, a mapping of its fields, or a preset's name:
@@ -194,9 +194,12 @@ CARD = """
       action mappings above are the default vehicle's; they follow ``params``.
     * ``dt``: control period [s]; ``substeps``: physics steps per control period;
       ``integrator``: ``"rk4"`` or ``"euler"``.
+    * ``observation_mode``: ``"state"`` (the entries below) or ``"imu"``: what an IMU and its
+      attitude filter give, in place of the velocity, R_IB and rates: the attitude as a unit
+      quaternion (``attitude``, 4, q_w >= 0) and the body rates (``gyro``, 3); no velocity.
     * ``disturbances``: :class:`quadenv.sim.disturbances.Disturbances` or a mapping: wind and gusts,
-      observation noise, motor lag, domain randomisation, action latency and observation delay
-      (all off by default; docs/model.md).
+      observation noise, gyro bias, motor lag, domain randomisation, action latency and
+      observation delay (all off by default; docs/model.md).
     * ``rate_loop``: :class:`quadenv.sim.actions.RateLoop` of the ``thrust_rates`` mode.
     * ``drag``, ``gyroscopic``: switch Eq. 21's drag and Eq. 11's rotor term (bools; so is
       ``include_last_action``).
