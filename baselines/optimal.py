@@ -151,8 +151,8 @@ def bound_settings(suite) -> BoundSettings | None:
     """The :class:`BoundSettings` of a benchmark suite (a ``SuiteConfig`` of
     :mod:`quadenv.train.benchmark` or a mapping of its ``env_id``, ``kwargs`` and ``vehicle``),
     or None where its dynamics are not deterministic and known: another task than Hover, wind,
-    gusts, a motor lag, a randomised vehicle. The vehicle's factors apply to the nominal
-    parameters, as the benchmark's simulated vehicle."""
+    gusts, a motor lag, a randomised vehicle, the ground effect. The vehicle's factors apply to
+    the nominal parameters, as the benchmark's simulated vehicle."""
     import gymnasium as gym
 
     import quadenv  # noqa: F401  (registers the envs)
@@ -164,7 +164,12 @@ def bound_settings(suite) -> BoundSettings | None:
     disturbances = kwargs.get("disturbances")
     if not isinstance(disturbances, Disturbances):
         disturbances = Disturbances.from_dict(disturbances or {})
-    if disturbances.has_wind or disturbances.vehicles_differ or (disturbances.motor_tau or 0.0) > 0.0:
+    if (
+        disturbances.has_wind
+        or disturbances.vehicles_differ
+        or (disturbances.motor_tau or 0.0) > 0.0
+        or disturbances.ground_effect_radius > 0.0  # not in the CasADi model
+    ):
         return None
     nominal = kwargs.get("params")
     if nominal is None:

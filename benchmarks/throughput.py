@@ -273,6 +273,7 @@ def disturbance_cases() -> list[tuple[Case, Case | None]]:
         ("k and b within 5 % per episode", {"k_range": 0.05, "b_range": 0.05}, {}),
         ("motor lag 20-80 ms per episode", {"motor_tau_range": (0.02, 0.08)}, {}),
         ("IMU observation, gyro bias 0.02 rad/s", {"gyro_bias_std": 0.02}, imu),
+        ("ground effect (rotor radius 0.12 m)", {"ground_effect_radius": 0.12}, {}),
     ):
         label = f"Hover-v0, {REALISM}{label}"
         case = vector_case(n, label=label, disturbances=disturbances, **kwargs)[0]
@@ -386,8 +387,22 @@ def kernel_case(parallel: bool) -> Case:
     force = np.zeros((1, 3))
     torque = np.zeros((1, 3))
     kernel = dynamics.integrate_batch_parallel if parallel else dynamics.integrate_batch
-    # (state, omega, model, force, torque, drag, gyroscopic, h, substeps, method, ...)
-    arguments = (state, omega, model, force, torque, True, True, KERNEL_DT, 1, dynamics.RK4)
+    # (state, omega, model, force, torque, drag, gyroscopic, h, substeps, method, floor, radius)
+    no_floor = np.zeros(1)
+    arguments = (
+        state,
+        omega,
+        model,
+        force,
+        torque,
+        True,
+        True,
+        KERNEL_DT,
+        1,
+        dynamics.RK4,
+        no_floor,
+        0.0,
+    )
 
     def run(calls: int) -> None:
         for _ in range(calls):

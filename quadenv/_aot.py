@@ -43,12 +43,12 @@ from pathlib import Path
 from quadenv._jit import AOT_MODULE, SHIP_CACHE_ENV, source_digest
 from quadenv.shipped import SHIPPED_TASKS
 
-# step_blocks(first, last, fbuf, ibuf, action, fconf, iconf, goals, draws, obs, info, out, work):
-# the argument types QuadBatch binds (tests/test_aot.py checks them against a batch)
+# step_blocks(first, last, fbuf, ibuf, action, fconf, iconf, goals, draws, obs, rows, info, out,
+# work): the argument types QuadBatch binds (tests/test_aot.py checks them against a batch)
 SIGNATURE = (
     "int64(int64, int64, float64[:, ::1], int64[:, ::1], float64[:, ::1], float64[::1],"
-    " int64[::1], float64[:, :, ::1], uint64[:, ::1], float32[:, ::1], float64[:, ::1],"
-    " float64[:, ::1], float64[::1])"
+    " int64[::1], float64[:, :, ::1], uint64[:, ::1], float32[:, ::1], float32[:, ::1],"
+    " float64[:, ::1], float64[:, ::1], float64[::1])"
 )
 
 # quadenv.sim.trajectory._reference_batch(t, points, count, kind, tconf, base, out)
@@ -101,10 +101,12 @@ def _exported(jit_step_blocks, name: str):
     """A plain function calling a task's JIT ``step_blocks``, for pycc to export (named after
     the task: each export compiles apart)."""
 
-    def step_blocks(first, last, fbuf, ibuf, action, fconf, iconf, goals, draws, obs, info, out, work):
+    def step_blocks(
+        first, last, fbuf, ibuf, action, fconf, iconf, goals, draws, obs, rows, info, out, work
+    ):
         # the JIT dispatcher's own options (error model, no fast-math) compile the step
         return jit_step_blocks(
-            first, last, fbuf, ibuf, action, fconf, iconf, goals, draws, obs, info, out, work
+            first, last, fbuf, ibuf, action, fconf, iconf, goals, draws, obs, rows, info, out, work
         )
 
     step_blocks.__name__ = step_blocks.__qualname__ = f"step_blocks_{name}"

@@ -115,10 +115,10 @@ def test_throughput_main_prints_every_figure(throughput, capsys):
                  "Track-v0, default course"):  # fmt: skip
         assert f"{name}" in out and "the time of" in out, name
     # single / CartPole, vector / 5e6, vector / kernel, busy core, import, first step warm (cold
-    # skipped), five tasks and disturbances and six realism switches against the plain step
+    # skipped), five tasks and disturbances and seven realism switches against the plain step
     # (every disturbance at once has no target: it is their sum)
-    assert len(target_lines(out)) == 17
-    assert sum("realism: " in line and "target <= 1.3" in line for line in target_lines(out)) == 6
+    assert len(target_lines(out)) == 18
+    assert sum("realism: " in line and "target <= 1.3" in line for line in target_lines(out)) == 7
     assert "all: wind, gusts, noise, randomisation, lag" in out
 
 

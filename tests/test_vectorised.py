@@ -88,11 +88,12 @@ def test_parallel_integration_equals_serial():
     state[:, 3:6] = rng.uniform(-0.5, 0.5, (n, 3))
     omega = p.hover_omega + rng.uniform(-30.0, 30.0, (n, 4))
     model = np.tile(p.as_array(), (n, 1))
-    zero = np.zeros((1, 3))
+    zero, floor = np.zeros((1, 3)), np.zeros(1)
     serial, parallel = state.copy(), state.copy()
-    dynamics.integrate_batch(serial, omega, model, zero, zero, True, True, 0.01, 2, dynamics.RK4)
+    dynamics.integrate_batch(serial, omega, model, zero, zero, True, True, 0.01, 2, dynamics.RK4,
+                             floor, 0.0)  # fmt: skip
     dynamics.integrate_batch_parallel(parallel, omega, model, zero, zero, True, True, 0.01, 2,
-                                      dynamics.RK4, threads=3)  # fmt: skip
+                                      dynamics.RK4, floor, 0.0, threads=3)  # fmt: skip
     np.testing.assert_array_equal(parallel, serial)
 
 
@@ -109,3 +110,8 @@ def test_the_stage_loop_is_vectorised():
     stage(np.zeros(dynamics.WORK_ROWS_SIZE * dynamics.BLOCK), 1, 1.0, 0.005, True, True)
     asm = stage.inspect_asm(stage.signatures[0])
     assert "mulpd" in asm and "divpd" in asm, "the stage loop was not vectorised"
+    assert "maxpd" not in asm, "the plain stage loop computes the ground effect"
+    ground = numba.njit(error_model="numpy")(dynamics._stage_ground.py_func)
+    ground(np.zeros(dynamics.WORK_ROWS_SIZE * dynamics.BLOCK), 1, 1.0, 0.005, True, True, 0.1)
+    asm = ground.inspect_asm(ground.signatures[0])
+    assert "mulpd" in asm and "maxpd" in asm, "the stage loop with the ground effect was not vectorised"

@@ -354,6 +354,7 @@ class QuadBatch:
         if d.motor_tau_range is not None:
             conf("motor_tau_range", d.motor_tau_range)
         conf("gyro_bias_std", d.gyro_bias_std)
+        conf("ground_radius", d.ground_effect_radius)
         fconf[task_conf.start : task_conf.size] = task.config_values(self.dt)
         if self._fixed_goals is not None:
             _, lo, hi = self._fixed_goals
@@ -404,7 +405,7 @@ class QuadBatch:
         self.goals = np.zeros((n, capacity, 3))
         self.obs = np.zeros((n, self.obs_size), dtype=np.float32)
         # what the step writes into: the observations themselves, or rows wide enough for the
-        # task's entries, whose IMU observation run() copies out
+        # task's entries, whose IMU observations the step copies out
         self._obs_rows = None if not imu else np.zeros((n, self._row_size), dtype=np.float32)
         # the last step's info arrays (layout sim.rows.INFO_LAYOUT, then the terms)
         self.info_rows = np.zeros((n, INFO_TERMS + self.num_terms))
@@ -650,8 +651,6 @@ class QuadBatch:
             marked = self._serial(*self._args)
         else:
             marked = self._run_serial(action)
-        if self._obs_rows is not None:  # the IMU observations, the first entries of their rows
-            np.copyto(self.obs, self._obs_rows[:, : self.obs_size])
         return marked
 
     def _run_serial(self, action: np.ndarray | None) -> int:
@@ -669,7 +668,8 @@ class QuadBatch:
             self.iconf,
             self.goals,
             self.draws,
-            self.obs if self._obs_rows is None else self._obs_rows,
+            self.obs,
+            self.obs if self._obs_rows is None else self._obs_rows,  # where the step writes them
             self.info_rows,
             self.out,
         )

@@ -11,7 +11,6 @@ import math
 
 from quadenv._jit import njit
 from quadenv.sim.conventions import POS_START, RATES_START, VEL_START
-from quadenv.sim.dynamics import quaternion_from_rotation
 from quadenv.sim.rotors import model_tuple
 from quadenv.sim.rows import CONF, IROW, ROW
 
@@ -72,11 +71,11 @@ IMU_SIZE = 7  # entries observe_imu writes
 
 
 @njit(inline="always")
-def observe_imu(obs, i, n, s, R):
+def observe_imu(obs, i, n, s, q):
     """The IMU-like replacement of :func:`observe_body`'s entries, from obs[i, n] on: the
-    attitude as the unit quaternion of R_IB (4, ``q_w >= 0``) and the body rates (3); no velocity.
-    Returns the index after them."""
-    q = quaternion_from_rotation(R)
+    attitude as the unit quaternion q of R_IB (4, ``q_w >= 0``:
+    :func:`quadenv.sim.dynamics.quaternion_from_rotation`) and the body rates of s (3); no
+    velocity. Returns the index after them."""
     for j in range(4):
         obs[i, n + j] = q[j]
     for j in range(3):

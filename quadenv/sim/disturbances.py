@@ -1,5 +1,5 @@
-"""Disturbances and variation: wind and gusts, observation noise, gyro bias, motor lag, domain
-randomisation, action latency and observation delay.
+"""Disturbances and variation: wind and gusts, the ground effect, observation noise, gyro bias,
+motor lag, domain randomisation, action latency and observation delay.
 
 All off by default, so the default env is the paper's model. One frozen dataclass configures
 them, from keyword arguments (``gymnasium.make(id, disturbances={...})``) or YAML.
@@ -14,6 +14,13 @@ Gusts
     deviation ``gust_std`` [m/s] and correlation time ``gust_timescale`` [s], drawn from its
     stationary law at reset and updated exactly once per control step:
     ``g <- g exp(-dt / tau) + gust_std sqrt(1 - exp(-2 dt / tau)) N(0, 1)``.
+Ground effect
+    ``ground_effect_radius = R`` [m], the rotor radius: near the floor, the lower face of the
+    env's flight volume, each rotor's thrust ``k w_i^2`` is multiplied by Cheeseman and Bennett's
+    ``1 / (1 - (R / 4 h_i)^2)`` at the rotor's height h_i above the floor (its arm's vertical part
+    included, so a tilted vehicle's lower rotors lift more), held at its value for h = R / 2
+    (4/3) below that; the yaw torques are unchanged (quadenv.sim.rotors.ground_factors). 0: off.
+    Far above the floor (h > 5 R) it changes the thrust by under 0.3 %.
 Observation noise
     Gaussian, standard deviation ``observation_noise_std`` (in the units of each entry), added to
     every physical observation entry (not to ``last_action`` or ``checkpoint_progress``): one of
@@ -65,6 +72,7 @@ from quadenv.config import check_number, check_vector, from_mapping
 # size flies in (100 m/s is a category-5 hurricane's wind), and they keep the forces finite.
 WIND_LIMIT = 100.0  # [m/s] per axis of wind_velocity, and gust_std
 NOISE_LIMIT = 100.0  # observation_noise_std (in the units of each entry) and gyro_bias_std [rad/s]
+RADIUS_LIMIT = 10.0  # [m] ground_effect_radius: a rotor as wide as a helicopter's
 MAX_DELAY = 5  # [control steps] action_delay and observation_delay: 50 ms at 100 Hz
 
 
@@ -85,8 +93,8 @@ def _delay_range(name: str, value) -> tuple[int, int]:
 
 @dataclass(frozen=True)
 class Disturbances:
-    """Wind, gusts, observation noise, gyro bias, motor lag, domain randomisation, action latency
-    and observation delay (module docstring)."""
+    """Wind, gusts, the ground effect, observation noise, gyro bias, motor lag, domain
+    randomisation, action latency and observation delay (module docstring)."""
 
     wind_velocity: tuple[float, float, float] = (0.0, 0.0, 0.0)
     gust_std: float = 0.0
@@ -101,6 +109,7 @@ class Disturbances:
     action_delay: int | tuple[int, int] = 0
     observation_delay: int | tuple[int, int] = 0
     gyro_bias_std: float = 0.0
+    ground_effect_radius: float = 0.0
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
@@ -132,6 +141,10 @@ class Disturbances:
             "gyro_bias_std",
             check_number("Disturbances.gyro_bias_std", self.gyro_bias_std, low=0.0, high=NOISE_LIMIT),
         )
+        radius = check_number(
+            "Disturbances.ground_effect_radius", self.ground_effect_radius, low=0.0, high=RADIUS_LIMIT
+        )
+        set_(self, "ground_effect_radius", radius)
         if self.motor_tau is not None:
             set_(self, "motor_tau", check_number("Disturbances.motor_tau", self.motor_tau, low=0.0))
         for name in ("mass_range", "inertia_range", "k_range", "b_range"):

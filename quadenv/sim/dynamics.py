@@ -31,19 +31,29 @@ import numpy as np
 
 from quadenv._jit import njit, prange
 from quadenv.config import check_count, check_number
-from quadenv.sim.conventions import ETA_START, POS, PSI, RATES_START, STATE_SIZE, VEL_START
+from quadenv.sim.conventions import (
+    ETA_START,
+    POS,
+    POS_START,
+    PSI,
+    RATES_START,
+    STATE_SIZE,
+    VEL_START,
+)
 from quadenv.sim.layout import Layout
-from quadenv.sim.params import AX, AY, AZ, I_M, IXX, IYY, IZZ, MODEL_SIZE, MOTOR_TAU, G, M, QuadParams
+from quadenv.sim.params import AX, AY, AZ, I_M, IXX, IYY, IZZ, MODEL_SIZE, MOTOR_TAU, G, L, M, QuadParams
 from quadenv.sim.rotors import (
     as_batch,
     as_model,
     check_omega,
+    ground_factors,
     lag_factors,
     model_row,
     model_strided,
     rotor_inertia_yaw_torque,
     rotor_lag,
     wrench_from_omega,
+    wrench_from_squares,
 )
 from quadenv.sim.rotors import load_params as load_params  # re-exported: the kernel's helpers
 from quadenv.sim.rotors import model_tuple as model_tuple
@@ -126,47 +136,59 @@ def rotation_from_sincos(sc):
 @njit(inline="always")
 def quaternion_from_rotation(R):
     """The unit quaternion ``(q_w, q_x, q_y, q_z)`` of the rotation R_IB (row-major 9-tuple), the
-    sign chosen so that ``q_w >= 0`` (q and -q are the same rotation): Shepperd's method, which
-    takes the square root of the largest of ``1 + trace`` and ``1 + 2 R_kk - trace``, so that it
-    never divides by a small number. The one home of the conversion (the IMU observation,
+    sign chosen so that ``q_w >= 0`` (q and -q are the same rotation).
+
+    Shepperd's method: of ``4 q_w^2 = 1 + r00 + r11 + r22``, ``4 q_x^2 = 1 + r00 - r11 - r22``
+    and the like for q_y and q_z, the largest gives its component ``f / 4`` with
+    ``f = 2 sqrt(1 + t_max)`` (never small), the others follow from R's antisymmetric part
+    (``r21 - r12 = 4 q_w q_x``, ...) and symmetric part (``r01 + r10 = 4 q_x q_y``, ...) divided
+    by f. The choice is made with 0/1 weights instead of branches, so that a batch of tumbling
+    vehicles has none to mispredict; the weights are exact, so each component is the branch's
+    own expression. The one home of the conversion (the IMU observation,
     :mod:`quadenv.sim.blocks`, and :func:`quaternion_from_euler` in numpy)."""
     r00, r01, r02, r10, r11, r12, r20, r21, r22 = R
-    trace = r00 + r11 + r22
-    if trace > 0.0:  # a rotation by less than 120 degrees (trace = 1 + 2 cos angle)
-        f = 2.0 * math.sqrt(trace + 1.0)
-        g = 1.0 / f
-        w, x, y, z = 0.25 * f, (r21 - r12) * g, (r02 - r20) * g, (r10 - r01) * g
-    elif r00 > r11 and r00 > r22:
-        f = 2.0 * math.sqrt(1.0 + r00 - r11 - r22)
-        g = 1.0 / f
-        w, x, y, z = (r21 - r12) * g, 0.25 * f, (r01 + r10) * g, (r02 + r20) * g
-    elif r11 > r22:
-        f = 2.0 * math.sqrt(1.0 + r11 - r00 - r22)
-        g = 1.0 / f
-        w, x, y, z = (r02 - r20) * g, (r01 + r10) * g, 0.25 * f, (r12 + r21) * g
-    else:
-        f = 2.0 * math.sqrt(1.0 + r22 - r00 - r11)
-        g = 1.0 / f
-        w, x, y, z = (r10 - r01) * g, (r02 + r20) * g, (r12 + r21) * g, 0.25 * f
-    if w < 0.0:
-        return -w, -x, -y, -z
-    return w, x, y, z
+    t0, t1 = r00 + r11 + r22, r00 - r11 - r22
+    t2, t3 = r11 - r00 - r22, r22 - r00 - r11
+    top = max(max(t0, t1), max(t2, t3))
+    e0 = 1.0 if t0 >= top else 0.0  # the first largest: weights 0 or 1 summing to 1
+    e1 = (1.0 - e0) * (1.0 if t1 >= top else 0.0)
+    e2 = (1.0 - e0 - e1) * (1.0 if t2 >= top else 0.0)
+    e3 = 1.0 - e0 - e1 - e2
+    f = 2.0 * math.sqrt(1.0 + top)
+    g, q = 1.0 / f, 0.25 * f
+    ax, ay, az = r21 - r12, r02 - r20, r10 - r01  # 4 q_w (q_x, q_y, q_z)
+    sxy, sxz, syz = r01 + r10, r02 + r20, r12 + r21  # 4 (q_x q_y, q_x q_z, q_y q_z)
+    w = e0 * q + (e1 * ax + e2 * ay + e3 * az) * g
+    x = e1 * q + (e0 * ax + e2 * sxy + e3 * sxz) * g
+    y = e2 * q + (e0 * ay + e1 * sxy + e3 * syz) * g
+    z = e3 * q + (e0 * az + e1 * sxz + e2 * syz) * g
+    sign = math.copysign(1.0, w)  # q_w >= 0
+    return sign * w, sign * x, sign * y, sign * z
 
 
 @njit(inline="always")
-def derivative(s, w, w_dot, vehicle, force, torque, drag, gyroscopic):
+def derivative(s, w, w_dot, vehicle, force, torque, drag, gyroscopic, floor, radius):
     """Newton-Euler derivative of one env's state: a 12-tuple, for the state s (12-tuple).
 
     w, w_dot: rotor speeds [rad/s] and accelerations [rad/s^2] (4-tuples; the accelerations give
     the ``I_M w_dot`` reaction torque of Eq. 6, zero unless a motor lag is on). vehicle: the
     parameters as a tuple (:func:`quadenv.sim.rotors.load_params`). force (3-tuple) [N, inertial]
     and torque (3-tuple) [N m, body] are external inputs; ``drag`` and ``gyroscopic`` switch
-    Eq. 21's drag and Eq. 11's rotor term.
+    Eq. 21's drag and Eq. 11's rotor term. ``radius`` > 0: the rotors' ground effect above the
+    floor at height ``floor`` [m] (:func:`quadenv.sim.rotors.ground_factors`, rotor radius
+    ``radius`` [m]); 0: none.
     """
     m = vehicle[M]
-    thrust, tau_phi, tau_theta, tau_psi = wrench_from_omega(w, vehicle)
-    tau_psi += rotor_inertia_yaw_torque(w_dot, vehicle)
     sc = sincos_angles(s)
+    R = rotation_from_sincos(sc)
+    if radius > 0.0:
+        u = (w[0] * w[0], w[1] * w[1], w[2] * w[2], w[3] * w[3])
+        f = ground_factors(s[POS_START + 2], R[6], R[7], vehicle[L], floor, radius)
+        lift = (f[0] * u[0], f[1] * u[1], f[2] * u[2], f[3] * u[3])
+        thrust, tau_phi, tau_theta, tau_psi = wrench_from_squares(lift, u, vehicle)
+    else:
+        thrust, tau_phi, tau_theta, tau_psi = wrench_from_omega(w, vehicle)
+    tau_psi += rotor_inertia_yaw_torque(w_dot, vehicle)
     s_phi, c_phi, s_the, c_the, _, _ = sc
     vx, vy, vz = s[VEL_START], s[VEL_START + 1], s[VEL_START + 2]
     p, q, r = s[RATES_START], s[RATES_START + 1], s[RATES_START + 2]
@@ -178,7 +200,6 @@ def derivative(s, w, w_dot, vehicle, force, torque, drag, gyroscopic):
     psi_dot = yaw_part / c_the
     # Eq. 10 with Eq. 21: thrust along the third column of R (Eq. 3), gravity, drag
     thrust_m = thrust / m
-    R = rotation_from_sincos(sc)
     ax = thrust_m * R[2] + force[0] / m
     ay = thrust_m * R[5] + force[1] / m
     az = thrust_m * R[8] - vehicle[G] + force[2] / m
@@ -230,6 +251,7 @@ WORK_ROWS = Layout("work", (
     ("params", MODEL_SIZE, "the env's parameters (MODEL_FIELDS order)"),
     ("force", 3, "external force [N, inertial]"),
     ("torque", 3, "external torque [N m, body]"),
+    ("floor", 1, "the floor's height [m], where the ground effect is on"),
     ("lag", ("start", "half", "end", "inv_tau"),
      "quadenv.sim.rotors.lag_factors: e_0, e_h/2, e_h, 1/motor_tau"),
     ("stage", STATE_SIZE, "the state of the current stage"),
@@ -353,12 +375,26 @@ def _stage(work, n, weight, next_step, drag, gyroscopic):
     """One stage for the first n envs of a block: k = f(x) with x in the stage rows and the
     rotors at the lag factor in row W.lag_now; adds weight k to the sum and sets x <- s + next_step k.
     Every row offset is a constant, so the compiler proves the loop free of overlaps."""
+    _stage_loop(work, n, weight, next_step, drag, gyroscopic, 0.0)  # no ground effect: folded away
+
+
+@njit(nogil=True)
+def _stage_ground(work, n, weight, next_step, drag, gyroscopic, radius):
+    """:func:`_stage` with the rotors' ground effect above each env's floor (row W.floor), rotor
+    radius ``radius`` > 0: a loop of its own, so that the plain one carries none of it."""
+    _stage_loop(work, n, weight, next_step, drag, gyroscopic, radius)
+
+
+@njit(inline="always")
+def _stage_loop(work, n, weight, next_step, drag, gyroscopic, radius):
     for c in range(n):
         cmd, vehicle, force, torque = _work_inputs(work, c)
         w, w_dot = rotor_lag(
             work_rotor(work, c), cmd, work[W.lag_now * BLOCK + c], work[W.lag.inv_tau * BLOCK + c]
         )
-        k = derivative(_row12(work, W.stage, c), w, w_dot, vehicle, force, torque, drag, gyroscopic)
+        floor = work[W.floor * BLOCK + c]
+        x = _row12(work, W.stage, c)
+        k = derivative(x, w, w_dot, vehicle, force, torque, drag, gyroscopic, floor, radius)
         total = _row12(work, W.sum, c)
         s = work_state(work, c)
         _store12(work, W.sum, c, _axpy(total, weight, k))
@@ -373,9 +409,10 @@ def _copy_rows(work, dst, src, rows, n):
 
 
 @njit(inline="always")
-def advance_work(work, n, h, steps, method, drag, gyroscopic):
+def advance_work(work, n, h, steps, method, drag, gyroscopic, radius):
     """``steps`` steps of length h of the first n envs of a work block, in place: the state and
-    rotor rows end at the new state and rotor speeds.
+    rotor rows end at the new state and rotor speeds. ``radius`` > 0: the rotors' ground effect
+    above each env's floor (row W.floor), rotor radius ``radius`` [m].
 
     The rotors start at the rotor rows and follow the held command through the exact first-order
     lag (:func:`quadenv.sim.rotors.rotor_lag`), evaluated at each stage's own time, so the scheme
@@ -391,7 +428,11 @@ def advance_work(work, n, h, steps, method, drag, gyroscopic):
         for stage in range(1 if euler else 4):
             lag_row, weight, fraction = _RK4_STAGES[stage]
             _copy_rows(work, W.lag_now, lag_row, 1, n)
-            _stage(work, n, weight, (1.0 if euler else fraction) * h, drag, gyroscopic)
+            next_step = (1.0 if euler else fraction) * h
+            if radius > 0.0:
+                _stage_ground(work, n, weight, next_step, drag, gyroscopic, radius)
+            else:
+                _stage(work, n, weight, next_step, drag, gyroscopic)
         if euler:
             _copy_rows(work, W.state, W.stage, 12, n)
         else:
@@ -409,7 +450,7 @@ def advance_work(work, n, h, steps, method, drag, gyroscopic):
             store4(work, W.rotor, c, w)
 
 
-def _derivative_batch_py(state, omega, model, force, torque, drag, gyroscopic, out):
+def _derivative_batch_py(state, omega, model, force, torque, drag, gyroscopic, floor, radius, out):
     for i in range(state.shape[0]):
         fi = i if force.shape[0] > 1 else 0
         ti = i if torque.shape[0] > 1 else 0
@@ -422,11 +463,15 @@ def _derivative_batch_py(state, omega, model, force, torque, drag, gyroscopic, o
             (torque[ti, 0], torque[ti, 1], torque[ti, 2]),
             drag,
             gyroscopic,
+            floor[i if floor.shape[0] > 1 else 0],
+            radius,
         )
         store_state(out, i, ds)
 
 
-def _integrate_batch_py(state, omega, model, force, torque, drag, gyroscopic, h, substeps, method):
+def _integrate_batch_py(
+    state, omega, model, force, torque, drag, gyroscopic, h, substeps, method, floor, radius
+):
     n = state.shape[0]
     work = np.empty(WORK_ROWS_SIZE * BLOCK)
     for start in range(0, n, BLOCK):
@@ -449,7 +494,8 @@ def _integrate_batch_py(state, omega, model, force, torque, drag, gyroscopic, h,
                 (torque[ti, 0], torque[ti, 1], torque[ti, 2]),
                 h,
             )
-        advance_work(work, m, h, substeps, method, drag, gyroscopic)
+            work[W.floor * BLOCK + c] = floor[i if floor.shape[0] > 1 else 0]
+        advance_work(work, m, h, substeps, method, drag, gyroscopic, radius)
         for c in range(m):
             for j in range(12):
                 state[start + c, j] = work[(W.state + j) * BLOCK + c]
@@ -460,7 +506,7 @@ integrate_batch = njit(nogil=True)(_integrate_batch_py)
 
 
 def _integrate_parts_py(
-    state, omega, model, force, torque, drag, gyroscopic, h, substeps, method, parts
+    state, omega, model, force, torque, drag, gyroscopic, h, substeps, method, floor, radius, parts
 ):
     n = state.shape[0]
     for part in prange(parts):  # one contiguous part of the batch per thread
@@ -476,6 +522,8 @@ def _integrate_parts_py(
             h,
             substeps,
             method,
+            floor[lo:hi] if floor.shape[0] > 1 else floor,
+            radius,
         )
 
 
@@ -483,19 +531,19 @@ _integrate_parts = njit(nogil=True, parallel=True)(_integrate_parts_py)
 
 
 def integrate_batch_parallel(
-    state, omega, model, force, torque, drag, gyroscopic, h, substeps, method, threads=None
-):
+    state, omega, model, force, torque, drag, gyroscopic, h, substeps, method, floor, radius,
+    threads=None,
+):  # fmt: skip
     """:func:`integrate_batch` with the batch split over ``threads`` threads (default: the cores;
     quadenv._threads)."""
     from quadenv._threads import may_run_parallel, thread_count
 
+    args = (state, omega, model, force, torque, drag, gyroscopic, h, substeps, method, floor, radius)
     parts = thread_count(state.shape[0], threads)
     if parts > 1 and may_run_parallel():
-        _integrate_parts(
-            state, omega, model, force, torque, drag, gyroscopic, h, substeps, method, parts
-        )
+        _integrate_parts(*args, parts)
     else:
-        integrate_batch(state, omega, model, force, torque, drag, gyroscopic, h, substeps, method)
+        integrate_batch(*args)
 
 
 # Public, batched API ----------------------------------------------------------------------------
@@ -509,6 +557,21 @@ def _external(name, value, batch):
     if array.shape[0] not in (1, batch):
         raise ValueError(f"{name} has {array.shape[0]} rows for a batch of {batch}")
     return array
+
+
+_NO_FLOOR = np.zeros(1)
+
+
+def _ground(ground_effect) -> tuple[np.ndarray, float]:
+    """The floor heights (1,) and the rotor radius of ``ground_effect`` (None: none; or
+    ``(floor, rotor_radius)`` [m])."""
+    if ground_effect is None:
+        return _NO_FLOOR, 0.0
+    if not isinstance(ground_effect, (tuple, list)) or len(ground_effect) != 2:
+        raise ValueError(f"ground_effect must be (floor, rotor_radius) in m, got {ground_effect!r}")
+    floor = check_number("ground_effect's floor", ground_effect[0])
+    radius = check_number("ground_effect's rotor_radius", ground_effect[1], low=0.0)
+    return np.array([floor]), radius
 
 
 def _inputs(state, omega, params, force, torque):
@@ -533,6 +596,7 @@ def state_derivative(
     torque=None,
     drag: bool = True,
     gyroscopic: bool = True,
+    ground_effect=None,
 ) -> np.ndarray:
     """Newton-Euler state derivative (Eqs. 4, 7-8, 10-11, 21).
 
@@ -544,13 +608,17 @@ def state_derivative(
         torque: external torque [N m] in the body frame, (3,) or (N, 3).
         drag: include the linear drag of Eq. 21.
         gyroscopic: include the rotor gyroscopic torque of Eq. 11.
+        ground_effect: ``(floor, rotor_radius)`` [m]: each rotor's thrust in the ground effect
+            above a floor at height ``floor`` (:func:`quadenv.sim.rotors.ground_factors`); None
+            (or a radius of 0): none.
 
     Returns:
         d state / dt, the shape of ``state``.
     """
+    floor, radius = _ground(ground_effect)
     state, single, omega, model, force, torque = _inputs(state, omega, params, force, torque)
     out = np.empty_like(state)
-    derivative_batch(state, omega, model, force, torque, drag, gyroscopic, out)
+    derivative_batch(state, omega, model, force, torque, drag, gyroscopic, floor, radius, out)
     return out[0] if single else out
 
 
@@ -566,6 +634,7 @@ def step(
     torque=None,
     drag: bool = True,
     gyroscopic: bool = True,
+    ground_effect=None,
 ) -> np.ndarray:
     """The state after ``dt`` seconds with rotor speeds ``omega`` held: ``substeps`` fixed steps.
 
@@ -577,6 +646,7 @@ def step(
         raise ValueError(f"method must be one of {INTEGRATORS}, got {method!r}")
     dt = check_number("dt", dt, low=0.0, low_open=True)
     substeps = check_count("substeps", substeps)
+    floor, radius = _ground(ground_effect)
     state, single, omega, model, force, torque = _inputs(state, omega, params, force, torque)
     if np.any(model[:, MOTOR_TAU] > 0.0):
         raise ValueError(
@@ -595,6 +665,8 @@ def step(
         float(dt) / substeps,
         int(substeps),
         INTEGRATORS.index(method),
+        floor,
+        radius,
     )
     return out[0] if single else out
 

@@ -56,6 +56,7 @@ from quadenv.sim.dynamics import (
     W,
     advance_work,
     fill_vehicle,
+    quaternion_from_rotation,
     rotation_from_sincos,
     row4,
     sincos_angles,
@@ -426,6 +427,14 @@ def _work_attitude(work, c):
 
 
 @njit(nogil=True)
+def _quaternions(work, m):
+    """The unit quaternion of the attitude rows of the first m columns of a work block, into its
+    quaternion rows (the IMU observation): one vectorised pass, as :func:`_attitudes`."""
+    for c in range(m):
+        store4(work, WORK.quaternion, c, quaternion_from_rotation(_work_attitude(work, c)))
+
+
+@njit(nogil=True)
 def actions_finite(action):
     """Whether every entry of a C-contiguous float array is finite: one branch-free pass, which
     vectorises (a vector env's check of its caller's actions, without numpy's temporaries)."""
@@ -571,6 +580,7 @@ def _load_block(start, stop, fbuf, ibuf, action, fconf, iconf, goals, draws, wor
             work[(W.rotor + j) * BLOCK + m] = fbuf[i, ROW.rotor + j]
         for j in range(3):
             work[(W.force + j) * BLOCK + m] = fbuf[i, ROW.force + j]
+        work[W.floor * BLOCK + m] = fbuf[i, ROW.lo + 2]  # the ground effect's floor
         if per_env:
             lag = (fbuf[i, ROW.lag], fbuf[i, ROW.lag + 1], fbuf[i, ROW.lag + 2], fbuf[i, ROW.lag + 3])
             fill_vehicle(work, m, fbuf, i, ROW.model, lag)
@@ -587,17 +597,25 @@ def _load_block(start, stop, fbuf, ibuf, action, fconf, iconf, goals, draws, wor
 
 
 @_template(nogil=True, _nrt=False)
-def _finish_block(work, m, total, fbuf, ibuf, fconf, iconf, goals, draws, obs, info, out, flags, listed):
+def _finish_block(
+    work, m, total, fbuf, ibuf, fconf, iconf, goals, draws, obs, rows, info, out, flags, listed
+):
     """Phase 3. Non-finite steps are undone (:func:`_finite_rows`), R_IB of every column's state
     goes into the attitude rows (a vectorised loop). Then per stepped env: store the new state,
     the flight-safety termination, the task's goal logic, termination and reward terms, the step
     count and truncation, and mark an ended episode for its autoreset (ICONF.autoreset); and per
     env of the block's columns, stepped or not: the task's observation (then the last action),
     the observation noise, the info row and the outputs (``out``; ``flags`` is its OUT.flags row
-    as bytes). The envs whose episode ended and their codes go into the OUT.ended rows from
-    column ``listed`` on; returns ``listed`` plus their number."""
+    as bytes; ``rows``: where the observations are written, ``obs`` itself, or with the IMU
+    observation the wider rows they are made from, then copied to ``obs``). The envs whose
+    episode ended and their codes go into the OUT.ended rows from column ``listed`` on; returns
+    ``listed`` plus their number."""
     _finite_rows(work, m, fbuf)
     _attitudes(work, total)
+    imu, gyro_bias = iconf[ICONF.imu] != 0, iconf[ICONF.gyro_bias] != 0
+    delayed = iconf[ICONF.observation_delay + 1] > 0
+    if imu and not delayed:  # the observation's attitudes, the present ones: in one pass
+        _quaternions(work, total)
     a_hover = (
         fconf[CONF.action_hover],
         fconf[CONF.action_hover + 1],
@@ -611,8 +629,6 @@ def _finish_block(work, m, total, fbuf, ibuf, fconf, iconf, goals, draws, obs, i
     noise = iconf[ICONF.noise] != 0
     mask_at, masked = iconf[ICONF.noise_at], iconf[ICONF.noise_masked] != 0
     given = WORK.given if iconf[ICONF.action_delay + 1] > 0 else WORK.action
-    delayed = iconf[ICONF.observation_delay + 1] > 0
-    imu, gyro_bias = iconf[ICONF.imu] != 0, iconf[ICONF.gyro_bias] != 0
     obs_size = iconf[ICONF.obs_size]
     n = fbuf.shape[0]
     for c in range(total):
@@ -666,22 +682,28 @@ def _finish_block(work, m, total, fbuf, ibuf, fconf, iconf, goals, draws, obs, i
                 s, R = _delayed_state(i, s, R, elapsed, fbuf, ibuf, iconf[ICONF.queues_at])
             else:
                 _fill_state_queue(i, s, R, fbuf, ibuf, iconf[ICONF.queues_at])
-        k = task_observe(obs, i, s, R, elapsed, fbuf, ibuf, goals, fconf)
+        # the task's entries, into the observation itself, or under observation_mode="imu" into
+        # the wider rows it is made from (the task writes its body entries, which become the IMU's)
+        k = task_observe(rows, i, s, R, elapsed, fbuf, ibuf, goals, fconf)
         if imu:  # the body entries the task wrote last, as an IMU measures them
-            k = observe_imu(obs, i, k - BODY_SIZE, s, R)
+            q = quaternion_from_rotation(R) if delayed else row4(work, WORK.quaternion, c)
+            k = observe_imu(rows, i, k - BODY_SIZE, s, q)
         if gyro_bias:  # the body rates end the task's entries in either observation
             for j in range(3):
-                obs[i, k - 3 + j] += fbuf[i, ROW.gyro_bias + j]
+                rows[i, k - 3 + j] += fbuf[i, ROW.gyro_bias + j]
         if last_action:
             for j in range(4):
-                obs[i, k + j] = a[j]
+                rows[i, k + j] = a[j]
         if noise:
-            _observation_noise(obs, i, fconf, draws, mask_at, masked, obs_size)
+            _observation_noise(rows, i, fconf, draws, mask_at, masked, obs_size)
+        if imu:  # on the thread that wrote them, while they are in its cache
+            for j in range(obs_size):
+                obs[i, j] = rows[i, j]
     return listed
 
 
 @_template(nogil=True, _nrt=False)
-def step_blocks(first, last, fbuf, ibuf, action, fconf, iconf, goals, draws, obs, info, out, work):
+def step_blocks(first, last, fbuf, ibuf, action, fconf, iconf, goals, draws, obs, rows, info, out, work):
     """One control period of the envs of blocks first..last-1 (BLOCK envs each; the last block
     of the batch may be shorter), each env as its ``todo`` entry says: the one-thread step.
     ``work`` is the call's scratch, one work block (WORK_SIZE * BLOCK). Returns the number of envs
@@ -690,6 +712,7 @@ def step_blocks(first, last, fbuf, ibuf, action, fconf, iconf, goals, draws, obs
     n, mode = fbuf.shape[0], iconf[ICONF.mode]
     substeps, method = iconf[ICONF.substeps], iconf[ICONF.method]
     drag, gyro, h = iconf[ICONF.drag] != 0, iconf[ICONF.gyro] != 0, fconf[CONF.h]
+    radius = fconf[CONF.ground_radius]  # the ground effect's rotor radius (0: none)
     rates = mode == THRUST_RATES
     # thrust_rates runs its rate loop at every physics step; the other modes hold one command
     outer, inner = (substeps, 1) if rates else (1, substeps)
@@ -711,16 +734,16 @@ def step_blocks(first, last, fbuf, ibuf, action, fconf, iconf, goals, draws, obs
         for _ in range(outer):  # the physics of the whole block, several envs per instruction
             if rates:
                 _rate_commands(work, m, fconf)
-            advance_work(work, m, h, inner, method, drag, gyro)
+            advance_work(work, m, h, inner, method, drag, gyro, radius)
         listed = _finish_block(
-            work, m, total, fbuf, ibuf, fconf, iconf, goals, draws, obs, info, out, flags, listed
+            work, m, total, fbuf, ibuf, fconf, iconf, goals, draws, obs, rows, info, out, flags, listed
         )
     return listed - first * BLOCK
 
 
 @_template(nogil=True, parallel=True)
 def step_blocks_parallel(
-    parts, fbuf, ibuf, action, fconf, iconf, goals, draws, obs, info, out, work, counts
+    parts, fbuf, ibuf, action, fconf, iconf, goals, draws, obs, rows, info, out, work, counts
 ):
     """:func:`step_blocks` over all blocks, cut into ``parts`` contiguous runs run by numba's
     threads, each with its own scratch work block (``work``: parts, WORK_SIZE * BLOCK) and count
@@ -730,8 +753,9 @@ def step_blocks_parallel(
     for part in prange(parts):
         first, last = part * blocks // parts, (part + 1) * blocks // parts
         counts[part] = step_blocks(
-            first, last, fbuf, ibuf, action, fconf, iconf, goals, draws, obs, info, out, work[part]
-        )
+            first, last, fbuf, ibuf, action, fconf, iconf, goals, draws, obs, rows, info, out,
+            work[part],
+        )  # fmt: skip
     listed = 0
     for part in range(parts):
         first = part * blocks // parts * BLOCK

@@ -111,13 +111,46 @@ def wrench_from_omega(w, vehicle):
     vehicle: the env's parameters as a tuple in ``MODEL_FIELDS`` order (:func:`load_params`).
     Returns ``(T, tau_phi, tau_theta, tau_psi)``.
     """
+    u = (w[0] * w[0], w[1] * w[1], w[2] * w[2], w[3] * w[3])
+    return wrench_from_squares(u, u, vehicle)
+
+
+@njit(inline="always")
+def wrench_from_squares(lift, u, vehicle):
+    """Eqs. 7, 8 with E2 from the rotors' squared speeds u (4-tuple) and the squared speeds that
+    lift (4-tuple: u, or u times each rotor's ground-effect factor, :func:`ground_factors`): the
+    thrusts ``k lift_i`` give the thrust and the roll and pitch torques, the drag torques
+    ``b u_i`` the yaw torque. The one home of Eqs. 7 and 8."""
     k, l, b = vehicle[K], vehicle[L], vehicle[B]
-    u1, u2, u3, u4 = w[0] * w[0], w[1] * w[1], w[2] * w[2], w[3] * w[3]
+    u1, u2, u3, u4 = lift
     thrust = k * (u1 + u2 + u3 + u4)  # Eq. 7
     tau_phi = l * k * (u4 - u2)  # Eq. 8
     tau_theta = l * k * (u3 - u1)
-    tau_psi = b * (-u1 + u2 - u3 + u4)  # Eq. 8 with erratum E2
+    tau_psi = b * (-u[0] + u[1] - u[2] + u[3])  # Eq. 8 with erratum E2
     return thrust, tau_phi, tau_theta, tau_psi
+
+
+@njit(inline="always")
+def ground_factors(z, r20, r21, arm, floor, radius):
+    """Cheeseman and Bennett's ground effect, ``T_IGE / T_OGE = 1 / (1 - (R / 4h)^2)``, of each
+    rotor at its height h above the floor (4-tuple): the vehicle's height z plus the vertical part
+    of its arm, where Eq. 8's torques place the rotors (rotor 1 on body +x, 3 on -x, 4 on +y, 2
+    on -y: ``l k (w4^2 - w2^2)`` is the roll torque of thrusts at +-l on y); r20, r21: R_IB's
+    third row's x and y entries. Below h = R / 2, the lowest height the law was derived for
+    (docs/model.md), each factor holds its value there, 4/3."""
+    lowest = 0.5 * radius
+    q = 0.0625 * radius * radius  # (R / 4)^2
+    x, y = arm * r20, arm * r21
+    h1 = max(z + x - floor, lowest)
+    h2 = max(z - y - floor, lowest)
+    h3 = max(z - x - floor, lowest)
+    h4 = max(z + y - floor, lowest)
+    return (
+        1.0 / (1.0 - q / (h1 * h1)),
+        1.0 / (1.0 - q / (h2 * h2)),
+        1.0 / (1.0 - q / (h3 * h3)),
+        1.0 / (1.0 - q / (h4 * h4)),
+    )
 
 
 @njit(inline="always")

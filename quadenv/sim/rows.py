@@ -136,6 +136,12 @@ CONF_LAYOUT = Layout(
         ("noise_std", 1, "the observation noise's standard deviation"),
         ("motor_tau_range", 2, "(lo, hi) [s] each episode draws its motor lag from (ICONF.motor_taus)"),
         ("gyro_bias_std", 1, "the standard deviation of each episode's gyro bias per axis [rad/s]"),
+        (
+            "ground_radius",
+            1,
+            "the rotor radius of the ground effect above each env's floor, its flight volume's"
+            " lower face (ROW.lo z) [m]; 0: none",
+        ),
     ),
 )
 CONF = CONF_LAYOUT.at
@@ -226,6 +232,7 @@ WORK_LAYOUT = Layout(
     "work",
     (
         ("attitude", 9, "R_IB of the new states, row-major"),
+        ("quaternion", 4, "their unit quaternions, where the observation is the IMU's"),
         ("finite", 1, "1.0 if the step gave a finite state, else 0.0"),
         ("action", 4, "the clipped action the vehicle flies (under latency, a queued one)"),
         ("given", 4, "under action latency, the clipped action given at this step"),

@@ -198,8 +198,8 @@ CARD = """
       attitude filter give, in place of the velocity, R_IB and rates: the attitude as a unit
       quaternion (``attitude``, 4, q_w >= 0) and the body rates (``gyro``, 3); no velocity.
     * ``disturbances``: :class:`quadenv.sim.disturbances.Disturbances` or a mapping: wind and gusts,
-      observation noise, gyro bias, motor lag, domain randomisation, action latency and
-      observation delay (all off by default; docs/model.md).
+      the ground effect, observation noise, gyro bias, motor lag, domain randomisation, action
+      latency and observation delay (all off by default; docs/model.md).
     * ``rate_loop``: :class:`quadenv.sim.actions.RateLoop` of the ``thrust_rates`` mode.
     * ``drag``, ``gyroscopic``: switch Eq. 21's drag and Eq. 11's rotor term (bools; so is
       ``include_last_action``).
