@@ -126,27 +126,20 @@ def test_the_env_flies_the_floor_of_its_flight_volume():
 
 
 def test_the_vector_env_flies_the_single_env_s_ground_effect():
-    kw = {"disturbances": {"ground_effect_radius": RADIUS, "mass_range": 0.1}}
-    n = 3
-    vec = gym.make_vec("quadenv/Hover-v0", num_envs=n, **kw)
-    singles = [gym.make("quadenv/Hover-v0", **kw) for _ in range(n)]
-    obs, _ = vec.reset(seed=[1, 2, 3])
-    for k, env in enumerate(singles):
-        np.testing.assert_array_equal(obs[k], env.reset(seed=1 + k)[0])
-    rng = np.random.default_rng(0)
-    for _ in range(100):
-        a = rng.uniform(-0.5, 0.5, (n, 4)).astype(np.float32)
-        a[:, 0] = -0.6  # sinking towards the floor
-        obs, _, terminated, truncated, _ = vec.step(a)
-        for k, env in enumerate(singles):
-            if getattr(env, "_ended", False):
-                o, _ = env.reset()
-                env._ended = False
-            else:
-                o, _, te, tr, _ = env.step(a[k])
-                env._ended = te or tr
-            np.testing.assert_array_equal(obs[k], o)
-    vec.close()
+    kw = {"disturbances": {"ground_effect_radius": RADIUS, "mass_range": 0.1}, "max_episode_steps": 60}
+    n, env_id = 3, "quadenv/Hover-v0"
+    venv = gym.make_vec(env_id, num_envs=n, **kw)
+    singles = gym.vector.SyncVectorEnv(
+        [lambda: gym.make(env_id, **kw)] * n, autoreset_mode=gym.vector.AutoresetMode.NEXT_STEP
+    )
+    np.testing.assert_array_equal(venv.reset(seed=1)[0], singles.reset(seed=1)[0])
+    actions = np.random.default_rng(0).uniform(-0.5, 0.5, (150, n, 4)).astype(np.float32)
+    actions[:, :, 0] = -0.6  # sinking towards the floor
+    for action in actions:
+        out_v, out_s = venv.step(action), singles.step(action)
+        for got, expected in zip(out_v[:4], out_s[:4]):
+            np.testing.assert_array_equal(got, expected)
+    venv.close()
 
 
 def test_bad_radii_are_refused():

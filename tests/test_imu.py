@@ -102,31 +102,20 @@ def test_the_imu_observation_is_the_state_observation_with_a_quaternion_and_no_v
 
 @pytest.mark.parametrize("env_id", TASKS)
 def test_the_vector_env_gives_the_single_env_s_imu_observations(env_id):
-    kw = {
-        "observation_mode": "imu",
-        "disturbances": {"gyro_bias_std": 0.02, "observation_noise_std": 0.01},
-    }
-    n, steps = 3, 150
-    vec = gym.make_vec(env_id, num_envs=n, **kw)
-    singles = [
-        gym.make(env_id, max_episode_steps=vec.unwrapped.max_episode_steps, **kw) for _ in range(n)
-    ]
-    obs, _ = vec.reset(seed=[11, 12, 13])
-    single_obs = [env.reset(seed=11 + k)[0] for k, env in enumerate(singles)]
-    np.testing.assert_array_equal(obs, np.array(single_obs))
-    rng = np.random.default_rng(0)
-    for _ in range(steps):
-        a = rng.uniform(-0.6, 0.6, (n, 4)).astype(np.float32)  # some episodes crash and restart
-        obs, _, terminated, truncated, _ = vec.step(a)
-        for k, env in enumerate(singles):
-            if getattr(env, "_ended", False):
-                o, _ = env.reset()
-                env._ended = False
-            else:
-                o, _, te, tr, _ = env.step(a[k])
-                env._ended = te or tr
-            np.testing.assert_array_equal(obs[k], o)
-    vec.close()
+    disturbances = {"gyro_bias_std": 0.02, "observation_noise_std": 0.01}
+    kw = {"observation_mode": "imu", "disturbances": disturbances, "max_episode_steps": 50}
+    n = 3
+    venv = gym.make_vec(env_id, num_envs=n, **kw)
+    singles = gym.vector.SyncVectorEnv(
+        [lambda: gym.make(env_id, **kw)] * n, autoreset_mode=gym.vector.AutoresetMode.NEXT_STEP
+    )
+    np.testing.assert_array_equal(venv.reset(seed=11)[0], singles.reset(seed=11)[0])
+    # some episodes crash and restart, the others end at the time limit
+    for action in np.random.default_rng(0).uniform(-0.6, 0.6, (150, n, 4)).astype(np.float32):
+        out_v, out_s = venv.step(action), singles.step(action)
+        for got, expected in zip(out_v[:4], out_s[:4]):
+            np.testing.assert_array_equal(got, expected)
+    venv.close()
 
 
 def test_the_gyro_bias_is_constant_through_an_episode_and_drawn_per_episode():
