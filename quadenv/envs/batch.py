@@ -297,7 +297,7 @@ class QuadBatch:
         self.obs_size = max(s.stop for s in self.observation_layout.values())
         # the rows the step writes: the task's entries, where the IMU observation is made of them
         imu = observation_mode == "imu"
-        self._row_size = self.obs_size + (BODY_SIZE - IMU_SIZE if imu else 0)
+        row_size = self.obs_size + (BODY_SIZE - IMU_SIZE if imu else 0)
         # what the observation noise reaches (the measured entries) and the observation bounds
         sizes = [e.size for e in entries]
         noise_mask = np.repeat([e.noisy for e in entries], sizes)
@@ -406,7 +406,7 @@ class QuadBatch:
         self.obs = np.zeros((n, self.obs_size), dtype=np.float32)
         # what the step writes into: the observations themselves, or rows wide enough for the
         # task's entries, whose IMU observations the step copies out
-        self._obs_rows = None if not imu else np.zeros((n, self._row_size), dtype=np.float32)
+        self._obs_rows = None if not imu else np.zeros((n, row_size), dtype=np.float32)
         # the last step's info arrays (layout sim.rows.INFO_LAYOUT, then the terms)
         self.info_rows = np.zeros((n, INFO_TERMS + self.num_terms))
         self.out = np.zeros((OUT_LAYOUT.size, n))  # the last step's rewards and flags (sim.rows.OUT)

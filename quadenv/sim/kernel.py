@@ -540,6 +540,7 @@ def _load_block(start, stop, fbuf, ibuf, action, fconf, iconf, goals, draws, wor
     row maps columns to envs."""
     per_env = iconf[ICONF.vehicles] != 0  # else step_blocks wrote the batch's vehicle once per call
     wind = iconf[ICONF.wind] != 0
+    ground = fconf[CONF.ground_radius] > 0.0  # the stage loop reads the floor row only then
     gusts = iconf[ICONF.gusts] != 0
     latency = iconf[ICONF.action_delay + 1] > 0
     m = 0
@@ -580,7 +581,8 @@ def _load_block(start, stop, fbuf, ibuf, action, fconf, iconf, goals, draws, wor
             work[(W.rotor + j) * BLOCK + m] = fbuf[i, ROW.rotor + j]
         for j in range(3):
             work[(W.force + j) * BLOCK + m] = fbuf[i, ROW.force + j]
-        work[W.floor * BLOCK + m] = fbuf[i, ROW.lo + 2]  # the ground effect's floor
+        if ground:
+            work[W.floor * BLOCK + m] = fbuf[i, ROW.lo + 2]  # the ground effect's floor
         if per_env:
             lag = (fbuf[i, ROW.lag], fbuf[i, ROW.lag + 1], fbuf[i, ROW.lag + 2], fbuf[i, ROW.lag + 3])
             fill_vehicle(work, m, fbuf, i, ROW.model, lag)
