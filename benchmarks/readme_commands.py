@@ -37,9 +37,14 @@ TINY_TRAIN = [
     "hyperparams.n_epochs=1",
 ]  # fmt: skip
 TINY_SWEEP = ["--set", f"overrides=[{','.join(TINY_TRAIN)}]"]
+# and its evolution strategies, where the config has them (train/ppo-hover)
+TINY_FINETUNE = [
+    "finetune.iterations=2", "finetune.pairs=2", "finetune.episodes=2", "finetune.eval_every=1",
+]  # fmt: skip
 # (the README's command, what is appended to shrink its budget); in the README's order
 COMMANDS = (
-    ("quadenv train --config train/ppo-hover", [a for kv in TINY_TRAIN for a in ("--set", kv)]),
+    ("quadenv train --config train/ppo-hover",
+     [a for kv in TINY_TRAIN + TINY_FINETUNE for a in ("--set", kv)]),
     ("quadenv eval runs/ppo-hover-s0 cascade", ["--episodes", "2"]),
     ("quadenv benchmark", ["--episodes", "2"]),
     ("quadenv record --policy ppo-hover --out hover.mp4", ["--steps", "50"]),

@@ -109,6 +109,9 @@ def agents_block(root: Path = ROOT / "agents") -> str:
         cloned = record.get("pretrain")  # behaviour cloning's env steps, before the RL run's
         if cloned:
             steps += f" + {cloned['env_steps'] / 1e3:.0f} k cloning {cloned['teacher']}"
+        evolved = record.get("finetune")  # evolution strategies' env steps, after the RL run's
+        if evolved:
+            steps += f" + {evolved['env_steps'] / 1e6:.0f} M evolution strategies"
         lines.append(
             f"| `{name}` | {record.get('algo', settings['algo'])} | {task}, {interface} |"
             f" {steps} | {'-' if wall is None else f'{wall:.0f} s'} |"

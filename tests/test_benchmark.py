@@ -366,24 +366,17 @@ PLAIN_SUITES = {"quadenv/Hover-v0": "hover", "quadenv/Checkpoint-v0": "checkpoin
 FAST_EPISODES, FULL_EPISODES = 8, 100  # the first 8 of the benchmark's seeds, and all 100
 # (agent, baseline, episodes) where the agent loses today: strict xfails, which fail once it wins
 KNOWN_LOSSES = {
-    ("ppo-hover", "mpc", FAST_EPISODES): "ppo-hover, the MPC's clone, holds the hover suite's "
-    "target a little less closely than the MPC: 0.2124 m RMS against 0.2100 m over 8 episodes",
-    ("ppo-hover", "mpc", FULL_EPISODES): "0.1808 m RMS against the MPC's 0.1791 m over 100",
-    ("ppo-hover-crazyflie21", "lqr", FAST_EPISODES): "the Crazyflie agent, the LQR's clone "
-    "trained across latency and lag, holds the nominal Crazyflie's target less closely than the "
-    "LQR: 0.2249 m RMS against 0.2199 m over 8 episodes",
-    ("ppo-hover-crazyflie21", "lqr", FULL_EPISODES): "0.1930 m RMS against the LQR's 0.1872 m over 100",
-    ("ppo-hover-crazyflie21", "mpc", FAST_EPISODES): "0.2249 m RMS against the MPC's 0.2178 m "
+    ("ppo-hover", "mpc", FAST_EPISODES): "ppo-hover, the MPC's clone tuned by evolution strategies, "
+    "holds the hover suite's target a little less closely than the MPC: 0.2113 m RMS against "
+    "0.2100 m over 8 episodes",
+    ("ppo-hover", "mpc", FULL_EPISODES): "0.1802 m RMS against the MPC's 0.1791 m over 100",
+    ("ppo-hover-crazyflie21", "lqr", FULL_EPISODES): "the Crazyflie agent, the LQR's clone "
+    "trained across latency and lag and tuned by evolution strategies, holds the nominal "
+    "Crazyflie's target as closely as the LQR over the benchmark's 100 episodes, a hair behind: "
+    "0.18729 m RMS against 0.18717 m (over the first 8 it is closer: 0.2185 against 0.2199 m)",
+    ("ppo-hover-crazyflie21", "mpc", FAST_EPISODES): "0.2185 m RMS against the MPC's 0.2178 m "
     "over 8 episodes",
-    ("ppo-hover-crazyflie21", "mpc", FULL_EPISODES): "0.1930 m RMS against the MPC's 0.1864 m over 100",
-    ("ppo-track", "track_pd", FULL_EPISODES): "ppo-track follows the track suite's reference less "
-    "closely than track_pd over the benchmark's 100 episodes: 0.0211 m RMS against 0.0209 m (over "
-    "the first 8 it is closer: 0.0212 against 0.0226 m)",
-    ("ppo-track", "lqr", FAST_EPISODES): "the LQR with the reference's feed-forward follows the "
-    "track closer: 0.0128 m RMS against ppo-track's 0.0212 m over 8 episodes",
-    ("ppo-track", "lqr", FULL_EPISODES): "0.0119 m RMS against ppo-track's 0.0211 m over 100",
-    ("ppo-track", "mpc", FAST_EPISODES): "as the LQR: 0.0128 m against 0.0212 m over 8 episodes",
-    ("ppo-track", "mpc", FULL_EPISODES): "0.0119 m against ppo-track's 0.0211 m over 100",
+    ("ppo-hover-crazyflie21", "mpc", FULL_EPISODES): "0.1873 m RMS against the MPC's 0.1864 m over 100",
 }
 
 
@@ -453,17 +446,16 @@ def test_every_shipped_agent_beats_each_baseline_of_its_task(agent, baseline, ep
     shipped agent beats the baseline's headline figure, the RMS error [m] with no more crashes
     (hover, track) or the completion time [s] with no lower success rate (checkpoint).
 
-    Measured over 8 episodes (100): ppo-hover 0.212 m (0.181) against random 1.158 (1.098,
+    Measured over 8 episodes (100): ppo-hover 0.211 m (0.180) against random 1.210 (1.098,
     every episode crashed), pd_stabiliser 1.166 (1.042), cascade 0.306 (0.266), tracker 0.442
     (0.372), lqr 0.217 (0.182); it loses to mpc 0.210 (0.179). ppo-hover-crazyflie21 on the
-    nominal Crazyflie 0.225 m (0.193) against random 1.219 (0.979), pd_stabiliser 1.561 (1.515),
-    cascade 0.308 (0.266), tracker 0.441 (0.370); it loses to lqr 0.220 (0.187) and mpc 0.218
-    (0.186). ppo-checkpoint 3.15 s (3.15),
-    every course completed, against none completed by random or pd_stabiliser, cascade 6.81 s
-    (6.81), tracker 9.54 s (9.54), lqr 3.61 s (3.59), mpc 3.61 s (3.60). ppo-track 0.0212 m
-    (0.0211) against random 0.187 (0.289, every episode crashed) and track_pd 0.0226 (0.0209,
-    which it loses over 100); it loses to lqr and mpc, 0.0128 (0.0119)
-    (KNOWN_LOSSES)."""
+    nominal Crazyflie 0.2185 m (0.1873) against random 1.156 (0.979), pd_stabiliser 1.561
+    (1.515), cascade 0.308 (0.266), tracker 0.441 (0.370) and lqr 0.2199 over 8; it loses to lqr
+    over 100 (0.1872) and to mpc 0.2178 (0.1864). ppo-checkpoint 3.15 s (3.15), every course
+    completed, against none completed by random or pd_stabiliser, cascade 6.81 s (6.81), tracker
+    9.54 s (9.54), lqr 3.61 s (3.59), mpc 3.61 s (3.60). ppo-track 0.0112 m (0.0105) against
+    random 0.218 (0.289, every episode crashed), track_pd 0.0226 (0.0209), lqr and mpc 0.0128
+    (0.0119) (KNOWN_LOSSES)."""
     needs_agents()
     env_id, suite = agent_tasks()[agent], agent_plain_suite(agent)
     ours = plain_suite_metrics(agent, suite, episodes)
@@ -480,8 +472,8 @@ def test_every_shipped_agent_beats_each_baseline_of_its_task(agent, baseline, ep
 
 def test_the_shipped_track_agent_follows_the_reference():
     """ppo-track on the track suite's first 8 episodes: no crash, within 35 mm RMS of the
-    reference (0.021 m, as over the benchmark's 100 episodes; random actions: 0.19 m, every
-    episode crashed)."""
+    reference (0.011 m; 0.0105 m over the benchmark's 100 episodes; random actions: 0.22 m,
+    every episode crashed)."""
     needs_agents()
     agent = plain_suite_metrics("ppo-track", "track", FAST_EPISODES)
     assert agent["crash_rate"] == 0.0 and agent["success_rate"] == 1.0

@@ -17,7 +17,9 @@ checkpoints. :func:`train` writes a run folder:
     then the RMS position error, or, where the task ranks by completion time, success first,
     then completion time: the task's declared headline metric);
 ``agent/``
-    the best model exported without pickles (:mod:`quadenv.train.agents`): what ships;
+    the best model exported without pickles (:mod:`quadenv.train.agents`): what ships; with
+    ``finetune``, the best model after evolution strategies (``best_model.zip`` stays the RL
+    run's);
 ``checkpoints/``
     periodic checkpoints with their statistics (what ``--resume`` continues from);
 ``evaluations.npz``, ``evaluations.json``
@@ -51,6 +53,7 @@ from quadenv.config import check_count, check_number
 from quadenv.train.agents import check_env_id
 from quadenv.train.backends import ALGORITHMS, activation, algorithm_class
 from quadenv.train.config import check_mapping, load_config, to_dict
+from quadenv.train.finetune import FinetuneConfig, check_finetune
 from quadenv.train.machine import MachineLoad, environment_info, process_age_s
 from quadenv.train.pretrain import PretrainConfig, check_pretrain
 
@@ -118,6 +121,8 @@ class TrainConfig:
     (None: no limit), checked after each rollout or gradient step.
     pretrain: behaviour cloning of a baseline before the RL run (:mod:`quadenv.train.pretrain`;
     off by default).
+    finetune: evolution strategies on the task's headline metric after the RL run, on the model
+    it would export (:mod:`quadenv.train.finetune`; off by default).
     checkpoint_freq: env steps between checkpoints (0: none).
     torch_threads: torch's intra-op threads (1 is fastest for small networks on a few cores, as
     the env steps in between).
@@ -135,6 +140,7 @@ class TrainConfig:
     normalize: NormalizeConfig = field(default_factory=NormalizeConfig)
     eval: EvalConfig = field(default_factory=EvalConfig)
     pretrain: PretrainConfig = field(default_factory=PretrainConfig)
+    finetune: FinetuneConfig = field(default_factory=FinetuneConfig)
     checkpoint_freq: int = 1_000_000
     torch_threads: int = 1
     progress_bar: bool = True
@@ -170,6 +176,7 @@ class TrainConfig:
         ):
             raise ValueError(f"name must be a folder name, got {self.name!r}")
         check_pretrain(self)
+        check_finetune(self)
 
     @property
     def run_name(self) -> str:
@@ -492,6 +499,11 @@ def train(config: TrainConfig, *, resume: str | Path | None = None, verbose: int
         export_stats = VecNormalize.load(str(best_stats), env.venv)
     else:
         export_model, export_stats = model, env
+    finetuned = None
+    if config.finetune.enabled:
+        from quadenv.train.finetune import evolve
+
+        finetuned = evolve(export_model, config, eval_env, log=print if verbose else None)
     steps = int(model.num_timesteps)
     history = evaluation.history if evaluation is not None else []
     best_entry = min(history, key=lambda e: tuple(e["headline_score"])) if history else None
@@ -512,6 +524,8 @@ def train(config: TrainConfig, *, resume: str | Path | None = None, verbose: int
         "resumed_from_steps": done_before if checkpoint is not None else None,
         # behaviour cloning before the RL run: its env steps are not in env_steps
         "pretrain": pretrained,
+        # evolution strategies after it, on the exported model: its env steps are not in env_steps
+        "finetune": finetuned,
         "best_evaluation": best_entry,
         "last_evaluation": history[-1] if history else None,
         "machine": environment_info()["machine"],

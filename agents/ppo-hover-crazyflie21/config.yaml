@@ -59,6 +59,15 @@ pretrain:
   learning_rate: 0.001
   critic_warmup: 300000
   hold_log_std: true
+finetune:
+  iterations: 600
+  pairs: 32
+  episodes: 32
+  sigma: 0.003
+  learning_rate: 0.0005
+  crash_penalty: 1.0
+  tilt_limit_deg: 60.0
+  eval_every: 25
 checkpoint_freq: 0
 torch_threads: 1
 progress_bar: false

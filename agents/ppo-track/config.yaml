@@ -44,7 +44,26 @@ eval:
   freq: 500000
   episodes: 64
   seed: 10000
+pretrain:
+  teacher: null
+  rounds: 6
+  steps_per_round: 256
+  epochs: 30
+  batch_size: 4096
+  learning_rate: 0.001
+  critic_warmup: 300000
+  hold_log_std: false
+finetune:
+  iterations: 400
+  pairs: 16
+  episodes: 16
+  sigma: 0.003
+  learning_rate: 0.0005
+  crash_penalty: 1.0
+  tilt_limit_deg: 60.0
+  eval_every: 25
 checkpoint_freq: 1000000
 torch_threads: 1
 progress_bar: false
 out: runs
+name: ppo-track

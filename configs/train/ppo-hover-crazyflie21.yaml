@@ -2,7 +2,8 @@
 # (quadenv train --config train/ppo-hover-crazyflie21). Trained across the gap to the real vehicle
 # (docs/model.md): a command latency of 1-2 control steps, a motor lag drawn per episode, a
 # randomised vehicle, gusts and sensor noise. The policy starts as a clone of the Crazyflie's LQR
-# (behaviour cloning, docs/training.md), which PPO then fine-tunes on those envs.
+# (behaviour cloning, docs/training.md), which PPO then fine-tunes on those envs, and evolution
+# strategies then tune on the benchmark's metric, the RMS position error.
 env_id: quadenv/Hover-v0
 env_kwargs:
   params: crazyflie21              # Bitcraze's Crazyflie 2.1 (docs/model.md)
@@ -29,6 +30,14 @@ pretrain:
   epochs: 30
   critic_warmup: 300000            # the value function fits the clone before the policy moves
   hold_log_std: true               # the exploration stays at log_std_init
+finetune:                          # evolution strategies on the exported model (docs/training.md)
+  iterations: 600                  # x 64 policies x 32 episodes of 1000 steps: 1229 M env steps
+  pairs: 32                        # antithetic pairs of directions per iteration
+  episodes: 32                     # the same 32 starts for all 64 policies of an iteration
+  sigma: 0.003                     # the directions' scale in the actor's parameters
+  learning_rate: 5.0e-4            # Adam's step on the parameters
+  tilt_limit_deg: 60               # scored as a crash beyond 60 degrees: a margin to the task's 75
+  eval_every: 25                   # the best of the evaluations (64 episodes) is exported
 hyperparams:
   n_steps: 128
   batch_size: 4096                 # four minibatches per epoch

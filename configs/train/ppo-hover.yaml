@@ -1,6 +1,7 @@
 # PPO on quadenv/Hover-v0: the shipped agent agents/ppo-hover (quadenv train --config train/ppo-hover).
 # The policy starts as a clone of the MPC (behaviour cloning, docs/training.md), which PPO then
-# fine-tunes on randomised vehicles and disturbances with the task's own reward (its env card).
+# fine-tunes on randomised vehicles and disturbances with the task's own reward (its env card), and
+# evolution strategies then tune on the benchmark's metric, the RMS position error.
 env_id: quadenv/Hover-v0
 env_kwargs:
   action_mode: thrust_rates        # body-rate set-points: the inner rate loop damps, PPO steers
@@ -24,6 +25,14 @@ pretrain:
   epochs: 30
   critic_warmup: 300000            # the value function fits the clone before the policy moves
   hold_log_std: true               # the exploration stays at log_std_init
+finetune:                          # evolution strategies on the exported model (docs/training.md)
+  iterations: 500                  # x 64 policies x 32 episodes of 1000 steps: 1024 M env steps
+  pairs: 32                        # antithetic pairs of directions per iteration
+  episodes: 32                     # the same 32 starts for all 64 policies of an iteration
+  sigma: 0.003                     # the directions' scale in the actor's parameters
+  learning_rate: 5.0e-4            # Adam's step on the parameters
+  tilt_limit_deg: 50               # scored as a crash beyond 50 degrees: a margin to the task's 75
+  eval_every: 25                   # the best of the evaluations (128 episodes) is exported
 hyperparams:
   n_steps: 128
   batch_size: 4096                 # four minibatches per epoch

@@ -1,6 +1,7 @@
 # PPO on quadenv/Track-v0: the shipped agent agents/ppo-track (quadenv train --config train/ppo-track).
 # The task's own reward (its env card) and ppo-hover's settings: the default course, Section 5's jounce
-# legs through the L course, observed as the reference's error now and ahead.
+# legs through the L course, observed as the reference's error now and ahead. Evolution strategies
+# then tune the exported model on the benchmark's metric, the RMS error to the reference.
 env_id: quadenv/Track-v0
 env_kwargs:
   action_mode: thrust_rates        # body-rate set-points: the inner rate loop damps, PPO steers
@@ -17,6 +18,14 @@ algo: ppo
 num_envs: 64                       # one native vector env; 64 x 128-step rollouts = 8192 samples
 seed: 0                            # training envs 0..63; evaluation 10000..10031; benchmark 100000..
 timesteps: 3000000                 # the learning rate decays to 0 by then
+finetune:                          # evolution strategies on the exported model (docs/training.md)
+  iterations: 400                  # x 32 policies x 16 episodes of 2500 steps: 512 M env steps
+  pairs: 16                        # antithetic pairs of directions per iteration
+  episodes: 16                     # the same 16 flights of the course for all 32 policies
+  sigma: 0.003                     # the directions' scale in the actor's parameters
+  learning_rate: 5.0e-4            # Adam's step on the parameters
+  tilt_limit_deg: 60               # scored as a crash beyond 60 degrees: a margin to the task's 75
+  eval_every: 25                   # the best of the evaluations (64 episodes) is exported
 hyperparams:
   n_steps: 128
   batch_size: 2048                 # four minibatches per epoch
