@@ -96,13 +96,9 @@ class FinetuneConfig:
                 f"finetune.iterations: {self.iterations} iterations of {self.episodes} episodes"
                 f" need more than the {SEEDS_PER_RUN} seeds of a run"
             )
-        if self.tilt_limit_deg is not None:
-            from quadenv.tasks.base import check_tilt_limit
-
-            try:
-                set_(self, "tilt_limit_deg", check_tilt_limit(self.tilt_limit_deg))
-            except ValueError as error:
-                raise ValueError(f"finetune.{error}") from None
+        if self.tilt_limit_deg is not None:  # the task's own rule is checked with the env id
+            limit = check_number("finetune.tilt_limit_deg", self.tilt_limit_deg, low=0.0, low_open=True)
+            set_(self, "tilt_limit_deg", limit)
 
     @property
     def enabled(self) -> bool:
@@ -111,7 +107,7 @@ class FinetuneConfig:
 
 def check_finetune(config) -> None:
     """``ValueError`` where a train config's fine-tuning cannot run: another algorithm than PPO,
-    or a normalised observation."""
+    a normalised observation, or a tilt limit that the task refuses (by the task's own check)."""
     if not config.finetune.enabled:
         return
     if config.algo != "ppo":
@@ -122,6 +118,18 @@ def check_finetune(config) -> None:
         raise ValueError(
             "finetune.iterations needs normalize.obs: false (the policies act on the raw observation)"
         )
+    from gymnasium.envs.registration import registry
+
+    from quadenv.envs import task_class
+
+    if config.env_id not in registry:  # the env id's own check reports it (nothing is imported)
+        return
+    task = task_class(config.env_id)  # None where the env is not a quadenv env
+    if config.finetune.tilt_limit_deg is not None and task is not None:
+        try:
+            task(tilt_limit_deg=config.finetune.tilt_limit_deg)
+        except ValueError as error:
+            raise ValueError(f"finetune.{error}") from None
 
 
 # The actor's parameters as one vector ------------------------------------------------------------
