@@ -23,7 +23,7 @@ Each of ``iterations`` iterations:
    where it fails); each episode that crashes adds ``crash_penalty``;
 4. ranks the ``2 pairs`` mean scores (centred ranks in [-0.5, 0.5]: the step does not depend on
    the scores' scale, and one crash does not dominate it) and steps ``theta`` by Adam
-   (``learning_rate``) along the estimate of the gradient of the expected score,
+   (``learning_rate``) down the estimate of the gradient of the expected score,
    ``g = sum_j (rank(theta + sigma eps_j) - rank(theta - sigma eps_j)) eps_j / (2 pairs sigma)``.
 
 ``tilt_limit_deg`` ends the scoring episodes at a tilt below the task's own limit, so that a
@@ -36,12 +36,12 @@ by the benchmark's headline score (no crash first, then the headline metric); th
 are kept and are what the run exports. What the run would have exported without this stage is
 iteration 0, so the stage never exports a policy that flies the evaluation episodes worse.
 
-Seeds: the episodes of iteration ``k`` are seeded ``FINETUNE_SEED + seed * SEEDS_PER_RUN +
-k * episodes + i`` (``i < episodes``), apart from the training envs (``seed`` ..), the evaluation
-(10000 ..) and the benchmark (100000 ..); the directions come from ``numpy.random.default_rng
-([seed, FINETUNE_SEED])``. All policies act at once: each env's action comes from its own
-policy's parameters, one batched matrix product per layer (numpy, float32 as the exported
-network acts). Only PPO (SB3's actor-critic MLP policies) on the raw observation
+Seeds: the episodes of iteration ``k`` (1, 2, ..) are seeded ``FINETUNE_SEED + seed *
+SEEDS_PER_RUN + (k - 1) * episodes + i`` (``i < episodes``), apart from the training envs
+(``seed`` ..), the evaluation (10000 ..) and the benchmark (100000 ..); the directions come
+from ``numpy.random.default_rng([seed, FINETUNE_SEED])``. All policies act at once: each env's
+action comes from its own policy's parameters, one batched matrix product per layer (numpy,
+float32 as the exported network acts). Only PPO (SB3's actor-critic MLP policies) on the raw observation
 (``normalize.obs: false``) is supported, as for :mod:`quadenv.train.pretrain`; anything else is
 refused when the config is read.
 """
