@@ -171,17 +171,20 @@ class Population:
     ``predict`` has the signature of an SB3 policy's, deterministic."""
 
     def __init__(self, policy, thetas: np.ndarray, action_space) -> None:
-        from quadenv.train.backends import TORCH_ACTIVATIONS
+        from quadenv.train.export import _actor
 
-        name = getattr(policy.activation_fn, "__name__", repr(policy.activation_fn))
-        if name not in TORCH_ACTIVATIONS:
-            raise ValueError(f"finetune: activation {name} is not supported: {list(TORCH_ACTIVATIONS)}")
-        self.activation = name
+        # the actor's layers and activations as the export reads them (one home for both)
+        layers, squash = _actor(policy)
+        if squash:
+            raise ValueError(
+                "finetune: a squashed gSDE policy (use_sde with squash_output) is not supported"
+            )
+        self.activations = layers  # each Layer's activation and its parameters
         thetas = np.atleast_2d(thetas)
         self.members = thetas.shape[0]
         self.layers = []  # (W (members, in, out), b (members, 1, out)) float32
         k = 0
-        for layer in actor_modules(policy):
+        for layer in layers:
             out, inp = layer.weight.shape
             w = thetas[:, k : k + out * inp].reshape(-1, out, inp).transpose(0, 2, 1)
             k += out * inp
@@ -191,25 +194,13 @@ class Population:
         self.low = np.asarray(action_space.low, dtype=np.float32)
         self.high = np.asarray(action_space.high, dtype=np.float32)
 
-    def _activate(self, x: np.ndarray) -> np.ndarray:
-        if self.activation == "Tanh":
-            return np.tanh(x, out=x)
-        if self.activation == "ReLU":
-            return np.maximum(x, np.float32(0.0), out=x)
-        if self.activation == "ELU":
-            return np.where(x > 0, x, np.expm1(np.minimum(x, np.float32(0.0))))
-        if self.activation == "LeakyReLU":
-            return np.where(x > 0, x, x * np.float32(0.01))
-        raise ValueError(f"finetune: activation {self.activation} is not supported")
-
     def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
+        from quadenv.train.export import _activate
+
         obs = np.asarray(observation, dtype=np.float32)
         x = obs.reshape(self.members, -1, obs.shape[-1])
-        last = len(self.layers) - 1
-        for i, (w, b) in enumerate(self.layers):
-            x = np.matmul(x, w) + b
-            if i < last:
-                x = self._activate(x)
+        for (w, b), layer in zip(self.layers, self.activations):
+            x = _activate(np.matmul(x, w) + b, layer)
         return np.clip(x.reshape(obs.shape[0], -1), self.low, self.high), state
 
 
@@ -266,10 +257,6 @@ def evolve(model, config, eval_env, log=None) -> dict:
     fine = config.finetune
     started = time.perf_counter()
     policy = model.policy
-    if getattr(policy.action_dist, "bijector", None) is not None:
-        raise ValueError(
-            "finetune: a squashed gSDE policy (use_sde with squash_output) is not supported"
-        )
     theta = get_parameters(policy)
     kwargs = dict(config.env_kwargs)
     if fine.tilt_limit_deg is not None:
