@@ -20,7 +20,7 @@ from dataclasses import dataclass, fields
 import numpy as np
 
 from quadenv.baselines.inversion import attitude_and_thrust, check_phi_formula
-from quadenv.sim.params import PRESETS, QuadParams
+from quadenv.sim.params import QuadParams
 
 
 def _triple(owner: str, name: str, value) -> tuple[float, float, float]:
@@ -114,8 +114,7 @@ INTEGRATED_PD_GAINS = {"luukkonen2011": SHIPPED, "crazyflie21": CRAZYFLIE21}
 
 def preset_name(params: QuadParams | None) -> str | None:
     """The name of the preset that ``params`` are (None: Table 1's), or None for another vehicle."""
-    params = params or QuadParams()
-    return next((name for name in PRESETS if QuadParams.preset(name) == params), None)
+    return QuadParams.resolve(params).preset_name
 
 
 def stabiliser_gains(params: QuadParams | None = None) -> StabiliserGains:

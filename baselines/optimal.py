@@ -171,13 +171,7 @@ def bound_settings(suite) -> BoundSettings | None:
         or disturbances.ground_effect_radius > 0.0  # not in the CasADi model
     ):
         return None
-    nominal = kwargs.get("params")
-    if nominal is None:
-        nominal = QuadParams()
-    elif isinstance(nominal, str):
-        nominal = QuadParams.preset(nominal)
-    elif not isinstance(nominal, QuadParams):
-        nominal = QuadParams.from_dict(nominal)
+    nominal = QuadParams.resolve(kwargs.get("params"))
     params = nominal.replace(**{k: getattr(nominal, k) * float(f) for k, f in vehicle.items()})
     if params.motor_tau > 0.0:
         return None

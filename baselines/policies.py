@@ -163,8 +163,7 @@ class ScriptedPolicy:
         missing = [name for name in SPEC_NAMES if name not in merged]
         if missing and set(missing) - {"params", "rate_loop", "action_mode", "evaluation"}:
             raise ValueError(f"without an env, pass {missing}")
-        params = merged.get("params") or QuadParams()
-        self.params: QuadParams = QuadParams.preset(params) if isinstance(params, str) else params
+        self.params: QuadParams = QuadParams.resolve(merged.get("params"))
         self.action_mode: str = merged.get("action_mode", "thrust_torque")
         check_mode(self.action_mode)
         self.rate_loop: RateLoop = merged.get("rate_loop") or RateLoop()

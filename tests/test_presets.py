@@ -150,6 +150,26 @@ def test_the_envs_physics_flies_the_crazyflie():
     assert 0.1 * direct < lagged < 0.5 * direct
 
 
+def test_an_env_s_params_keyword_resolves_to_one_vehicle():
+    assert QuadParams.resolve(None) == QuadParams() and QuadParams.resolve("crazyflie21") == CF
+    assert QuadParams.resolve(CF) is CF and QuadParams.resolve({"m": 0.03}) == QuadParams(m=0.03)
+    assert CF.preset_name == "crazyflie21" and CF.replace(m=0.03).preset_name is None
+
+
+@pytest.mark.parametrize(
+    ("params", "match"),
+    [
+        ("crazyflie", r"params must be .* one of \['luukkonen2011', 'crazyflie21'\]"),
+        (QuadParams, "params must be a QuadParams instance or a mapping"),
+        (3.0, "params must be a QuadParams or a mapping"),
+        ({"mass": 1.0}, r"unknown QuadParams key\(s\) \['mass'\]"),
+    ],
+)
+def test_a_bad_params_keyword_raises_naming_it(params, match):
+    with pytest.raises(ValueError, match=match):
+        QuadParams.resolve(params)
+
+
 # The baselines' gains for the Crazyflie ---------------------------------------------------------
 def test_baselines_take_the_vehicles_gains_from_the_env():
     cf_env, default_env = gym.make(HOVER, params="crazyflie21"), gym.make(HOVER)

@@ -54,24 +54,16 @@ _SCRIPTED_CLASS = re.compile(r"[A-Za-z_][\w.]*:[A-Za-z_]\w*")  # module:Class
 
 
 def nominal_vehicle(params):
-    """The vehicle an env keyword ``params`` names (None: the default, a preset's name, a mapping
-    of QuadParams fields or a QuadParams), as :class:`quadenv.QuadParams`."""
+    """The vehicle an env keyword ``params`` names, as :class:`quadenv.QuadParams`
+    (:meth:`~quadenv.sim.params.QuadParams.resolve`)."""
     from quadenv.sim.params import QuadParams
 
-    if params is None:
-        return QuadParams()
-    if isinstance(params, QuadParams):
-        return params
-    if isinstance(params, str):
-        return QuadParams.preset(params)
-    return QuadParams.from_dict(params)
+    return QuadParams.resolve(params)
 
 
 def vehicle_name(params) -> str:
     """A vehicle in words: its preset's name, or "custom"."""
-    from quadenv.sim.params import PRESETS, QuadParams
-
-    return next((name for name in PRESETS if QuadParams.preset(name) == params), "custom")
+    return params.preset_name or "custom"
 
 
 def task_evaluation(env_id: str):

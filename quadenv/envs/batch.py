@@ -29,10 +29,11 @@ from quadenv.shipped import SHIPPED_TASKS
 from quadenv.sim import actions as act
 from quadenv.sim import pcg64
 from quadenv.sim.blocks import BODY_SIZE, IMU_SIZE
+from quadenv.sim.conventions import ETA, PHI, POS, RATES, STATE_SIZE, THETA, VEL
 from quadenv.sim.disturbances import Disturbances
 from quadenv.sim.dynamics import BLOCK
 from quadenv.sim.kernel import TaskKernels, assemble, num_blocks
-from quadenv.sim.params import MODEL_FIELDS, PRESETS, QuadParams
+from quadenv.sim.params import MODEL_FIELDS, QuadParams
 from quadenv.sim.rotors import lag_factors
 from quadenv.sim.rows import (
     CONF,
@@ -165,24 +166,6 @@ def _refcount_in_dict() -> int | None:
 _SPARE_FREE = _refcount_in_dict()  # the count of an array that only a dict entry refers to
 
 
-def _params(params) -> QuadParams:
-    """The nominal parameters from an env's ``params``: None (Table 1), a QuadParams, a preset's
-    name (:data:`quadenv.sim.params.PRESETS`) or a mapping of the fields."""
-    if params is None:
-        return QuadParams()
-    if isinstance(params, QuadParams):
-        return params
-    if isinstance(params, str):
-        if params not in PRESETS:
-            raise ValueError(
-                "params must be a QuadParams, a mapping of its fields or a preset's name, one of "
-                f"{list(PRESETS)}; got {params!r}"
-            )
-        return QuadParams.preset(params)
-    check_config_value("params", QuadParams, params)
-    return QuadParams.from_dict(params)
-
-
 # The keyword arguments of QuadBatch besides the task: every env takes them.
 CONFIG_KEYS = (
     "params",
@@ -279,7 +262,7 @@ class QuadBatch:
             raise ValueError(f"task must be a quadenv task (quadenv.tasks.base.Task), got {task!r}")
         task.check_limits()
         self.task = task
-        self.params = _params(params)
+        self.params = QuadParams.resolve(params)
         self.action_mode = action_mode
         mode = act.check_mode(action_mode)
         self.dt = float(dt)
@@ -550,31 +533,31 @@ class QuadBatch:
         the episode may start from: finite, inside the flight volume, within the tilt limit, with
         Euler angles within +-pi and speeds and rates within the start limits."""
         where = "options['state']"
-        if start.shape != (12,) or not np.all(np.isfinite(start)):
-            raise ValueError(f"{where} must be 12 finite numbers, got {state!r}")
-        if np.any(start[0:3] < lo) or np.any(start[0:3] > hi):
+        if start.shape != (STATE_SIZE,) or not np.all(np.isfinite(start)):
+            raise ValueError(f"{where} must be {STATE_SIZE} finite numbers, got {state!r}")
+        if np.any(start[POS] < lo) or np.any(start[POS] > hi):
             raise ValueError(
-                f"{where} position {start[0:3].tolist()} is outside the flight volume "
+                f"{where} position {start[POS].tolist()} is outside the flight volume "
                 f"{lo.tolist()} to {hi.tolist()}"
             )
-        if abs(start[4]) >= np.pi / 2:
+        if abs(start[THETA]) >= np.pi / 2:
             raise ValueError(f"{where} has |theta| >= 90 degrees, where W_eta is singular")
-        if np.any(np.abs(start[3:6]) > np.pi):
-            raise ValueError(f"{where} Euler angles must be within +-pi, got {start[3:6].tolist()}")
-        if np.cos(start[3]) * np.cos(start[4]) < self.fconf[CONF.cos_tilt]:
+        if np.any(np.abs(start[ETA]) > np.pi):
+            raise ValueError(f"{where} Euler angles must be within +-pi, got {start[ETA].tolist()}")
+        if np.cos(start[PHI]) * np.cos(start[THETA]) < self.fconf[CONF.cos_tilt]:
             raise ValueError(
                 f"{where} tilts past tilt_limit_deg = {self.task.tilt_limit_deg} (the episode "
                 "would end before it begins)"
             )
-        if np.any(np.abs(start[6:9]) > START_SPEED_LIMIT):
+        if np.any(np.abs(start[VEL]) > START_SPEED_LIMIT):
             raise ValueError(
                 f"{where} velocity must be within +-{START_SPEED_LIMIT:g} m/s per axis, "
-                f"got {start[6:9].tolist()}"
+                f"got {start[VEL].tolist()}"
             )
-        if np.any(np.abs(start[9:12]) > START_RATE_LIMIT):
+        if np.any(np.abs(start[RATES]) > START_RATE_LIMIT):
             raise ValueError(
                 f"{where} body rates must be within +-{START_RATE_LIMIT:g} rad/s, "
-                f"got {start[9:12].tolist()}"
+                f"got {start[RATES].tolist()}"
             )
         return start
 

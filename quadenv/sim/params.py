@@ -14,6 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from quadenv.config import check_config_value
+
 # Order of the parameters in the packed array that the compiled kernels take (one row per env, so
 # that domain randomisation can give each env its own mass, inertia and rotor constants).
 MODEL_FIELDS = (
@@ -225,6 +227,30 @@ class QuadParams:
         if name == "crazyflie21":
             return _crazyflie21(cls)
         raise ValueError(f"unknown QuadParams preset {name!r}; known: {list(PRESETS)}")
+
+    @classmethod
+    def resolve(cls, params) -> QuadParams:
+        """The vehicle an env's ``params`` keyword names: None (Table 1), a QuadParams, a
+        preset's name (:data:`PRESETS`) or a mapping of the fields; ``ValueError`` naming
+        ``params`` for anything else."""
+        if params is None:
+            return cls()
+        if isinstance(params, cls):
+            return params
+        if isinstance(params, str):
+            if params not in PRESETS:
+                raise ValueError(
+                    "params must be a QuadParams, a mapping of its fields or a preset's name, one of "
+                    f"{list(PRESETS)}; got {params!r}"
+                )
+            return cls.preset(params)
+        check_config_value("params", cls, params)
+        return cls.from_dict(params)
+
+    @property
+    def preset_name(self) -> str | None:
+        """The name of the preset these parameters are, or None for another vehicle."""
+        return next((name for name in PRESETS if type(self).preset(name) == self), None)
 
     def as_tuple(self) -> tuple[float, ...]:
         """The parameters in ``MODEL_FIELDS`` order, as the compiled per-env functions take them."""

@@ -31,7 +31,7 @@ import numpy as np
 from quadenv._jit import njit  # public here: what a task's compiled functions are decorated with
 from quadenv.config import check_number, from_mapping
 from quadenv.sim.blocks import distance_to, goal_point, hover_action_distance
-from quadenv.sim.conventions import RATES_START, STATE_SIZE, VEL_START
+from quadenv.sim.conventions import POS, RATES_START, STATE_SIZE, VEL_START
 from quadenv.sim.layout import Layout
 from quadenv.sim.rows import (
     CONF_LAYOUT,
@@ -154,7 +154,7 @@ def cos_deg(angle_deg: float) -> float:
 def at_rest(position) -> np.ndarray:
     """The 12-state at rest and level at yaw 0 at ``position``: a start's centre."""
     center = np.zeros(STATE_SIZE)
-    center[0:3] = np.asarray(position, dtype=np.float64)
+    center[POS] = np.asarray(position, dtype=np.float64)
     return center
 
 
