@@ -129,3 +129,35 @@ def test_train_eval_and_benchmark_a_task_of_one_s_own(module, tmp_path):
     assert ran["random"]["crash_rate"] >= 0.5 and ran["reference"]["success_rate"] == 1.0
     assert f"reference ({reference})" in bench.stdout
     assert (out / f"trajectory_{suites[0]}.png").is_file()
+
+
+FIRST_STEP = """
+import gymnasium as gym
+import reach_task  # registers tests/Reach-v0
+env = gym.make_vec("tests/Reach-v0", num_envs=2, num_threads=1)
+env.reset(seed=0)
+env.step(env.action_space.sample())
+"""
+
+
+def test_a_task_s_first_compile_is_announced_again_when_its_source_changes(tmp_path):
+    """The notice speaks where numba's cache holds no fresh step of the task: at the first
+    process, not at the next one (cached), and again after an edit of the task's file, whose
+    cached step is then stale (the cache is keyed by the file's contents)."""
+    folder, cache = tmp_path / "task", tmp_path / "numba"
+    folder.mkdir()
+    shutil.copy(ROOT / "tests" / "data" / "reach_task.py", folder / "reach_task.py")
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(cache), "PYTHONPATH": str(folder)}
+
+    def first_step() -> str:
+        done = subprocess.run([sys.executable, "-c", FIRST_STEP], cwd=folder, env=env,
+                              capture_output=True, text=True, timeout=600)  # fmt: skip
+        assert done.returncode == 0, done.stderr
+        return done.stderr
+
+    notice = "quadenv: compiling its step of reach_task.ReachTask"
+    assert notice in first_step()
+    assert "compiling" not in first_step()  # the same source: the cached step
+    with open(folder / "reach_task.py", "a") as file:
+        file.write("\n# an edit: the file's contents change, so the cached step is stale\n")
+    assert notice in first_step()
