@@ -155,6 +155,12 @@ def test_the_scoring_episodes_are_seeded_apart_from_training_evaluation_and_benc
     assert last.max() < finetune.episode_seeds(1, 1, 64).min()
 
 
+def test_a_linear_learning_rate_decays_from_its_value_to_zero_over_the_iterations():
+    fine = finetune.FinetuneConfig(iterations=4, learning_rate="lin_8e-4")
+    assert [fine.step_size(k) for k in (1, 2, 3, 4)] == pytest.approx([8e-4, 6e-4, 4e-4, 2e-4])
+    assert finetune.FinetuneConfig(iterations=4, learning_rate=5e-4).step_size(4) == 5e-4
+
+
 # Bad settings --------------------------------------------------------------------------------------
 @pytest.mark.parametrize(
     "changes, match",
@@ -164,6 +170,8 @@ def test_the_scoring_episodes_are_seeded_apart_from_training_evaluation_and_benc
         ({"finetune": {"iterations": 2, "episodes": 1.5}}, "finetune.episodes"),
         ({"finetune": {"iterations": 2, "sigma": 0.0}}, "finetune.sigma"),
         ({"finetune": {"iterations": 2, "learning_rate": -1e-3}}, "finetune.learning_rate"),
+        ({"finetune": {"iterations": 2, "learning_rate": "lin_0"}}, "finetune.learning_rate"),
+        ({"finetune": {"iterations": 2, "learning_rate": "cos_1e-3"}}, "finetune.learning_rate"),
         ({"finetune": {"iterations": 2, "crash_penalty": float("nan")}}, "finetune.crash_penalty"),
         ({"finetune": {"iterations": 2, "tilt_limit_deg": 95.0}}, "finetune.tilt_limit_deg"),
         ({"finetune": {"iterations": finetune.SEEDS_PER_RUN, "episodes": 2}}, "seeds of a run"),

@@ -16,7 +16,7 @@ pytest.importorskip("safetensors")
 from quadenv.train.agents import export_agent, load_agent, shipped_agents
 from quadenv.train.cli import main
 from quadenv.train.config import apply_overrides, parse_override, resolve_config_path
-from quadenv.train.training import TrainConfig, load_train_config, train
+from quadenv.train.training import TrainConfig, algorithm_kwargs, load_train_config, train
 
 TINY = [
     "timesteps=1024",
@@ -89,6 +89,18 @@ def test_unknown_key_names_it_and_the_valid_keys():
 def test_bad_values_name_the_setting(override, message):
     with pytest.raises(ValueError, match=message):
         load_train_config(None, [override])
+
+
+@pytest.mark.parametrize("value", ["lin_x", "exp_3e-4", "lin_0"])
+def test_a_bad_schedule_names_the_hyperparameter(value):
+    config = load_train_config(None, [f"hyperparams.learning_rate={value}"])
+    with pytest.raises(ValueError, match=r"hyperparams\.learning_rate must be a positive"):
+        algorithm_kwargs(config, None)
+
+
+def test_a_linear_schedule_decays_from_its_value_to_zero():
+    kwargs = algorithm_kwargs(load_train_config(None, ["hyperparams.learning_rate=lin_3e-4"]), None)
+    assert [kwargs["learning_rate"](p) for p in (1.0, 0.5, 0.0)] == pytest.approx([3e-4, 1.5e-4, 0.0])
 
 
 def test_overrides_parse_yaml_values_and_nest():

@@ -120,3 +120,29 @@ def check_mapping(name: str, value: Any) -> dict:
     if not isinstance(value, typing.Mapping):
         raise ValueError(f"{name} must be a mapping, got {value!r}")
     return {str(k): _copy(v) for k, v in value.items()}
+
+
+def linear_schedule(initial: float):
+    """SB3 schedule from ``initial`` at the start to 0 at the end (``progress_remaining``)."""
+
+    def schedule(progress_remaining: float) -> float:
+        return progress_remaining * initial
+
+    return schedule
+
+
+def rate(name: str, value: Any):
+    """A positive number, or ``lin_<number>`` written as data: a :func:`linear_schedule` from it;
+    ``ValueError`` naming ``name`` for anything else."""
+    from quadenv.config import check_number
+
+    if isinstance(value, str):
+        kind, _, number = value.partition("_")
+        try:
+            initial = float(number)
+        except ValueError:
+            initial = None
+        if kind != "lin" or initial is None or not initial > 0.0 or initial == float("inf"):
+            raise ValueError(f"{name} must be a positive number or lin_<number>, got {value!r}")
+        return linear_schedule(initial)
+    return check_number(name, value, low=0.0, low_open=True)

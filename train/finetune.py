@@ -54,6 +54,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from quadenv.config import check_count, check_number
+from quadenv.train.config import rate
 
 FINETUNE_SEED = 1_000_000
 SEEDS_PER_RUN = 10_000_000  # episode seeds per training seed: the runs of two seeds never share one
@@ -69,7 +70,7 @@ class FinetuneConfig:
     pairs: int = 32
     episodes: int = 32
     sigma: float = 0.003
-    learning_rate: float = 3e-4
+    learning_rate: float | str = 3e-4
     crash_penalty: float = 1.0
     tilt_limit_deg: float | None = None
     eval_every: int = 10
@@ -86,9 +87,10 @@ class FinetuneConfig:
         set_(self, "iterations", iterations)
         for name in ("pairs", "episodes", "eval_every"):
             set_(self, name, check_count(f"finetune.{name}", getattr(self, name)))
-        for name in ("sigma", "learning_rate"):
-            value = check_number(f"finetune.{name}", getattr(self, name), low=0.0, low_open=True)
-            set_(self, name, value)
+        set_(self, "sigma", check_number("finetune.sigma", self.sigma, low=0.0, low_open=True))
+        rate("finetune.learning_rate", self.learning_rate)  # a number or lin_<number>
+        if not isinstance(self.learning_rate, str):
+            set_(self, "learning_rate", float(self.learning_rate))
         set_(self, "crash_penalty", check_number("finetune.crash_penalty", self.crash_penalty,
                                                  low=0.0))  # fmt: skip
         if self.iterations * self.episodes > SEEDS_PER_RUN:
@@ -103,6 +105,14 @@ class FinetuneConfig:
     @property
     def enabled(self) -> bool:
         return self.iterations > 0
+
+    def step_size(self, iteration: int) -> float:
+        """Adam's step size at ``iteration`` (1, 2, ..): ``learning_rate``, or its linear decay
+        to 0 over the iterations where it is written ``lin_<number>``."""
+        schedule = rate("finetune.learning_rate", self.learning_rate)
+        if callable(schedule):
+            return schedule(1.0 - (iteration - 1) / self.iterations)
+        return schedule
 
 
 def check_finetune(config) -> None:
@@ -314,7 +324,7 @@ def evolve(model, config, eval_env, log=None) -> dict:
         m = beta1 * m + (1.0 - beta1) * gradient
         v = beta2 * v + (1.0 - beta2) * gradient**2
         step = m / (1.0 - beta1**k) / (np.sqrt(v / (1.0 - beta2**k)) + ADAM_EPSILON)
-        theta = theta + fine.learning_rate * step
+        theta = theta + fine.step_size(k) * step
         if k % fine.eval_every == 0 or k == fine.iterations:
             evaluate(k)
     env.close()

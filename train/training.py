@@ -52,7 +52,7 @@ import numpy as np
 from quadenv.config import check_count, check_number
 from quadenv.train.agents import check_env_id
 from quadenv.train.backends import ALGORITHMS, activation, algorithm_class
-from quadenv.train.config import check_mapping, load_config, to_dict
+from quadenv.train.config import check_mapping, load_config, rate, to_dict
 from quadenv.train.finetune import FinetuneConfig, check_finetune
 from quadenv.train.machine import MachineLoad, environment_info, process_age_s
 from quadenv.train.pretrain import PretrainConfig, check_pretrain
@@ -207,31 +207,14 @@ def make_env(config: TrainConfig, num_envs: int, seed: int, *, training: bool):
 
 
 # Hyperparameters ----------------------------------------------------------------------------------
-def linear_schedule(initial: float):
-    """SB3 schedule from ``initial`` at the start to 0 at the end (``progress_remaining``)."""
-
-    def schedule(progress_remaining: float) -> float:
-        return progress_remaining * initial
-
-    return schedule
-
-
 def algorithm_kwargs(config: TrainConfig, env) -> dict:
     """The algorithm constructor's keyword arguments from ``config.hyperparams``: schedules,
     activation functions (the backend's, :mod:`quadenv.train.backends`) and action noise written as
     data in YAML become their objects."""
     kwargs = dict(config.hyperparams)
     for name in ("learning_rate", "clip_range"):
-        value = kwargs.get(name)
-        if isinstance(value, str):
-            kind, _, number = value.partition("_")
-            try:
-                initial = float(number)
-            except ValueError:
-                initial = None
-            if kind != "lin" or initial is None:
-                raise ValueError(f"hyperparams.{name} must be a number or lin_<number>, got {value!r}")
-            kwargs[name] = linear_schedule(initial)
+        if isinstance(kwargs.get(name), str):
+            kwargs[name] = rate(f"hyperparams.{name}", kwargs[name])
     policy_kwargs = check_mapping("hyperparams.policy_kwargs", kwargs.get("policy_kwargs"))
     if policy_kwargs.get("activation_fn") is not None:
         policy_kwargs["activation_fn"] = activation(config.algo, policy_kwargs["activation_fn"])
@@ -543,7 +526,8 @@ def train(config: TrainConfig, *, resume: str | Path | None = None, verbose: int
     record_training(run_dir / "agent", summary)
     write_json(run_dir / "summary.json", summary)
     if history:
-        plot_learning_curve(history, run_dir / "learning_curve.png", title=config.run_name)
+        plot_learning_curve(history, run_dir / "learning_curve.png", title=config.run_name,
+                            finetune=finetuned)  # fmt: skip
     env.close()
     eval_env.close()
     return RunResult(run_dir, model, summary)
@@ -567,25 +551,39 @@ def _has_tensorboard() -> bool:
     return importlib.util.find_spec("tensorboard") is not None
 
 
-def plot_learning_curve(history: list[dict], path: Path, title: str = "") -> None:
-    """Evaluation return and RMS position error against env steps and wall time (PNG)."""
+def plot_learning_curve(history: list[dict], path: Path, title: str = "", finetune=None) -> None:
+    """Evaluation return and RMS position error against env steps and wall time (PNG); with the
+    record of a ``finetune`` stage, a third panel: its evaluations' RMS error per iteration."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    def rms(entries):
+        return [np.nan if e["rms_position_error_m"] is None else e["rms_position_error_m"]
+                for e in entries]  # fmt: skip
+
     steps = np.array([e["timesteps"] for e in history]) / 1e6
     wall = np.array([e["wall_time_s"] for e in history])
-    fig, axes = plt.subplots(1, 2, figsize=(10, 3.6), constrained_layout=True)
+    panels = 3 if finetune else 2
+    fig, axes = plt.subplots(1, panels, figsize=(5 * panels, 3.6), constrained_layout=True)
     for ax, x, label in ((axes[0], steps, "env steps [millions]"), (axes[1], wall, "wall time [s]")):
-        rms = [np.nan if e["rms_position_error_m"] is None else e["rms_position_error_m"]
-               for e in history]  # fmt: skip
-        ax.plot(x, rms, "o-", color="C0")
+        ax.plot(x, rms(history), "o-", color="C0")
         ax.set_xlabel(label)
         ax.set_ylabel("RMS position error [m]", color="C0")
         twin = ax.twinx()
         twin.plot(x, [e["mean_return"] for e in history], "s--", color="C1")
         twin.set_ylabel("mean return", color="C1")
+        ax.grid(alpha=0.3)
+    if finetune:
+        entries = finetune["evaluations"]
+        ax = axes[2]
+        ax.plot([e["iteration"] for e in entries], rms(entries), "o-", color="C2", ms=3)
+        chosen = next(e for e in entries if e["iteration"] == finetune["best_iteration"])
+        ax.plot([chosen["iteration"]], rms([chosen]), "*", color="C3", ms=12, label="exported")
+        ax.set_xlabel(f"evolution strategies: iteration (of {finetune['iterations']})")
+        ax.set_ylabel("RMS position error [m]")
+        ax.legend(loc="upper right")
         ax.grid(alpha=0.3)
     fig.suptitle(f"{title}: evaluation on fixed seeds")
     fig.savefig(path, dpi=110)
