@@ -19,6 +19,7 @@ from quadenv.sim.actions import torque_max
 from quadenv.sim.dynamics import hover_state, rotation_from_sincos, rotation_matrix, sincos_angles
 from quadenv.sim.params import MODEL_SIZE, QuadParams
 from quadenv.sim.rotors import (
+    ground_factors,
     load_params,
     mixer_inverse,
     model_row,
@@ -28,6 +29,7 @@ from quadenv.sim.rotors import (
     thrust_range,
     torque_spans,
     torques_from_unit,
+    wrench_from_squares,
 )
 
 PARAMS = [
@@ -159,3 +161,22 @@ def test_state_slices_start_where_the_indices_say():
     assert cv.VEL == slice(cv.VX, cv.VZ + 1) and cv.RATES == slice(cv.P, cv.R + 1)
     s = hover_state((1.0, 2.0, 3.0), yaw=0.5)
     assert tuple(s[cv.POS]) == (1.0, 2.0, 3.0) and s[cv.PSI] == 0.5
+
+
+def test_rotor_positions_are_where_eq8_s_torques_put_the_rotors():
+    """Each rotor's thrust alone, at l * ROTOR_POSITIONS_B[i] along body z, has the moment
+    r x F that Eqs. 7-8 give for it; the ground effect's heights are those positions' heights."""
+    p = QuadParams()
+    vehicle = p.as_tuple()
+    for i, position in enumerate(cv.ROTOR_POSITIONS_B):
+        u = tuple(1e5 if j == i else 0.0 for j in range(cv.NUM_ROTORS))
+        thrust, tau_phi, tau_theta, _ = wrench_from_squares(u, u, vehicle)
+        moment = np.cross(p.l * np.asarray(position), [0.0, 0.0, thrust])
+        np.testing.assert_allclose([tau_phi, tau_theta, moment[2]], moment, rtol=1e-12, atol=1e-15)
+        assert abs(moment[0]) + abs(moment[1]) > 0.0
+    R = eq3(0.3, -0.2, 0.7)
+    z, floor, radius = 0.4, 0.1, 0.05
+    heights = z + p.l * (np.asarray(cv.ROTOR_POSITIONS_B) @ R.T)[:, 2] - floor
+    expected = 1.0 / (1.0 - (radius / (4.0 * heights)) ** 2)
+    factors = ground_factors(z, R[2, 0], R[2, 1], p.l, floor, radius)
+    np.testing.assert_allclose(factors, expected, rtol=1e-12)

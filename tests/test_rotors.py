@@ -1,7 +1,7 @@
 """Rotor forces and torques (Eqs. 6-8 with the yaw sign of erratum E2) and the Eq. 24 mixer.
 
-Expected values are worked out by hand from the rotor layout of Figure 1: rotor 1 on +x, 2 on +y,
-3 on -x, 4 on -y; rotors 1 and 3 spin one way, 2 and 4 the other.
+Expected values are worked out by hand from the rotor layout that Eq. 8's torques imply: rotor 1
+on +x, 2 on -y, 3 on -x, 4 on +y; rotors 1 and 3 spin one way, 2 and 4 the other.
 """
 
 from __future__ import annotations

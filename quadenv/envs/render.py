@@ -16,7 +16,7 @@ Ground
     (blue) axes from the floor's corner of lowest x and y, the vehicle's shadow (its arms projected
     straight down) and a drop line from the vehicle to the floor.
 Vehicle
-    The four arms and rotors (rotor 1 on body +x, 2 on +y, 3 on -x, 4 on -y,
+    The four arms and rotors (rotor 1 on body +x, 2 on -y, 3 on -x, 4 on +y,
     :mod:`quadenv.sim.conventions`), oriented by ``R_IB`` of
     :func:`quadenv.sim.dynamics.rotation_matrix` and drawn ``vehicle_scale`` times their true size
     so the vehicle reads at room scale. Rotors are their projected discs (ellipses when tilted); the

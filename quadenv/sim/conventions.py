@@ -47,8 +47,11 @@ RATES = slice(RATES_START, RATES_START + 3)  # nu = (p, q, r), body angular rate
 X, Y, Z, PHI, THETA, PSI, VX, VY, VZ, P, Q, R = range(STATE_SIZE)
 
 NUM_ROTORS = 4
-# Rotor i (1-based in the paper, 0-based in arrays) sits at l * ROTOR_POSITIONS_B[i] in the body frame.
-ROTOR_POSITIONS_B = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (-1.0, 0.0, 0.0), (0.0, -1.0, 0.0))  # times l
+# Rotor i (1-based in the paper, 0-based in arrays) sits at l * ROTOR_POSITIONS_B[i] in the body
+# frame, where Eq. 8's torques put it: tau_phi = l k (w4^2 - w2^2) is the roll torque of thrusts on
+# +y (rotor 4) and -y (rotor 2), tau_theta = l k (w3^2 - w1^2) the pitch torque of thrusts on -x
+# (rotor 3) and +x (rotor 1).
+ROTOR_POSITIONS_B = ((1.0, 0.0, 0.0), (0.0, -1.0, 0.0), (-1.0, 0.0, 0.0), (0.0, 1.0, 0.0))  # times l
 # Reaction-torque sign of each rotor about body z (E2): rotors 1 and 3 give -b w^2,
 # rotors 2 and 4 give +b w^2.
 ROTOR_YAW_SIGN = (-1.0, 1.0, -1.0, 1.0)
