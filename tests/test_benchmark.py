@@ -367,16 +367,13 @@ FAST_EPISODES, FULL_EPISODES = 8, 100  # the first 8 of the benchmark's seeds, a
 # (agent, baseline, episodes) where the agent loses today: strict xfails, which fail once it wins
 KNOWN_LOSSES = {
     ("ppo-hover", "mpc", FAST_EPISODES): "ppo-hover, the MPC's clone tuned by evolution strategies, "
-    "holds the hover suite's target a little less closely than the MPC: 0.2113 m RMS against "
-    "0.2100 m over 8 episodes",
-    ("ppo-hover", "mpc", FULL_EPISODES): "0.1802 m RMS against the MPC's 0.1791 m over 100",
-    ("ppo-hover-crazyflie21", "lqr", FULL_EPISODES): "the Crazyflie agent, the LQR's clone "
+    "beats the MPC over the benchmark's 100 hover episodes (0.1783 m RMS against 0.1791 m) but "
+    "not over the first 8: 0.2109 m against 0.2100 m",
+    ("ppo-hover-crazyflie21", "mpc", FAST_EPISODES): "the Crazyflie agent, the LQR's clone "
     "trained across latency and lag and tuned by evolution strategies, holds the nominal "
-    "Crazyflie's target as closely as the LQR over the benchmark's 100 episodes, a hair behind: "
-    "0.18729 m RMS against 0.18717 m (over the first 8 it is closer: 0.2185 against 0.2199 m)",
-    ("ppo-hover-crazyflie21", "mpc", FAST_EPISODES): "0.2185 m RMS against the MPC's 0.2178 m "
-    "over 8 episodes",
-    ("ppo-hover-crazyflie21", "mpc", FULL_EPISODES): "0.1873 m RMS against the MPC's 0.1864 m over 100",
+    "Crazyflie's target a little less closely than the MPC: 0.2183 m RMS against 0.2178 m over 8 "
+    "episodes",
+    ("ppo-hover-crazyflie21", "mpc", FULL_EPISODES): "0.1870 m RMS against the MPC's 0.1864 m over 100",
 }
 
 

@@ -5,7 +5,7 @@ env_kwargs:
   include_last_action: true
   disturbances:
     action_delay:
-    - 1
+    - 0
     - 2
     motor_tau_range:
     - 0.055
@@ -64,7 +64,7 @@ finetune:
   pairs: 32
   episodes: 32
   sigma: 0.003
-  learning_rate: 0.0005
+  learning_rate: lin_8e-4
   crash_penalty: 1.0
   tilt_limit_deg: 60.0
   eval_every: 25

@@ -3,7 +3,7 @@ env_kwargs:
   action_mode: thrust_rates
   include_last_action: true
   disturbances:
-    mass_range: 0.2
+    mass_range: 0.3
     inertia_range: 0.2
     k_range: 0.05
     b_range: 0.05
@@ -53,13 +53,13 @@ pretrain:
   critic_warmup: 300000
   hold_log_std: true
 finetune:
-  iterations: 500
+  iterations: 600
   pairs: 32
   episodes: 32
   sigma: 0.003
-  learning_rate: 0.0005
+  learning_rate: lin_8e-4
   crash_penalty: 1.0
-  tilt_limit_deg: 50.0
+  tilt_limit_deg: 60.0
   eval_every: 25
 checkpoint_freq: 0
 torch_threads: 1

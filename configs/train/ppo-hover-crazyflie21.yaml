@@ -1,6 +1,6 @@
 # PPO on quadenv/Hover-v0 with the Crazyflie 2.1 preset: the shipped agent agents/ppo-hover-crazyflie21
 # (quadenv train --config train/ppo-hover-crazyflie21). Trained across the gap to the real vehicle
-# (docs/model.md): a command latency of 1-2 control steps, a motor lag drawn per episode, a
+# (docs/model.md): a command latency of 0-2 control steps, a motor lag drawn per episode, a
 # randomised vehicle, gusts and sensor noise. The policy starts as a clone of the Crazyflie's LQR
 # (behaviour cloning, docs/training.md), which PPO then fine-tunes on those envs, and evolution
 # strategies then tune on the benchmark's metric, the RMS position error.
@@ -10,7 +10,7 @@ env_kwargs:
   action_mode: thrust_rates        # body-rate set-points, as the Crazyflie's firmware takes them
   include_last_action: true        # the policy sees what it commanded last
   disturbances:
-    action_delay: [1, 2]           # 10-20 ms from the policy's output to the motors, per episode
+    action_delay: [0, 2]           # 0-20 ms from the policy's output to the motors, per episode
     motor_tau_range: [0.055, 0.09] # s: the motor lag around the identified 72 ms, per episode
     mass_range: 0.1                # mass and inertia each within +-10 % (a battery, a camera)
     inertia_range: 0.1
@@ -35,7 +35,7 @@ finetune:                          # evolution strategies on the exported model 
   pairs: 32                        # antithetic pairs of directions per iteration
   episodes: 32                     # the same 32 starts for all 64 policies of an iteration
   sigma: 0.003                     # the directions' scale in the actor's parameters
-  learning_rate: 5.0e-4            # Adam's step on the parameters
+  learning_rate: lin_8e-4          # Adam's step on the parameters, decaying linearly to 0
   tilt_limit_deg: 60               # scored as a crash beyond 60 degrees: a margin to the task's 75
   eval_every: 25                   # the best of the evaluations (64 episodes) is exported
 hyperparams:

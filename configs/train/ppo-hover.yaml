@@ -7,8 +7,8 @@ env_kwargs:
   action_mode: thrust_rates        # body-rate set-points: the inner rate loop damps, PPO steers
   include_last_action: true        # the policy sees what it commanded last
   disturbances:                    # trained for the vehicle it may meet, not the nominal one alone
-    mass_range: 0.2                # mass and inertia each drawn within +-20 % per episode
-    inertia_range: 0.2
+    mass_range: 0.3                # mass within +-30 % per episode, so the benchmark's +-20 %
+    inertia_range: 0.2             #   vehicles lie inside it; inertia within +-20 %
     k_range: 0.05                  # thrust and torque coefficients within +-5 %
     b_range: 0.05
     gust_std: 0.5                  # m/s: a slowly wandering wind (an Ornstein-Uhlenbeck process
@@ -26,12 +26,12 @@ pretrain:
   critic_warmup: 300000            # the value function fits the clone before the policy moves
   hold_log_std: true               # the exploration stays at log_std_init
 finetune:                          # evolution strategies on the exported model (docs/training.md)
-  iterations: 500                  # x 64 policies x 32 episodes of 1000 steps: 1024 M env steps
+  iterations: 600                  # x 64 policies x 32 episodes of 1000 steps: 1229 M env steps
   pairs: 32                        # antithetic pairs of directions per iteration
   episodes: 32                     # the same 32 starts for all 64 policies of an iteration
   sigma: 0.003                     # the directions' scale in the actor's parameters
-  learning_rate: 5.0e-4            # Adam's step on the parameters
-  tilt_limit_deg: 50               # scored as a crash beyond 50 degrees: a margin to the task's 75
+  learning_rate: lin_8e-4          # Adam's step on the parameters, decaying linearly to 0
+  tilt_limit_deg: 60               # scored as a crash beyond 60 degrees: a margin to the task's 75
   eval_every: 25                   # the best of the evaluations (128 episodes) is exported
 hyperparams:
   n_steps: 128

@@ -2,7 +2,7 @@
  * quadenv policy 'ppo-hover-crazyflie21': ppo (ActorCriticPolicy), its deterministic action
  *   (SB3's predict(deterministic=True)), in float32
  * env: quadenv/Hover-v0, action_mode 'thrust_rates'
- * env keywords: {"action_mode": "thrust_rates", "disturbances": {"action_delay": [1, 2],
+ * env keywords: {"action_mode": "thrust_rates", "disturbances": {"action_delay": [0, 2],
  *       "b_range": 0.05, "gust_std": 0.3, "gust_timescale": 3.0, "inertia_range": 0.1, "k_range":
  *       0.05, "mass_range": 0.1, "motor_tau_range": [0.055, 0.09], "observation_noise_std":
  *       0.005}, "include_last_action": true, "params": "crazyflie21"}
