@@ -10,6 +10,7 @@ also run in SAME_STEP mode (their final observations and infos hashed too) and w
 which step on threads.
 
     python benchmarks/digests.py > digests.txt
+    python benchmarks/digests.py --case hover-imu-sensed  # one case
 """
 
 from __future__ import annotations
@@ -29,6 +30,11 @@ DISTURBED = {
     "wind_velocity": (1.0, -0.5, 0.2), "gust_std": 0.8, "gust_timescale": 0.5,
     "observation_noise_std": 0.01, "motor_tau": 0.02, "mass_range": 0.2, "inertia_range": 0.2,
     "k_range": 0.1, "b_range": 0.1,
+}  # fmt: skip
+# the sensing and latency options: command latency, observation delay, gyro bias, ground effect
+SENSED = {
+    "action_delay": (0, 2), "observation_delay": (1, 3), "gyro_bias_std": 0.02,
+    "ground_effect_radius": 0.1, "observation_noise_std": 0.01, "gust_std": 0.5,
 }  # fmt: skip
 RANDOMISED = {"mass_range": 0.2, "inertia_range": 0.2, "k_range": 0.1, "b_range": 0.1}
 START = (0.2, -0.1, 1.1, 0.05, -0.05, 0.1, 0.1, 0.0, -0.1, 0.0, 0.1, 0.0)  # a reset option's state
@@ -51,9 +57,16 @@ CASES = (
     ("track-random", "quadenv/Track-v0", {"task": {"trajectory": "random"}}, None),
     ("track-disturbed", "quadenv/Track-v0",
      {"disturbances": DISTURBED, "task": {"trajectory": "random"}, "include_last_action": True}, None),
+    ("hover-imu", "quadenv/Hover-v0", {"observation_mode": "imu"}, None),
+    ("hover-sensed", "quadenv/Hover-v0", {"disturbances": SENSED, "include_last_action": True}, None),
+    ("hover-imu-sensed", "quadenv/Hover-v0",
+     {"disturbances": SENSED, "observation_mode": "imu", "include_last_action": True}, None),
+    ("checkpoint-imu-sensed", "quadenv/Checkpoint-v0",
+     {"disturbances": SENSED, "observation_mode": "imu", "task": {"layout": "random"}}, None),
+    ("track-sensed", "quadenv/Track-v0", {"disturbances": SENSED, "include_last_action": True}, None),
 )  # fmt: skip
 # the cases whose vector env also runs in SAME_STEP mode and at a size that steps on threads
-MORE_VECTOR = ("hover-disturbed", "checkpoint-disturbed", "track-disturbed")
+MORE_VECTOR = ("hover-disturbed", "checkpoint-disturbed", "track-disturbed", "hover-imu-sensed")
 THREADED_N = 300
 
 
@@ -118,8 +131,11 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--steps", type=int, default=400)
     parser.add_argument("--num-envs", type=int, default=40)
+    parser.add_argument("--case", action="append", choices=[c[0] for c in CASES],
+                        help="run only this case (repeatable; default: all)")
     args = parser.parse_args()
-    for (name, env_id, kwargs, options), mode in itertools.product(CASES, MODES):
+    cases = [c for c in CASES if args.case is None or c[0] in args.case]
+    for (name, env_id, kwargs, options), mode in itertools.product(cases, MODES):
         kw = {**kwargs, "action_mode": mode}
         s = single(env_id, kw, options, args.steps, seed=7)
         v = vector(env_id, kw, options, args.steps // 2, seed=11, n=args.num_envs)

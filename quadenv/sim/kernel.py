@@ -49,7 +49,7 @@ import numpy as np
 from quadenv._jit import njit, prange
 from quadenv.sim import pcg64
 from quadenv.sim.actions import ROTOR_SPEEDS, THRUST_RATES
-from quadenv.sim.blocks import BODY_SIZE, nominal_params, observe_imu, start_value
+from quadenv.sim.blocks import BODY_SIZE, IMU_SIZE, nominal_params, observe_imu, start_value
 from quadenv.sim.conventions import RATES_START, STATE_SIZE
 from quadenv.sim.dynamics import (
     BLOCK,
@@ -567,9 +567,6 @@ def _load_block(start, stop, fbuf, ibuf, action, fconf, iconf, goals, draws, wor
             min(max(a[2], -1.0), 1.0),
             min(max(a[3], -1.0), 1.0),
         )
-        if latency:  # the action given now is queued, the one given d steps ago flown
-            store4(work, WORK.given, m, a)
-            a = _delayed_action(i, a, fbuf, ibuf, iconf[ICONF.queues_at])
         store4(work, WORK.action, m, a)
         if wind:
             _air_force(i, fbuf, fconf, draws, gusts)
@@ -581,13 +578,21 @@ def _load_block(start, stop, fbuf, ibuf, action, fconf, iconf, goals, draws, wor
             work[(W.rotor + j) * BLOCK + m] = fbuf[i, ROW.rotor + j]
         for j in range(3):
             work[(W.force + j) * BLOCK + m] = fbuf[i, ROW.force + j]
-        if ground:
-            work[W.floor * BLOCK + m] = fbuf[i, ROW.lo + 2]  # the ground effect's floor
         if per_env:
             lag = (fbuf[i, ROW.lag], fbuf[i, ROW.lag + 1], fbuf[i, ROW.lag + 2], fbuf[i, ROW.lag + 3])
             fill_vehicle(work, m, fbuf, i, ROW.model, lag)
         work[WORK.env * BLOCK + m] = i
         m += 1
+    # the options, one pass each over the stepped columns, as in _finish_block
+    if latency:  # the action given now is queued, the one given d steps ago flown
+        for c in range(m):
+            a = row4(work, WORK.action, c)
+            store4(work, WORK.given, c, a)
+            a = _delayed_action(_env(work, c), a, fbuf, ibuf, iconf[ICONF.queues_at])
+            store4(work, WORK.action, c, a)
+    if ground:  # the ground effect's floor
+        for c in range(m):
+            work[W.floor * BLOCK + c] = fbuf[_env(work, c), ROW.lo + 2]
     for q in range(k):  # after the stepped columns (the physics only touches those)
         c, i = m + q, int(work[WORK.new * BLOCK + q])
         work[WORK.env * BLOCK + c] = i
@@ -605,11 +610,12 @@ def _finish_block(
     """Phase 3. Non-finite steps are undone (:func:`_finite_rows`), R_IB of every column's state
     goes into the attitude rows (a vectorised loop). Then per stepped env: store the new state,
     the flight-safety termination, the task's goal logic, termination and reward terms, the step
-    count and truncation, and mark an ended episode for its autoreset (ICONF.autoreset); and per
-    env of the block's columns, stepped or not: the task's observation (then the last action),
-    the observation noise, the info row and the outputs (``out``; ``flags`` is its OUT.flags row
-    as bytes; ``rows``: where the observations are written, ``obs`` itself, or with the IMU
-    observation the wider rows they are made from, then copied to ``obs``). The envs whose
+    count and truncation, and mark an ended episode for its autoreset (ICONF.autoreset); per env
+    of the block's columns, stepped or not, the info row, the outputs (``out``; ``flags`` is its
+    OUT.flags row as bytes) and the task's observation; then over the columns, one pass per
+    option that is on: the observation delay, the IMU, the gyro bias, the last action and the
+    observation noise (``rows``: where the observations are written, ``obs`` itself, or with
+    the IMU observation the wider rows they are made from, then copied to ``obs``). The envs whose
     episode ended and their codes go into the OUT.ended rows from column ``listed`` on; returns
     ``listed`` plus their number."""
     _finite_rows(work, m, fbuf)
@@ -633,12 +639,12 @@ def _finish_block(
     given = WORK.given if iconf[ICONF.action_delay + 1] > 0 else WORK.action
     obs_size = iconf[ICONF.obs_size]
     n = fbuf.shape[0]
+    k = 0  # where the task's entries end (the same for every env)
     for c in range(total):
         i = _env(work, c)
         s = work_state(work, c)  # the new state, the last one if the new one is not finite, or
         w = work_rotor(work, c)  # the present one of an env not stepped
         R = _work_attitude(work, c)
-        a = row4(work, given, c) if c < m else a_hover  # the action as given
         terminated = truncated = False  # a new episode's: no reward terms yet
         terms = TASK_ZERO_TERMS
         elapsed = ibuf[i, IROW.elapsed]
@@ -652,6 +658,7 @@ def _finish_block(
             if work[WORK.finite * BLOCK + c] == 0.0:
                 code = NON_FINITE
             elapsed += 1
+            a = row4(work, given, c)  # the action as given
             code, terms = task_evaluate(i, s, R, a, code, elapsed, fbuf, ibuf, goals, fconf)
             ibuf[i, IROW.code] = code
             ibuf[i, IROW.elapsed] = elapsed
@@ -679,26 +686,49 @@ def _finish_block(
         if wind:
             for j in range(3):
                 info[i, INFO.force + j] = fbuf[i, ROW.force + j]
-        if delayed:  # the state of d steps ago and its attitude; a new episode fills the queue
+        if not delayed:  # the task's entries, of the present state
+            k = task_observe(rows, i, s, R, elapsed, fbuf, ibuf, goals, fconf)
+    # The observation's options, one pass each over the block's columns: the loop above holds
+    # none of them (with them in it, the one-thread step of an env that uses none took 3 % more
+    # instructions, callgrind). The task's entries go into the observation itself, or under
+    # observation_mode="imu" into the wider rows it is made from: the task writes its body
+    # entries, which become the IMU's.
+    if delayed:  # the state of d steps ago and its attitude; a new episode fills the queue
+        for c in range(total):
+            i = _env(work, c)
+            s = work_state(work, c)
+            R = _work_attitude(work, c)
             if c < m:
-                s, R = _delayed_state(i, s, R, elapsed, fbuf, ibuf, iconf[ICONF.queues_at])
+                s, R = _delayed_state(i, s, R, ibuf[i, IROW.elapsed], fbuf, ibuf,
+                                      iconf[ICONF.queues_at])  # fmt: skip
             else:
                 _fill_state_queue(i, s, R, fbuf, ibuf, iconf[ICONF.queues_at])
-        # the task's entries, into the observation itself, or under observation_mode="imu" into
-        # the wider rows it is made from (the task writes its body entries, which become the IMU's)
-        k = task_observe(rows, i, s, R, elapsed, fbuf, ibuf, goals, fconf)
-        if imu:  # the body entries the task wrote last, as an IMU measures them
-            q = quaternion_from_rotation(R) if delayed else row4(work, WORK.quaternion, c)
-            k = observe_imu(rows, i, k - BODY_SIZE, s, q)
-        if gyro_bias:  # the body rates end the task's entries in either observation
+            k = task_observe(rows, i, s, R, ibuf[i, IROW.elapsed], fbuf, ibuf, goals, fconf)
+            if imu:  # the delayed attitude's quaternion
+                observe_imu(rows, i, k - BODY_SIZE, s, quaternion_from_rotation(R))
+    elif imu:  # the body entries the task wrote last, as an IMU measures them
+        for c in range(total):
+            observe_imu(rows, _env(work, c), k - BODY_SIZE, work_state(work, c),
+                        row4(work, WORK.quaternion, c))  # fmt: skip
+    if imu:  # where the IMU's entries end
+        k += IMU_SIZE - BODY_SIZE
+    if gyro_bias:  # the body rates end the task's entries in either observation
+        for c in range(total):
+            i = _env(work, c)
             for j in range(3):
                 rows[i, k - 3 + j] += fbuf[i, ROW.gyro_bias + j]
-        if last_action:
+    if last_action:
+        for c in range(total):
+            i = _env(work, c)
+            a = row4(work, given, c) if c < m else a_hover  # the action as given
             for j in range(4):
                 rows[i, k + j] = a[j]
-        if noise:
-            _observation_noise(rows, i, fconf, draws, mask_at, masked, obs_size)
-        if imu:  # on the thread that wrote them, while they are in its cache
+    if noise:
+        for c in range(total):
+            _observation_noise(rows, _env(work, c), fconf, draws, mask_at, masked, obs_size)
+    if imu:  # on the thread that wrote them, while they are in its cache
+        for c in range(total):
+            i = _env(work, c)
             for j in range(obs_size):
                 obs[i, j] = rows[i, j]
     return listed
