@@ -289,11 +289,12 @@ def add_benchmark(subparsers) -> None:
     p = subparsers.add_parser(
         "benchmark",
         help="benchmark agents and baselines on fixed evaluation seeds (tables, JSON, plots)",
-        description="Run policies (the baselines random, pd_stabiliser, cascade, tracker, track_pd"
-        " and every shipped agent by default) x suites (hover, wind, heavier and lighter vehicle,"
+        description="Run policies (the baselines random, pd_stabiliser, cascade, tracker, track_pd,"
+        " lqr, mpc and every shipped agent by default) x suites (every registered task's own: hover,"
+        " wind, heavier and lighter vehicle, the Crazyflie and its gap to the real vehicle,"
         " checkpoint L, random and windy, track and windy) on the same fixed seeds, each suite as"
         " one batch through the vector env, and write benchmark.md, benchmark.json and PNG plots"
-        " (quadenv.train.benchmark).",
+        " with each hover policy's gap to the optimal-control bound (quadenv.train.benchmark).",
     )
     add_config_arguments(p, "benchmark/default, benchmark/quick", BENCHMARK_SET_EXAMPLES)
     p.add_argument(
