@@ -131,8 +131,12 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--steps", type=int, default=400)
     parser.add_argument("--num-envs", type=int, default=40)
-    parser.add_argument("--case", action="append", choices=[c[0] for c in CASES],
-                        help="run only this case (repeatable; default: all)")
+    parser.add_argument(
+        "--case",
+        action="append",
+        choices=[c[0] for c in CASES],
+        help="run only this case (repeatable; default: all)",
+    )
     args = parser.parse_args()
     cases = [c for c in CASES if args.case is None or c[0] in args.case]
     for (name, env_id, kwargs, options), mode in itertools.product(cases, MODES):
