@@ -371,9 +371,9 @@ KNOWN_LOSSES = {
     "not over the first 8: 0.2109 m against 0.2100 m",
     ("ppo-hover-crazyflie21", "mpc", FAST_EPISODES): "the Crazyflie agent, the LQR's clone "
     "trained across latency and lag and tuned by evolution strategies, holds the nominal "
-    "Crazyflie's target a little less closely than the MPC: 0.2183 m RMS against 0.2178 m over 8 "
+    "Crazyflie's target a little less closely than the MPC: 0.2184 m RMS against 0.2178 m over 8 "
     "episodes",
-    ("ppo-hover-crazyflie21", "mpc", FULL_EPISODES): "0.1870 m RMS against the MPC's 0.1864 m over 100",
+    ("ppo-hover-crazyflie21", "mpc", FULL_EPISODES): "0.1866 m RMS against the MPC's 0.1864 m over 100",
 }
 
 
@@ -443,16 +443,8 @@ def test_every_shipped_agent_beats_each_baseline_of_its_task(agent, baseline, ep
     shipped agent beats the baseline's headline figure, the RMS error [m] with no more crashes
     (hover, track) or the completion time [s] with no lower success rate (checkpoint).
 
-    Measured over 8 episodes (100): ppo-hover 0.211 m (0.180) against random 1.210 (1.098,
-    every episode crashed), pd_stabiliser 1.166 (1.042), cascade 0.306 (0.266), tracker 0.442
-    (0.372), lqr 0.217 (0.182); it loses to mpc 0.210 (0.179). ppo-hover-crazyflie21 on the
-    nominal Crazyflie 0.2185 m (0.1873) against random 1.156 (0.979), pd_stabiliser 1.561
-    (1.515), cascade 0.308 (0.266), tracker 0.441 (0.370) and lqr 0.2199 over 8; it loses to lqr
-    over 100 (0.1872) and to mpc 0.2178 (0.1864). ppo-checkpoint 3.15 s (3.15), every course
-    completed, against none completed by random or pd_stabiliser, cascade 6.81 s (6.81), tracker
-    9.54 s (9.54), lqr 3.61 s (3.59), mpc 3.61 s (3.60). ppo-track 0.0112 m (0.0105) against
-    random 0.218 (0.289, every episode crashed), track_pd 0.0226 (0.0209), lqr and mpc 0.0128
-    (0.0119) (KNOWN_LOSSES)."""
+    The figures over all 100 episodes are the benchmark's (docs/results/benchmark.md); the pairs
+    an agent loses, over 8 episodes or 100, are KNOWN_LOSSES, with their figures."""
     needs_agents()
     env_id, suite = agent_tasks()[agent], agent_plain_suite(agent)
     ours = plain_suite_metrics(agent, suite, episodes)

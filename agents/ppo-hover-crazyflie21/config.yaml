@@ -61,7 +61,7 @@ pretrain:
   hold_log_std: true
 finetune:
   iterations: 600
-  pairs: 32
+  pairs: 64
   episodes: 32
   sigma: 0.003
   learning_rate: lin_8e-4

@@ -31,8 +31,8 @@ pretrain:
   critic_warmup: 300000            # the value function fits the clone before the policy moves
   hold_log_std: true               # the exploration stays at log_std_init
 finetune:                          # evolution strategies on the exported model (docs/training.md)
-  iterations: 600                  # x 64 policies x 32 episodes of 1000 steps: 1229 M env steps
-  pairs: 32                        # antithetic pairs of directions per iteration
+  iterations: 600                  # x 128 policies x 32 episodes of 1000 steps: 2458 M env steps
+  pairs: 64                        # antithetic pairs of directions per iteration
   episodes: 32                     # the same 32 starts for all 64 policies of an iteration
   sigma: 0.003                     # the directions' scale in the actor's parameters
   learning_rate: lin_8e-4          # Adam's step on the parameters, decaying linearly to 0
