@@ -64,9 +64,11 @@ CASES = (
     ("checkpoint-imu-sensed", "quadenv/Checkpoint-v0",
      {"disturbances": SENSED, "observation_mode": "imu", "task": {"layout": "random"}}, None),
     ("track-sensed", "quadenv/Track-v0", {"disturbances": SENSED, "include_last_action": True}, None),
+    ("hover-history", "quadenv/Hover-v0", {"disturbances": SENSED, "action_history": 8}, None),
 )  # fmt: skip
 # the cases whose vector env also runs in SAME_STEP mode and at a size that steps on threads
-MORE_VECTOR = ("hover-disturbed", "checkpoint-disturbed", "track-disturbed", "hover-imu-sensed")
+MORE_VECTOR = ("hover-disturbed", "checkpoint-disturbed", "track-disturbed", "hover-imu-sensed",
+               "hover-history")  # fmt: skip
 THREADED_N = 300
 
 

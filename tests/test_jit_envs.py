@@ -4,7 +4,7 @@ The interpreted rollout runs in a subprocess with ``QUADENV_DISABLE_JIT=1``; bot
 seeded vector envs with the same actions, in every action mode and both tasks, with wind, a motor
 lag and domain randomisation on, so that every branch of the kernel is exercised; and without
 disturbances, where the kernel draws the autoresets' starts from each env's generator, with float32
-actions (read as they are).
+actions (read as they are); and with an action history under command latency.
 """
 
 from __future__ import annotations
@@ -36,9 +36,9 @@ SCRIPT = textwrap.dedent(
     DISTURBANCES = {"wind_velocity": (0.5, 0.0, 0.0), "gust_std": 0.3, "motor_tau": 0.03,
                     "mass_range": 0.1, "inertia_range": 0.1}
 
-    def rollout(env_id, mode, disturbances=DISTURBANCES, dtype=np.float64, max_steps=15):
+    def rollout(env_id, mode, disturbances=DISTURBANCES, dtype=np.float64, max_steps=15, **kw):
         envs = gym.make_vec(env_id, num_envs=3, action_mode=mode, substeps=2,
-                            disturbances=disturbances, max_episode_steps=max_steps)
+                            disturbances=disturbances, max_episode_steps=max_steps, **kw)
         obs, _ = envs.reset(seed=5)
         rng = np.random.default_rng(1)
         out = [obs.astype(np.float64)]
@@ -49,6 +49,8 @@ SCRIPT = textwrap.dedent(
 
     results = {f"{i}": rollout(*case) for i, case in enumerate(CASES)}
     results["kernel draws"] = rollout("quadenv/Hover-v0", "thrust_torque", None, np.float32, 3)
+    results["action history"] = rollout("quadenv/Hover-v0", "thrust_rates",
+                                        {**DISTURBANCES, "action_delay": 2}, action_history=6)
     if __name__ == "__main__":
         assert not _jit.ENABLED, "QUADENV_DISABLE_JIT=1 did not disable numba"
         np.savez(sys.argv[1], **results)

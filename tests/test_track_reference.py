@@ -235,7 +235,7 @@ def test_bounds_cover_the_reference_with_the_margin(kind):
 
 
 def test_observation_layout_order():
-    layout = TrackTask(lookahead=(0.2, 0.4)).observation_layout(include_last_action=True)
+    layout = TrackTask(lookahead=(0.2, 0.4)).observation_layout(1)
     assert list(layout) == [
         "position_error", "velocity_error", "reference_acceleration", "lookahead_error",
         "velocity", "rotation", "rates", "last_action",
@@ -264,7 +264,7 @@ def observe(task, layout, state, t, points):
 def fly(task, feedforward=True):
     """RMS and largest position error [m] of TrackPolicy over an episode, on the model at 100 Hz,
     acting in thrust_torque mode as the env applies it (quadenv.sim.actions, then the Eq. 24 mixer)."""
-    layout = task.observation_layout(include_last_action=False)
+    layout = task.observation_layout(0)
     policy = TrackPolicy(params=P, action_mode="thrust_torque", dt=DT, observation_layout=layout,
                          evaluation=TrackTask.evaluation, feedforward=feedforward)  # fmt: skip
     points = task.points(np.random.default_rng(0))
@@ -296,7 +296,7 @@ def test_track_policy_follows_the_figure_eight():
 
 def test_track_policy_batches_like_single_envs_and_reads_the_track_entries():
     task = TrackTask()
-    layout = task.observation_layout(include_last_action=True)
+    layout = task.observation_layout(1)
     track = TrackTask.evaluation
     assert POLICIES["track_pd"] is TrackPolicy
     rng = np.random.default_rng(5)

@@ -46,7 +46,14 @@ import numpy as np
 # (reward weights, disturbances, task settings) belong to the suite, the same for every policy.
 # The vehicle (``params``) is part of it: an agent flies the vehicle it was trained for, and only
 # the suites of that vehicle (PolicySource.flies_vehicle).
-INTERFACE_KEYS = ("action_mode", "include_last_action", "rate_loop", "dt", "params")
+INTERFACE_KEYS = (
+    "action_mode",
+    "include_last_action",
+    "action_history",
+    "rate_loop",
+    "dt",
+    "params",
+)
 BASELINES = ("random", "pd_stabiliser", "cascade", "tracker", "track_pd", "lqr", "mpc")
 ALL_AGENTS = "agents"  # the entry that stands for every shipped agent
 REFERENCE = "reference"  # the entry that stands for each task's own reference policy

@@ -44,6 +44,7 @@ from quadenv.sim.rows import (
     INFO_LAYOUT,
     INFO_TERMS,
     IROW,
+    MAX_ACTION_HISTORY,
     OUT,
     OUT_LAYOUT,
     QUEUE_LAYOUT,
@@ -55,6 +56,7 @@ from quadenv.sim.rows import (
     TODO_RESET,
     TODO_STEP,
     WORK_SIZE,
+    action_history_size,
 )
 from quadenv.tasks.base import Task, cos_deg, option_array
 from quadenv.tasks.checks import check_task
@@ -62,9 +64,15 @@ from quadenv.tasks.checks import check_task
 _SHIPPED = {path for _, path, _ in SHIPPED_TASKS}  # "module:Class" of the shipped tasks
 
 
-def _row_width(task: Task, disturbances: Disturbances) -> int:
+def _row_width(task: Task, disturbances: Disturbances, actions: int) -> int:
     """The floats of an env's row: the step's and the task's fields, then the delays' queues
-    where the disturbances delay anything (quadenv.sim.rows.QUEUE_LAYOUT)."""
+    where the disturbances delay anything (quadenv.sim.rows.QUEUE_LAYOUT), then the action
+    history where the observation ends with more than one action (``actions``)."""
+    return _history_at(task, disturbances) + action_history_size(actions)
+
+
+def _history_at(task: Task, disturbances: Disturbances) -> int:
+    """Where the action history starts in an env's row: after the delays' queues, if any."""
     delays = disturbances.action_delay[1] + disturbances.observation_delay[1] > 0
     return task.float_fields.size + (QUEUE_LAYOUT.size if delays else 0)
 
@@ -174,6 +182,7 @@ CONFIG_KEYS = (
     "substeps",
     "integrator",
     "include_last_action",
+    "action_history",
     "observation_mode",
     "disturbances",
     "rate_loop",
@@ -242,6 +251,7 @@ class QuadBatch:
         substeps: int = 1,
         integrator: str = "rk4",
         include_last_action: bool = False,
+        action_history: int = 0,
         observation_mode: str = "state",
         disturbances: Disturbances | dict | None = None,
         rate_loop: act.RateLoop | dict | None = None,
@@ -258,6 +268,17 @@ class QuadBatch:
         drag = check_bool("drag", drag)
         gyroscopic = check_bool("gyroscopic", gyroscopic)
         include_last_action = check_bool("include_last_action", include_last_action)
+        if (
+            isinstance(action_history, bool)
+            or not isinstance(action_history, (int, np.integer))
+            or not 0 <= action_history <= MAX_ACTION_HISTORY
+        ):
+            raise ValueError(
+                f"action_history must be an integer from 0 to {MAX_ACTION_HISTORY} (the last"
+                f" actions the observation ends with), got {action_history!r}"
+            )
+        # the actions the observation ends with: the last action is the history's first
+        actions = max(int(action_history), int(include_last_action))
         if not isinstance(task, Task):
             raise ValueError(f"task must be a quadenv task (quadenv.tasks.base.Task), got {task!r}")
         task.check_limits()
@@ -267,16 +288,17 @@ class QuadBatch:
         mode = act.check_mode(action_mode)
         self.dt = float(dt)
         self.substeps = int(substeps)
-        self.include_last_action = include_last_action
+        self.include_last_action = actions >= 1
+        self.action_history = actions
         check_config_value("disturbances", Disturbances, disturbances)
         self.disturbances = d = from_mapping(Disturbances, disturbances, "disturbances")
         check_config_value("rate_loop", act.RateLoop, rate_loop)
         self.rate_loop = from_mapping(act.RateLoop, rate_loop, "rate_loop")
         if mode == act.THRUST_RATES:
             act.check_rate_loop_stable(self.rate_loop, self.dt / self.substeps)
-        entries = task.observation_entries(self.include_last_action, observation_mode)
+        entries = task.observation_entries(actions, observation_mode)
         self.observation_mode = observation_mode
-        self.observation_layout = task.observation_layout(self.include_last_action, observation_mode)
+        self.observation_layout = task.observation_layout(actions, observation_mode)
         self.obs_size = max(s.stop for s in self.observation_layout.values())
         # the rows the step writes: the task's entries, where the IMU observation is made of them
         imu = observation_mode == "imu"
@@ -353,7 +375,7 @@ class QuadBatch:
             ("method", 0 if integrator == "rk4" else 1),
             ("drag", drag),
             ("gyro", gyroscopic),
-            ("last_action", self.include_last_action),
+            ("last_action", actions),
             ("course", course.shape[0]),
             ("vehicles", d.vehicles_differ),
             ("motor_taus", d.motor_tau_range is not None),
@@ -370,11 +392,12 @@ class QuadBatch:
         iconf[ICONF_LAYOUT.slice("action_delay")] = d.action_delay
         iconf[ICONF_LAYOUT.slice("observation_delay")] = d.observation_delay
         iconf[ICONF.queues_at] = task.float_fields.size  # the delays' queues, where there are any
+        iconf[ICONF.history_at] = _history_at(task, d)  # the action history, where there is one
 
         capacity = task.capacity
         # One float row and one integer row per env (layouts in quadenv.sim.rows); the named
         # arrays below are views into them.
-        self.fbuf = np.zeros((n, _row_width(task, d)))
+        self.fbuf = np.zeros((n, _row_width(task, d, actions)))
         self.ibuf = np.zeros((n, task.int_fields.size), dtype=np.int64)
         self._bind_views()
         self.model[:] = true.as_array()
@@ -451,15 +474,17 @@ class QuadBatch:
     def __setstate__(self, state: dict) -> None:
         # rows laid out by another version of quadenv would be read past their ends by the step
         task = state["task"]
+        actions = state.get("action_history", int(state["include_last_action"]))
         for name, size in (
-            ("fbuf", _row_width(task, state["disturbances"])),
+            ("fbuf", _row_width(task, state["disturbances"], actions)),
             ("ibuf", task.int_fields.size),
             ("draws", DRAW_SIZE),
+            ("iconf", ICONF_LAYOUT.size),
         ):
-            if state[name].shape[1] != size:
+            if state[name].shape[-1] != size:
                 raise ValueError(
                     f"this env was pickled by another version of quadenv: its {name} rows hold "
-                    f"{state[name].shape[1]} values, this version's {size}"
+                    f"{state[name].shape[-1]} values, this version's {size}"
                 )
         self.__dict__.update(state)
         self._bind_views()

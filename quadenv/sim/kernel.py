@@ -20,7 +20,7 @@ termination, the task's goal logic, termination and reward terms (``evaluate``),
 then for stepped envs and new episodes alike the task's observation (``observe``, of the state
 of d steps ago under observation delay), the observation noise, the info row and the outputs).
 Under action latency the load phase flies the action given d steps ago and queues the given one,
-which the task's reward and the ``last_action`` observation see.
+which the task's reward and the ``last_action`` observation (and the action history) see.
 
 Every random number comes from the env's own generator, whose state is the env's row of
 ``draws`` (:mod:`quadenv.sim.pcg64`: numpy's PCG64, the numbers numpy's Generator gives from that
@@ -613,11 +613,11 @@ def _finish_block(
     count and truncation, and mark an ended episode for its autoreset (ICONF.autoreset); per env
     of the block's columns, stepped or not, the info row, the outputs (``out``; ``flags`` is its
     OUT.flags row as bytes) and the task's observation; then over the columns, one pass per
-    option that is on: the observation delay, the IMU, the gyro bias, the last action and the
-    observation noise (``rows``: where the observations are written, ``obs`` itself, or with
-    the IMU observation the wider rows they are made from, then copied to ``obs``). The envs whose
-    episode ended and their codes go into the OUT.ended rows from column ``listed`` on; returns
-    ``listed`` plus their number."""
+    option that is on: the observation delay, the IMU, the gyro bias, the last action (or the
+    action history) and the observation noise (``rows``: where the observations are written,
+    ``obs`` itself, or with the IMU observation the wider rows they are made from, then copied to
+    ``obs``). The envs whose episode ended and their codes go into the OUT.ended rows from column
+    ``listed`` on; returns ``listed`` plus their number."""
     _finite_rows(work, m, fbuf)
     _attitudes(work, total)
     imu, gyro_bias = iconf[ICONF.imu] != 0, iconf[ICONF.gyro_bias] != 0
@@ -631,7 +631,7 @@ def _finish_block(
         fconf[CONF.action_hover + 3],
     )
     cos_tilt = fconf[CONF.cos_tilt]
-    last_action = iconf[ICONF.last_action] != 0
+    actions = iconf[ICONF.last_action]  # the actions the observation ends with
     max_steps, autoreset = iconf[ICONF.max_steps], iconf[ICONF.autoreset] != 0
     wind = iconf[ICONF.wind] != 0
     noise = iconf[ICONF.noise] != 0
@@ -717,12 +717,27 @@ def _finish_block(
             i = _env(work, c)
             for j in range(3):
                 rows[i, k - 3 + j] += fbuf[i, ROW.gyro_bias + j]
-    if last_action:
+    if actions == 1:
         for c in range(total):
             i = _env(work, c)
             a = row4(work, given, c) if c < m else a_hover  # the action as given
             for j in range(4):
                 rows[i, k + j] = a[j]
+    elif actions > 1:  # the last K actions as given, the latest first; a new episode's: hover
+        at, size = iconf[ICONF.history_at], 4 * actions
+        for c in range(total):
+            i = _env(work, c)
+            if c < m:
+                for j in range(size - 1, 3, -1):
+                    fbuf[i, at + j] = fbuf[i, at + j - 4]
+                a = row4(work, given, c)
+                for j in range(4):
+                    fbuf[i, at + j] = a[j]
+            else:
+                for j in range(size):
+                    fbuf[i, at + j] = fconf[CONF.action_hover + j % 4]
+            for j in range(size):
+                rows[i, k + j] = fbuf[i, at + j]
     if noise:
         for c in range(total):
             _observation_noise(rows, _env(work, c), fconf, draws, mask_at, masked, obs_size)

@@ -92,6 +92,19 @@ QUEUE_LAYOUT = Layout(
 )
 QUEUE = QUEUE_LAYOUT.at
 
+# The action history, after the queues (from ICONF.history_at on), in the envs whose observation
+# ends with more than one action (ICONF.last_action K > 1) only: the last K actions as given,
+# 4 floats each, the latest first, which the observation copies.
+MAX_ACTION_HISTORY = 64  # the most actions an observation ends with
+
+
+def action_history_size(actions: int) -> int:
+    """The floats of the action history in the row of an env whose observation ends with
+    ``actions`` actions: 4 per action where there are more than one, else none (a last action
+    alone is the step's own, in its work block)."""
+    return 4 * actions if actions > 1 else 0
+
+
 # Per-env integer row ``ibuf`` (N, ...); a task's own fields follow.
 IROW_LAYOUT = Layout(
     "ibuf",
@@ -155,7 +168,12 @@ ICONF_LAYOUT = Layout(
         ("method", 1, "0: RK4, 1: explicit Euler"),
         ("drag", 1, "1: the drag of Eq. 21"),
         ("gyro", 1, "1: the rotors' gyroscopic torque"),
-        ("last_action", 1, "1: the observation ends with the last action"),
+        (
+            "last_action",
+            1,
+            "the actions the observation ends with, the latest first (0: none; more than 1: the"
+            " action history, ACTION_HISTORY at ICONF.history_at)",
+        ),
         ("course", 1, "points of the fixed course (0: the task's `course` draws one per episode)"),
         ("max_steps", 1, "steps after which an episode is truncated (0: never)"),
         ("autoreset", 1, "1: an ended episode is marked TODO_RESET, to start at the next call"),
@@ -174,6 +192,7 @@ ICONF_LAYOUT = Layout(
         ("action_delay", 2, "(lo, hi): the action latency's range [control steps]; hi 0: none"),
         ("observation_delay", 2, "(lo, hi): the observation delay's range [control steps]; hi 0: none"),
         ("queues_at", 1, "where the delays' queues (QUEUE_LAYOUT) start in fbuf's rows"),
+        ("history_at", 1, "where the action history (ACTION_HISTORY) starts in fbuf's rows"),
         ("gyro_bias", 1, "1: each episode draws a gyro bias (CONF.gyro_bias_std > 0)"),
         (
             "imu",

@@ -191,7 +191,7 @@ def observation_table(entries) -> str:
     rows.append("|-----|------|-------------|-----|-----|------|")
     k = 0
     for e in entries:
-        optional = " (optional)" if e.name == LAST_ACTION.name else ""
+        optional = " (optional)" if e.name in (LAST_ACTION.name, "action_history") else ""
         for j in range(e.size):
             if e.labels:
                 label = e.labels[j]
@@ -235,8 +235,9 @@ def fill_card(doc: str, task: Task, indent: str = "    ") -> str:
     bounded = [e.name for e in entries if np.isfinite(e.low) or np.isfinite(e.high)]
     space = (
         f"``Box`` of {n} float32 entries, {n + LAST_ACTION.size} with "
-        f"``include_last_action=True``; bounded: {', '.join(bounded)} (as below), the rest "
-        "unbounded (every observation is finite)."
+        f"``include_last_action=True``, {n} + 4 K with ``action_history=K`` (the last action, "
+        f"then ``action_history``: the K - 1 before it); bounded: {', '.join(bounded)} (as "
+        "below), the rest unbounded (every observation is finite)."
     )
     table = observation_table(entries).replace("\n", "\n" + indent)
     actions = ACTION_SPACE.replace("\n", "\n" + indent)
@@ -301,6 +302,23 @@ LAST_ACTION = ObservationEntry(
     noisy=False,
     labels=tuple(f"previous action a_{j}" for j in range(4)),
 )
+
+
+def action_history_entry(actions: int) -> ObservationEntry:
+    """The entry that follows :data:`LAST_ACTION` in an observation ending with ``actions`` > 1
+    actions (``action_history``): the ``actions - 1`` actions before the last, the latest first,
+    4 entries each."""
+    return ObservationEntry(
+        "action_history",
+        4 * (actions - 1),
+        "1",
+        f"the {actions - 1} actions before the last, the latest first (after clipping)",
+        -1.0,
+        1.0,
+        noisy=False,
+        labels=tuple(f"action a_{j} of step t-{b}" for b in range(2, actions + 1) for j in range(4)),
+    )
+
 
 # A task's compiled functions, each ``@njit(inline="always")``, with these signatures:
 #   course(i, fbuf, ibuf, goals, fconf, draws, course_at, count): env i's episode data at a start
@@ -491,20 +509,19 @@ class Task:
         return reason_names(cls.termination_reasons)
 
     # -- construction --------------------------------------------------------------------------
-    def observation_layout(
-        self, include_last_action: bool, observation_mode: str = "state"
-    ) -> dict[str, slice]:
+    def observation_layout(self, actions: int, observation_mode: str = "state") -> dict[str, slice]:
         """Name -> slice of the observation vector."""
-        layout = entry_layout(self.observation_entries(include_last_action, observation_mode))
+        layout = entry_layout(self.observation_entries(actions, observation_mode))
         return {name: layout.slice(name) for name in layout.names()}
 
     def observation_entries(
-        self, include_last_action: bool, observation_mode: str = "state"
+        self, actions: int, observation_mode: str = "state"
     ) -> tuple[ObservationEntry, ...]:
         """The observation's entries, in order: ``observation`` (with ``observation_mode="imu"``,
         :data:`IMU_ENTRIES` in place of the :data:`BODY_ENTRIES` it ends with), then the last
-        action. ``ValueError`` for another mode, or "imu" for a task whose observation does not
-        end with the body entries."""
+        ``actions`` actions: for 1 or more (True is 1) the last action, for more the action
+        history (:func:`action_history_entry`). ``ValueError`` for another mode, or "imu" for a
+        task whose observation does not end with the body entries."""
         entries = tuple(self.observation)
         if observation_mode == "imu":
             body = len(BODY_ENTRIES)
@@ -521,7 +538,12 @@ class Task:
                 f"observation_mode must be one of {', '.join(map(repr, OBSERVATION_MODES))},"
                 f" got {observation_mode!r}"
             )
-        return entries + ((LAST_ACTION,) if include_last_action else ())
+        actions = int(actions)
+        if actions >= 1:
+            entries += (LAST_ACTION,)
+        if actions > 1:
+            entries += (action_history_entry(actions),)
+        return entries
 
     def check_limits(self) -> None:
         """Refuse (``ValueError`` naming the field) what would take an observation or a reward

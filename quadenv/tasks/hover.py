@@ -184,8 +184,9 @@ CARD = """
     ## Arguments
 
     ``gymnasium.make("quadenv/Hover-v0", action_mode="thrust_torque", params=None, dt=0.01,
-    substeps=1, integrator="rk4", include_last_action=False, observation_mode="state",
-    disturbances=None, rate_loop=None, drag=True, gyroscopic=True, render_mode=None, **task)``
+    substeps=1, integrator="rk4", include_last_action=False, action_history=0,
+    observation_mode="state", disturbances=None, rate_loop=None, drag=True, gyroscopic=True,
+    render_mode=None, **task)``
 
     * ``action_mode``: ``"rotor_speeds"``, ``"thrust_torque"`` or ``"thrust_rates"``.
     * ``params``: :class:`quadenv.QuadParams`, a mapping of its fields, or a preset's name:
@@ -203,6 +204,10 @@ CARD = """
     * ``rate_loop``: :class:`quadenv.sim.actions.RateLoop` of the ``thrust_rates`` mode.
     * ``drag``, ``gyroscopic``: switch Eq. 21's drag and Eq. 11's rotor term (bools; so is
       ``include_last_action``).
+    * ``action_history``: the observation ends with the last K actions (0 to 64; 0: as
+      ``include_last_action`` says, which is K = 1): ``last_action``, then ``action_history``, the
+      K - 1 actions before it, the latest first; a new episode's are the hover action. What a
+      policy needs to estimate the lagging rotors and the latency it flies through.
     * task keywords (:class:`quadenv.tasks.HoverTask`): ``target``, ``start``,
       ``arena_half_extent``, ``tilt_limit_deg``, ``reward``; or ``task=HoverTask(...)``.
     * ``render_mode``: ``"rgb_array"``, or ``"human"``: a pygame window (``pip install
