@@ -369,11 +369,6 @@ KNOWN_LOSSES = {
     ("ppo-hover", "mpc", FAST_EPISODES): "ppo-hover, the MPC's clone tuned by evolution strategies, "
     "beats the MPC over the benchmark's 100 hover episodes (0.1783 m RMS against 0.1791 m) but "
     "not over the first 8: 0.2109 m against 0.2100 m",
-    ("ppo-hover-crazyflie21", "mpc", FAST_EPISODES): "the Crazyflie agent, the LQR's clone "
-    "trained across latency and lag and tuned by evolution strategies, holds the nominal "
-    "Crazyflie's target a little less closely than the MPC: 0.2184 m RMS against 0.2178 m over 8 "
-    "episodes",
-    ("ppo-hover-crazyflie21", "mpc", FULL_EPISODES): "0.1866 m RMS against the MPC's 0.1864 m over 100",
 }
 
 

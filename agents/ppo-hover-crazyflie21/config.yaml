@@ -2,7 +2,7 @@ env_id: quadenv/Hover-v0
 env_kwargs:
   params: crazyflie21
   action_mode: thrust_rates
-  include_last_action: true
+  action_history: 16
   disturbances:
     action_delay:
     - 0

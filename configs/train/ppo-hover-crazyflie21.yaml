@@ -8,7 +8,8 @@ env_id: quadenv/Hover-v0
 env_kwargs:
   params: crazyflie21              # Bitcraze's Crazyflie 2.1 (docs/model.md)
   action_mode: thrust_rates        # body-rate set-points, as the Crazyflie's firmware takes them
-  include_last_action: true        # the policy sees what it commanded last
+  action_history: 16               # the policy sees its last 16 commands (160 ms): what the lagging
+                                   # rotors and the latency are doing, as the LQR's motor model knows
   disturbances:
     action_delay: [0, 2]           # 0-20 ms from the policy's output to the motors, per episode
     motor_tau_range: [0.055, 0.09] # s: the motor lag around the identified 72 ms, per episode
