@@ -288,7 +288,6 @@ class QuadBatch:
         mode = act.check_mode(action_mode)
         self.dt = float(dt)
         self.substeps = int(substeps)
-        self.include_last_action = actions >= 1
         self.action_history = actions
         check_config_value("disturbances", Disturbances, disturbances)
         self.disturbances = d = from_mapping(Disturbances, disturbances, "disturbances")
@@ -474,7 +473,7 @@ class QuadBatch:
     def __setstate__(self, state: dict) -> None:
         # rows laid out by another version of quadenv would be read past their ends by the step
         task = state["task"]
-        actions = state.get("action_history", int(state["include_last_action"]))
+        actions = state.get("action_history", 0)  # older rows: the iconf check below refuses them
         for name, size in (
             ("fbuf", _row_width(task, state["disturbances"], actions)),
             ("ibuf", task.int_fields.size),
