@@ -283,6 +283,10 @@ class LQRWeights:
 
 
 CHECKPOINT_POSITION_ERROR = 1.0  # [m]: the default saturation of the position error on Checkpoint
+# [1/s]: the integral action's gain where the observation has the goal error's integral
+# (error_integral): the position error is taken as p - k_I integral(goal - position) dt, which
+# moves the goal against a steady force until the position holds it (docs/baselines.md)
+DEFAULT_INTEGRAL_GAIN = 0.5
 DEFAULT_WEIGHTS = LQRWeights()
 """The shipped weights of Table 1's vehicle (docs/baselines.md: a sweep on training seeds 0-99)."""
 
@@ -377,13 +381,33 @@ class LinearPolicy(ScriptedPolicy):
     starting at the hover speed at which the envs start every episode. The estimate is the env's
     rotor speeds (to rounding) while the policy alone commands the vehicle, the simulated lag is
     the nominal one and, in ``thrust_rates`` mode, ``substeps = 1``; pass ``episode_start`` so
-    that it restarts with each episode (``rotor_estimate`` holds it, (N, 4) [rad/s])."""
+    that it restarts with each episode (``rotor_estimate`` holds it, (N, 4) [rad/s]).
+
+    Integral action, where the env was made with ``error_integral`` (the observation's entry
+    ``error_integral``, the integral I of the goal minus the position): the position error in the
+    error state is ``p - integral_gain I`` (default :data:`DEFAULT_INTEGRAL_GAIN` where the entry
+    is observed, else 0: none), so that a steady force the model does not know (a wind, a mass
+    off the nominal) is cancelled with no offset; the env clips I, which bounds the windup."""
 
     def __init__(self, env=None, *, weights: LQRWeights | None = None,
                  max_position_error: float | None = None, substeps: int | None = None,
                  integrator: str | None = None, drag: bool | None = None,
-                 motor_tau: float | None = None, **spec) -> None:  # fmt: skip
+                 motor_tau: float | None = None, integral_gain: float | None = None,
+                 **spec) -> None:  # fmt: skip
         super().__init__(env, **spec)
+        observed = "error_integral" in self.observation_layout
+        if integral_gain is None:
+            integral_gain = DEFAULT_INTEGRAL_GAIN if observed else 0.0
+        if isinstance(integral_gain, bool) or not (
+            isinstance(integral_gain, (int, float)) and 0.0 <= integral_gain < math.inf
+        ):
+            raise ValueError(f"integral_gain must be a number >= 0 [1/s], got {integral_gain!r}")
+        if integral_gain > 0.0 and not observed:
+            raise ValueError(
+                "integral_gain needs the goal error's integral in the observation: make the env"
+                " with error_integral (its bound, m s)"
+            )
+        self.integral_gain = float(integral_gain)
         weights = vehicle_weights(self.params) if weights is None else weights
         if not isinstance(weights, LQRWeights):
             raise ValueError(f"weights must be an LQRWeights, got {weights!r}")
@@ -435,6 +459,8 @@ class LinearPolicy(ScriptedPolicy):
         to those of the feed-forward wrench (the hover speed but on Track)."""
         n = est.position.shape[0]
         position = est.position
+        if self.integral_gain > 0.0:
+            position = position - self.integral_gain * est.error_integral
         if self.max_position_error is not None:
             norm = np.linalg.norm(position, axis=1, keepdims=True)
             position = position * np.minimum(1.0, self.max_position_error / np.maximum(norm, 1e-12))

@@ -15,7 +15,9 @@ decision uses the observation alone:
   ``evaluation.reference_entries`` give, ``velocity_error + velocity`` and
   ``reference_acceleration``);
 * Euler angles from ``rotation`` exactly (Z-Y-X); Euler rates ``W_eta^-1 nu`` from ``rates``;
-* the present acceleration (Eq. 29) as the difference quotient of the observed velocity.
+* the present acceleration (Eq. 29) as the difference quotient of the observed velocity;
+* where the env was made with ``error_integral``, the goal error's integral (the entry
+  ``error_integral``), which the LQR and the MPC use for integral action.
 
 Each controller produces a wrench ``[T, tau_phi, tau_theta, tau_psi]``, which
 :func:`quadenv.sim.actions.encode_wrench` turns into the action of the env's mode (through the mixer
@@ -92,6 +94,7 @@ class Estimate:
     progress: np.ndarray | None  # the goal switch entry (N,) (checkpoint_progress), or None
     reference_velocity: np.ndarray | None = None  # v_ref [m/s] (a moving reference only)
     reference_acceleration: np.ndarray | None = None  # a_ref [m/s^2] (a moving reference only)
+    error_integral: np.ndarray | None = None  # the entry error_integral [m s], where observed
 
 
 def check_entries(layout: dict, evaluation) -> None:
@@ -133,6 +136,7 @@ def estimate(observation: np.ndarray, layout: dict, evaluation) -> Estimate:
         velocity_error, acceleration = evaluation.reference_entries
         reference_velocity = obs[:, layout[velocity_error]] + velocity
         reference_acceleration = obs[:, layout[acceleration]]
+    integral = obs[:, layout["error_integral"]] if "error_integral" in layout else None
     return Estimate(
         position=-obs[:, layout[evaluation.goal_error]],
         velocity=velocity,
@@ -142,6 +146,7 @@ def estimate(observation: np.ndarray, layout: dict, evaluation) -> Estimate:
         progress=progress,
         reference_velocity=reference_velocity,
         reference_acceleration=reference_acceleration,
+        error_integral=integral,
     )
 
 

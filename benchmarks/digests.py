@@ -65,10 +65,12 @@ CASES = (
      {"disturbances": SENSED, "observation_mode": "imu", "task": {"layout": "random"}}, None),
     ("track-sensed", "quadenv/Track-v0", {"disturbances": SENSED, "include_last_action": True}, None),
     ("hover-history", "quadenv/Hover-v0", {"disturbances": SENSED, "action_history": 8}, None),
+    ("checkpoint-integral", "quadenv/Checkpoint-v0",
+     {"disturbances": SENSED, "task": {"layout": "random"}, "error_integral": 0.5}, None),
 )  # fmt: skip
 # the cases whose vector env also runs in SAME_STEP mode and at a size that steps on threads
 MORE_VECTOR = ("hover-disturbed", "checkpoint-disturbed", "track-disturbed", "hover-imu-sensed",
-               "hover-history")  # fmt: skip
+               "hover-history", "checkpoint-integral")  # fmt: skip
 THREADED_N = 300
 
 

@@ -369,6 +369,9 @@ KNOWN_LOSSES = {
     ("ppo-hover", "mpc", FAST_EPISODES): "ppo-hover, the MPC's clone tuned by evolution strategies, "
     "beats the MPC over the benchmark's 100 hover episodes (0.1783 m RMS against 0.1791 m) but "
     "not over the first 8: 0.2109 m against 0.2100 m",
+    ("ppo-hover", "mpc_integral", FAST_EPISODES): "on the plain hover suite mpc_integral flies as "
+    "the MPC (no force acts, so its integral stays near 0): 0.2109 m against 0.2100 m over the "
+    "first 8 episodes",
 }
 
 

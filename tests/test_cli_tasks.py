@@ -131,13 +131,18 @@ def test_train_eval_and_benchmark_a_task_of_one_s_own(module, tmp_path):
     assert (out / f"trajectory_{suites[0]}.png").is_file()
 
 
-FIRST_STEP = """
+MAKE_ONLY = """
 import gymnasium as gym
 import reach_task  # registers tests/Reach-v0
 env = gym.make_vec("tests/Reach-v0", num_envs=2, num_threads=1)
+"""
+FIRST_STEP = (
+    MAKE_ONLY
+    + """
 env.reset(seed=0)
 env.step(env.action_space.sample())
 """
+)
 
 
 def test_a_task_s_first_compile_is_announced_again_when_its_source_changes(tmp_path):
@@ -149,8 +154,8 @@ def test_a_task_s_first_compile_is_announced_again_when_its_source_changes(tmp_p
     shutil.copy(ROOT / "tests" / "data" / "reach_task.py", folder / "reach_task.py")
     env = {**os.environ, "NUMBA_CACHE_DIR": str(cache), "PYTHONPATH": str(folder)}
 
-    def first_step() -> str:
-        done = subprocess.run([sys.executable, "-c", FIRST_STEP], cwd=folder, env=env,
+    def first_step(script: str = FIRST_STEP) -> str:
+        done = subprocess.run([sys.executable, "-c", script], cwd=folder, env=env,
                               capture_output=True, text=True, timeout=600)  # fmt: skip
         assert done.returncode == 0, done.stderr
         return done.stderr
@@ -160,4 +165,5 @@ def test_a_task_s_first_compile_is_announced_again_when_its_source_changes(tmp_p
     assert "compiling" not in first_step()  # the same source: the cached step
     with open(folder / "reach_task.py", "a") as file:
         file.write("\n# an edit: the file's contents change, so the cached step is stale\n")
-    assert notice in first_step()
+    # the notice comes as the env is made, before anything compiles: no step is needed to see it
+    assert notice in first_step(MAKE_ONLY)

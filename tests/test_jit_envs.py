@@ -51,6 +51,10 @@ SCRIPT = textwrap.dedent(
     results["kernel draws"] = rollout("quadenv/Hover-v0", "thrust_torque", None, np.float32, 3)
     results["action history"] = rollout("quadenv/Hover-v0", "thrust_rates",
                                         {**DISTURBANCES, "action_delay": 2}, action_history=6)
+    results["error integral"] = rollout("quadenv/Checkpoint-v0", "thrust_rates",
+                                        {**DISTURBANCES, "observation_delay": 1,
+                                         "observation_noise_std": 0.01},
+                                        error_integral=0.3, error_integral_radius=1.7)
     if __name__ == "__main__":
         assert not _jit.ENABLED, "QUADENV_DISABLE_JIT=1 did not disable numba"
         np.savez(sys.argv[1], **results)

@@ -290,7 +290,8 @@ def add_benchmark(subparsers) -> None:
         "benchmark",
         help="benchmark agents and baselines on fixed evaluation seeds (tables, JSON, plots)",
         description="Run policies (the baselines random, pd_stabiliser, cascade, tracker, track_pd,"
-        " lqr, mpc and every shipped agent by default) x suites (every registered task's own: hover,"
+        " lqr, mpc, lqr_integral, mpc_integral and every shipped agent by default) x suites (every"
+        " registered task's own: hover,"
         " wind, heavier and lighter vehicle, the Crazyflie and its gap to the real vehicle,"
         " checkpoint L, random and windy, track and windy) on the same fixed seeds, each suite as"
         " one batch through the vector env, and write benchmark.md, benchmark.json and PNG plots"

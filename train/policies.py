@@ -20,6 +20,9 @@ Which tasks a baseline flies follows from the task's declared evaluation
   (LQR and constrained linear MPC at hover; ``pip install "quadenv[optimal]"``), on every task
   that declares an evaluation; the optimal-control bound they are measured against is no policy
   but figures per episode, :func:`quadenv.baselines.optimal.optimal_bound`;
+* ``lqr_integral``, ``mpc_integral``: the same with integral action, on every task with one goal
+  that holds still (hover): each acts in an env whose observation ends with the goal error's
+  integral (:data:`INTEGRAL_INTERFACE`), which cancels a steady force they do not model;
 * ``reference``: each task's own reference policy (``Evaluation.reference_policy``), on the tasks
   that declare one;
 * ``module:Class``: a scripted policy of one's own, a class taking ``(env, params=...)`` with
@@ -50,11 +53,23 @@ INTERFACE_KEYS = (
     "action_mode",
     "include_last_action",
     "action_history",
+    "error_integral",
+    "error_integral_radius",
     "rate_loop",
     "dt",
     "params",
 )
-BASELINES = ("random", "pd_stabiliser", "cascade", "tracker", "track_pd", "lqr", "mpc")
+BASELINES = (
+    "random",
+    "pd_stabiliser",
+    "cascade",
+    "tracker",
+    "track_pd",
+    "lqr",
+    "mpc",
+    "lqr_integral",
+    "mpc_integral",
+)
 ALL_AGENTS = "agents"  # the entry that stands for every shipped agent
 REFERENCE = "reference"  # the entry that stands for each task's own reference policy
 _SCRIPTED_CLASS = re.compile(r"[A-Za-z_][\w.]*:[A-Za-z_]\w*")  # module:Class
@@ -114,7 +129,8 @@ class PolicySource:
     ``tasks``: the env ids it applies to (an agent's: the one it was trained on), or () where
     ``flies`` says which tasks it flies, from a task's declared evaluation (the baselines');
     ``flies_what``: those tasks in words; ``env_kwargs``: the keywords its env is built with on
-    top of a suite's (an agent's interface, :data:`INTERFACE_KEYS`; empty for baselines);
+    top of a suite's (an agent's interface, :data:`INTERFACE_KEYS`; for a baseline what it
+    observes beyond the suite's, :data:`INTEGRAL_INTERFACE`, or nothing);
     ``ignored_env_kwargs``: an agent's other training keywords, not applied; ``build(env, params,
     seed)``: the object that acts in ``env``, a controller assuming the vehicle ``params`` (None:
     the env's nominal ones; agents ignore it)."""
@@ -201,12 +217,22 @@ def _declared(evaluation) -> bool:
     return evaluation is not None
 
 
+def _held_goal(evaluation) -> bool:
+    return _still_goal(evaluation) and evaluation.goal_switch is None
+
+
 def _has_reference(evaluation) -> bool:
     return evaluation is not None and evaluation.reference_policy is not None
 
 
 STILL = "to a goal that holds still (Evaluation.goal_error)"
-# name -> (which tasks it flies, in words, a predicate on their evaluation, its builder)
+HELD = "to a single goal that holds still (Evaluation.goal_error, no goal_switch)"
+# The env keywords of the baselines with integral action (lqr_integral, mpc_integral): the goal
+# error's integral in the observation, summed within 0.1 m of the goal (docs/baselines.md), as
+# agents/ppo-hover observes it.
+INTEGRAL_INTERFACE = {"error_integral": 0.2, "error_integral_radius": 0.1}
+# name -> (which tasks it flies, in words, a predicate on their evaluation, its builder[, the env
+# keywords it acts with, on top of a suite's])
 _BASELINE_BUILDERS = {
     "random": ("every task", _any_task, _random),
     "pd_stabiliser": (STILL, _still_goal, _scripted("PDStabiliserPolicy")),
@@ -215,6 +241,8 @@ _BASELINE_BUILDERS = {
     "track_pd": ("along a moving reference", _moving_goal, _scripted("TrackPolicy")),
     "lqr": ("a declared evaluation's goal", _declared, _scripted("LQRPolicy")),
     "mpc": ("a declared evaluation's goal", _declared, _scripted("MPCPolicy")),
+    "lqr_integral": (HELD, _held_goal, _scripted("LQRPolicy"), INTEGRAL_INTERFACE),
+    "mpc_integral": (HELD, _held_goal, _scripted("MPCPolicy"), INTEGRAL_INTERFACE),
 }
 
 
@@ -281,8 +309,11 @@ def resolve(name: str) -> PolicySource:
     listing the known names otherwise, or, for a path whose files do not load, naming the file
     and what is wrong with it (:func:`quadenv.train.agents.load_agent`)."""
     if name in _BASELINE_BUILDERS:
-        what, flies, build = _BASELINE_BUILDERS[name]
-        return PolicySource(name, "baseline", (), build, flies=flies, flies_what=what)
+        what, flies, build, *interface = _BASELINE_BUILDERS[name]
+        env_kwargs = dict(interface[0]) if interface else {}
+        return PolicySource(
+            name, "baseline", (), build, env_kwargs=env_kwargs, flies=flies, flies_what=what
+        )
     if name == REFERENCE:
         what = "its task's declared reference policy"
         return PolicySource(name, "baseline", (), _reference, flies=_has_reference, flies_what=what)

@@ -2,14 +2,16 @@
 # Every key is optional: a file or `--set key=value` changes only what it names; a suite given
 # here overrides only the keys it names of the default suite of that name (null drops a suite).
 
-# Baselines by name (random, pd_stabiliser, cascade, tracker, track_pd, lqr, mpc), `reference`
+# Baselines by name (random, pd_stabiliser, cascade, tracker, track_pd, lqr, mpc, lqr_integral,
+# mpc_integral), `reference`
 # for each task's declared reference policy, `agents` for every shipped agent, a shipped agent's
 # name or an agent's path, or module:Class (a scripted policy of one's own). A policy runs on the
 # suites of the tasks it flies, by their declared evaluation (random: every task; lqr, mpc: every
 # task that declares its evaluation; pd_stabiliser, cascade, tracker: a goal that holds still;
-# track_pd: a moving reference; an agent: the env id it was trained on). lqr and mpc need the
-# `optimal` extra (scipy, OSQP).
-policies: [random, pd_stabiliser, cascade, tracker, track_pd, lqr, mpc, agents]
+# lqr_integral, mpc_integral: one goal that holds still, hover; track_pd: a moving reference; an
+# agent: the env id it was trained on). The lqr and mpc families need the `optimal` extra (scipy,
+# OSQP).
+policies: [random, pd_stabiliser, cascade, tracker, track_pd, lqr, mpc, lqr_integral, mpc_integral, agents]
 
 episodes: 100      # per suite, run as one batch (one env per episode)
 seed: 100000       # env i of every suite is seeded seed + i (training uses 0..999, its evaluation 10000..)

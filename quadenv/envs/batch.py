@@ -39,12 +39,14 @@ from quadenv.sim.rows import (
     CONF,
     CONF_LAYOUT,
     DRAW_SIZE,
+    ERROR_INTEGRAL_SIZE,
     ICONF,
     ICONF_LAYOUT,
     INFO_LAYOUT,
     INFO_TERMS,
     IROW,
     MAX_ACTION_HISTORY,
+    MAX_ERROR_INTEGRAL,
     OUT,
     OUT_LAYOUT,
     QUEUE_LAYOUT,
@@ -64,10 +66,16 @@ from quadenv.tasks.checks import check_task
 _SHIPPED = {path for _, path, _ in SHIPPED_TASKS}  # "module:Class" of the shipped tasks
 
 
-def _row_width(task: Task, disturbances: Disturbances, actions: int) -> int:
+def _row_width(task: Task, disturbances: Disturbances, actions: int, integral: bool) -> int:
     """The floats of an env's row: the step's and the task's fields, then the delays' queues
     where the disturbances delay anything (quadenv.sim.rows.QUEUE_LAYOUT), then the action
-    history where the observation ends with more than one action (``actions``)."""
+    history where the observation ends with more than one action (``actions``), then the error
+    integral where it ends with one (``integral``)."""
+    return _integral_at(task, disturbances, actions) + (ERROR_INTEGRAL_SIZE if integral else 0)
+
+
+def _integral_at(task: Task, disturbances: Disturbances, actions: int) -> int:
+    """Where the error integral starts in an env's row: after the action history, if any."""
     return _history_at(task, disturbances) + action_history_size(actions)
 
 
@@ -183,6 +191,8 @@ CONFIG_KEYS = (
     "integrator",
     "include_last_action",
     "action_history",
+    "error_integral",
+    "error_integral_radius",
     "observation_mode",
     "disturbances",
     "rate_loop",
@@ -252,6 +262,8 @@ class QuadBatch:
         integrator: str = "rk4",
         include_last_action: bool = False,
         action_history: int = 0,
+        error_integral: float = 0.0,
+        error_integral_radius: float | None = None,
         observation_mode: str = "state",
         disturbances: Disturbances | dict | None = None,
         rate_loop: act.RateLoop | dict | None = None,
@@ -279,6 +291,16 @@ class QuadBatch:
             )
         # the actions the observation ends with: the last action is the history's first
         actions = max(int(action_history), int(include_last_action))
+        error_integral = check_number("error_integral", error_integral, low=0.0, high=MAX_ERROR_INTEGRAL)
+        if error_integral_radius is not None:
+            error_integral_radius = check_number(
+                "error_integral_radius", error_integral_radius, low=0.0, low_open=True
+            )
+            if error_integral == 0.0:
+                raise ValueError(
+                    "error_integral_radius bounds where the error integral sums: it needs"
+                    " error_integral (the integral's bound, m s) above 0"
+                )
         if not isinstance(task, Task):
             raise ValueError(f"task must be a quadenv task (quadenv.tasks.base.Task), got {task!r}")
         task.check_limits()
@@ -289,15 +311,18 @@ class QuadBatch:
         self.dt = float(dt)
         self.substeps = int(substeps)
         self.action_history = actions
+        self.error_integral = error_integral
+        self.error_integral_radius = error_integral_radius
         check_config_value("disturbances", Disturbances, disturbances)
         self.disturbances = d = from_mapping(Disturbances, disturbances, "disturbances")
         check_config_value("rate_loop", act.RateLoop, rate_loop)
         self.rate_loop = from_mapping(act.RateLoop, rate_loop, "rate_loop")
         if mode == act.THRUST_RATES:
             act.check_rate_loop_stable(self.rate_loop, self.dt / self.substeps)
-        entries = task.observation_entries(actions, observation_mode)
+        entries = task.observation_entries(actions, observation_mode, error_integral)
         self.observation_mode = observation_mode
-        self.observation_layout = task.observation_layout(actions, observation_mode)
+        self.observation_layout = task.observation_layout(actions, observation_mode, error_integral)
+        integral = error_integral > 0.0
         self.obs_size = max(s.stop for s in self.observation_layout.values())
         # the rows the step writes: the task's entries, where the IMU observation is made of them
         imu = observation_mode == "imu"
@@ -305,6 +330,9 @@ class QuadBatch:
         # what the observation noise reaches (the measured entries) and the observation bounds
         sizes = [e.size for e in entries]
         noise_mask = np.repeat([e.noisy for e in entries], sizes)
+        # the noise draws for every entry but the error integral (the last, where there is one),
+        # so that the integral leaves the other entries' noise as it is
+        noise_size = self.obs_size - (ERROR_INTEGRAL_SIZE if integral else 0)
         self.observation_low = np.repeat([e.low for e in entries], sizes).astype(np.float32)
         self.observation_high = np.repeat([e.high for e in entries], sizes).astype(np.float32)
         if d.observation_noise_std > 0.0:  # noise takes a measured entry anywhere
@@ -359,6 +387,10 @@ class QuadBatch:
             conf("motor_tau_range", d.motor_tau_range)
         conf("gyro_bias_std", d.gyro_bias_std)
         conf("ground_radius", d.ground_effect_radius)
+        conf("dt", self.dt)
+        conf("integral_limit", error_integral)
+        radius = np.inf if error_integral_radius is None else error_integral_radius
+        conf("integral_radius2", radius**2)
         fconf[task_conf.start : task_conf.size] = task.config_values(self.dt)
         if self._fixed_goals is not None:
             _, lo, hi = self._fixed_goals
@@ -385,18 +417,23 @@ class QuadBatch:
             ("gusts", d.gust_std > 0.0),
             ("noise", d.observation_noise_std > 0.0),
             ("noise_at", noise_at),
-            ("noise_masked", not noise_mask.all()),
+            ("noise_size", noise_size),
+            ("noise_masked", not noise_mask[:noise_size].all()),
+            ("integral", integral),
         ):
             iconf[ICONF_LAYOUT.offsets[name]] = int(value)
         iconf[ICONF_LAYOUT.slice("action_delay")] = d.action_delay
         iconf[ICONF_LAYOUT.slice("observation_delay")] = d.observation_delay
         iconf[ICONF.queues_at] = task.float_fields.size  # the delays' queues, where there are any
         iconf[ICONF.history_at] = _history_at(task, d)  # the action history, where there is one
+        iconf[ICONF.integral_at] = _integral_at(task, d, actions)  # the error integral's, likewise
+        if integral:  # the goal error entry it sums, in the rows the step writes
+            iconf[ICONF.integral_from] = self.observation_layout[task.evaluation.goal_error].start
 
         capacity = task.capacity
         # One float row and one integer row per env (layouts in quadenv.sim.rows); the named
         # arrays below are views into them.
-        self.fbuf = np.zeros((n, _row_width(task, d, actions)))
+        self.fbuf = np.zeros((n, _row_width(task, d, actions, integral)))
         self.ibuf = np.zeros((n, task.int_fields.size), dtype=np.int64)
         self._bind_views()
         self.model[:] = true.as_array()
@@ -473,9 +510,11 @@ class QuadBatch:
     def __setstate__(self, state: dict) -> None:
         # rows laid out by another version of quadenv would be read past their ends by the step
         task = state["task"]
-        actions = state.get("action_history", 0)  # older rows: the iconf check below refuses them
+        # older rows: the iconf check below refuses them
+        actions = state.get("action_history", 0)
+        integral = state.get("error_integral", 0.0) > 0.0
         for name, size in (
-            ("fbuf", _row_width(task, state["disturbances"], actions)),
+            ("fbuf", _row_width(task, state["disturbances"], actions, integral)),
             ("ibuf", task.int_fields.size),
             ("draws", DRAW_SIZE),
             ("iconf", ICONF_LAYOUT.size),

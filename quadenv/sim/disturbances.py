@@ -23,7 +23,8 @@ Ground effect
     Far above the floor (h > 5 R) it changes the thrust by under 0.3 %.
 Observation noise
     Gaussian, standard deviation ``observation_noise_std`` (in the units of each entry), added to
-    every physical observation entry (not to ``last_action`` or ``checkpoint_progress``): one of
+    every physical observation entry (not to the actions, ``error_integral`` or
+    ``checkpoint_progress``; the integral sums the noisy goal error): one of
     numpy's float32 normals per entry and step (``standard_normal(dtype=numpy.float32)``, the
     observation's precision) from the env's generator, times the standard deviation in float32.
 Gyro bias

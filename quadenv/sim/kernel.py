@@ -20,7 +20,8 @@ termination, the task's goal logic, termination and reward terms (``evaluate``),
 then for stepped envs and new episodes alike the task's observation (``observe``, of the state
 of d steps ago under observation delay), the observation noise, the info row and the outputs).
 Under action latency the load phase flies the action given d steps ago and queues the given one,
-which the task's reward and the ``last_action`` observation (and the action history) see.
+which the task's reward and the ``last_action`` observation (and the action history) see. The
+error integral (``error_integral``) sums the goal error as observed, after its delay and noise.
 
 Every random number comes from the env's own generator, whose state is the env's row of
 ``draws`` (:mod:`quadenv.sim.pcg64`: numpy's PCG64, the numbers numpy's Generator gives from that
@@ -72,6 +73,7 @@ from quadenv.sim.params import M as P_M
 from quadenv.sim.rotors import lag_factors, mix_one, thrust_from_unit, torques_from_unit
 from quadenv.sim.rows import (
     CONF,
+    ERROR_INTEGRAL_SIZE,
     ICONF,
     INFO,
     INFO_TERMS,
@@ -614,10 +616,10 @@ def _finish_block(
     of the block's columns, stepped or not, the info row, the outputs (``out``; ``flags`` is its
     OUT.flags row as bytes) and the task's observation; then over the columns, one pass per
     option that is on: the observation delay, the IMU, the gyro bias, the last action (or the
-    action history) and the observation noise (``rows``: where the observations are written,
-    ``obs`` itself, or with the IMU observation the wider rows they are made from, then copied to
-    ``obs``). The envs whose episode ended and their codes go into the OUT.ended rows from column
-    ``listed`` on; returns ``listed`` plus their number."""
+    action history), the observation noise and the error integral (``rows``: where the
+    observations are written, ``obs`` itself, or with the IMU observation the wider rows they are
+    made from, then copied to ``obs``). The envs whose episode ended and their codes go into the
+    OUT.ended rows from column ``listed`` on; returns ``listed`` plus their number."""
     _finite_rows(work, m, fbuf)
     _attitudes(work, total)
     imu, gyro_bias = iconf[ICONF.imu] != 0, iconf[ICONF.gyro_bias] != 0
@@ -637,7 +639,7 @@ def _finish_block(
     noise = iconf[ICONF.noise] != 0
     mask_at, masked = iconf[ICONF.noise_at], iconf[ICONF.noise_masked] != 0
     given = WORK.given if iconf[ICONF.action_delay + 1] > 0 else WORK.action
-    obs_size = iconf[ICONF.obs_size]
+    obs_size, noise_size = iconf[ICONF.obs_size], iconf[ICONF.noise_size]
     n = fbuf.shape[0]
     k = 0  # where the task's entries end (the same for every env)
     for c in range(total):
@@ -740,7 +742,22 @@ def _finish_block(
                 rows[i, k + j] = fbuf[i, at + j]
     if noise:
         for c in range(total):
-            _observation_noise(rows, _env(work, c), fconf, draws, mask_at, masked, obs_size)
+            _observation_noise(rows, _env(work, c), fconf, draws, mask_at, masked, noise_size)
+    if iconf[ICONF.integral] != 0:  # the observed goal error's clipped sum; a new episode's: 0
+        at, error_at, entry_at = iconf[ICONF.integral_at], iconf[ICONF.integral_from], k + 4 * actions
+        dt, limit = fconf[CONF.dt], fconf[CONF.integral_limit]
+        radius2 = fconf[CONF.integral_radius2]
+        for c in range(total):
+            i = _env(work, c)
+            distance2 = 0.0
+            for j in range(ERROR_INTEGRAL_SIZE):
+                distance2 += float(rows[i, error_at + j]) ** 2
+            gain = dt if distance2 <= radius2 else 0.0  # it sums only near the goal
+            for j in range(ERROR_INTEGRAL_SIZE):
+                value = fbuf[i, at + j] if c < m else 0.0
+                value = min(max(value + gain * rows[i, error_at + j], -limit), limit)
+                fbuf[i, at + j] = value
+                rows[i, entry_at + j] = value
     if imu:  # on the thread that wrote them, while they are in its cache
         for c in range(total):
             i = _env(work, c)

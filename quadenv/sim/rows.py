@@ -105,6 +105,13 @@ def action_history_size(actions: int) -> int:
     return 4 * actions if actions > 1 else 0
 
 
+# The error integral, after the action history (from ICONF.integral_at on), in the envs whose
+# observation ends with it (ICONF.integral 1) only: 3 floats, the clipped sum of dt times the
+# observed goal error where it is within CONF.integral_radius2, which the observation copies.
+ERROR_INTEGRAL_SIZE = 3
+MAX_ERROR_INTEGRAL = 100.0  # the largest limit of the error integral [m s]
+
+
 # Per-env integer row ``ibuf`` (N, ...); a task's own fields follow.
 IROW_LAYOUT = Layout(
     "ibuf",
@@ -155,6 +162,14 @@ CONF_LAYOUT = Layout(
             "the rotor radius of the ground effect above each env's floor, its flight volume's"
             " lower face (ROW.lo z) [m]; 0: none",
         ),
+        ("dt", 1, "the control period [s]"),
+        ("integral_limit", 1, "the error integral's bound per axis [m s] (ICONF.integral)"),
+        (
+            "integral_radius2",
+            1,
+            "the square of the distance to the goal [m^2] within which the error integral sums"
+            " (inf: everywhere)",
+        ),
     ),
 )
 CONF = CONF_LAYOUT.at
@@ -200,7 +215,21 @@ ICONF_LAYOUT = Layout(
             "1: the IMU-like observation: the task's body entries (velocity, R_IB, rates) become a"
             " quaternion and the rates (sim.blocks.observe_imu)",
         ),
-        ("obs_size", 1, "entries of the observation the env hands out (the noise's reach)"),
+        ("obs_size", 1, "entries of the observation the env hands out"),
+        (
+            "noise_size",
+            1,
+            "the observation noise's reach, one normal each: the observation's first entries, all"
+            " but the error integral",
+        ),
+        (
+            "integral",
+            1,
+            "1: the observation ends with the error integral (ERROR_INTEGRAL_SIZE floats at"
+            " ICONF.integral_at), after the actions",
+        ),
+        ("integral_at", 1, "where the error integral starts in fbuf's rows"),
+        ("integral_from", 1, "where the observation's goal error entry (3) starts in its rows"),
     ),
 )
 ICONF = ICONF_LAYOUT.at

@@ -181,6 +181,11 @@ def entry_layout(entries) -> Layout:
     return Layout("obs", [(e.name, e.size, e.description) for e in entries])
 
 
+# the entries an env's keywords add after the task's (include_last_action, action_history,
+# error_integral)
+OPTIONAL_ENTRIES = ("last_action", "action_history", "error_integral")
+
+
 def observation_table(entries) -> str:
     """The env card's table of observation entries (Markdown), as the entries declare them."""
 
@@ -191,7 +196,7 @@ def observation_table(entries) -> str:
     rows.append("|-----|------|-------------|-----|-----|------|")
     k = 0
     for e in entries:
-        optional = " (optional)" if e.name in (LAST_ACTION.name, "action_history") else ""
+        optional = " (optional)" if e.name in OPTIONAL_ENTRIES else ""
         for j in range(e.size):
             if e.labels:
                 label = e.labels[j]
@@ -236,8 +241,16 @@ def fill_card(doc: str, task: Task, indent: str = "    ") -> str:
     space = (
         f"``Box`` of {n} float32 entries, {n + LAST_ACTION.size} with "
         f"``include_last_action=True``, {n} + 4 K with ``action_history=K`` (the last action, "
-        f"then ``action_history``: the K - 1 before it); bounded: {', '.join(bounded)} (as "
-        "below), the rest unbounded (every observation is finite)."
+        f"then ``action_history``: the K - 1 before it)"
+    )
+    evaluation = type(task).evaluation
+    if evaluation is not None:
+        space += (
+            f", and 3 more after them with ``error_integral=L`` (``error_integral``: the integral"
+            f" of ``{evaluation.goal_error}`` over the episode, clipped to +-L m s)"
+        )
+    space += (
+        f"; bounded: {', '.join(bounded)} (as below), the rest unbounded (every observation is finite)."
     )
     table = observation_table(entries).replace("\n", "\n" + indent)
     actions = ACTION_SPACE.replace("\n", "\n" + indent)
@@ -317,6 +330,24 @@ def action_history_entry(actions: int) -> ObservationEntry:
         1.0,
         noisy=False,
         labels=tuple(f"action a_{j} of step t-{b}" for b in range(2, actions + 1) for j in range(4)),
+    )
+
+
+def error_integral_entry(goal_error: str, limit: float) -> ObservationEntry:
+    """The entry that ends an observation made with ``error_integral=limit``
+    (``error_integral``): the sum over the episode's observations of the control period times the
+    observed ``goal_error`` entry (the goal minus the position, inertial), each component clipped
+    to +-``limit`` after every addition (the observation noise and delay reach it through the
+    entry it sums; none is added to it)."""
+    return ObservationEntry(
+        "error_integral",
+        3,
+        "m s",
+        f"the integral of {goal_error} over the episode, clipped to +-{limit:g} m s",
+        -float(limit),
+        float(limit),
+        noisy=False,
+        labels=tuple(f"integral of {goal_error} {axis}" for axis in "xyz"),
     )
 
 
@@ -509,19 +540,23 @@ class Task:
         return reason_names(cls.termination_reasons)
 
     # -- construction --------------------------------------------------------------------------
-    def observation_layout(self, actions: int, observation_mode: str = "state") -> dict[str, slice]:
+    def observation_layout(
+        self, actions: int, observation_mode: str = "state", error_integral: float = 0.0
+    ) -> dict[str, slice]:
         """Name -> slice of the observation vector."""
-        layout = entry_layout(self.observation_entries(actions, observation_mode))
+        layout = entry_layout(self.observation_entries(actions, observation_mode, error_integral))
         return {name: layout.slice(name) for name in layout.names()}
 
     def observation_entries(
-        self, actions: int, observation_mode: str = "state"
+        self, actions: int, observation_mode: str = "state", error_integral: float = 0.0
     ) -> tuple[ObservationEntry, ...]:
         """The observation's entries, in order: ``observation`` (with ``observation_mode="imu"``,
         :data:`IMU_ENTRIES` in place of the :data:`BODY_ENTRIES` it ends with), then the last
         ``actions`` actions: for 1 or more (True is 1) the last action, for more the action
-        history (:func:`action_history_entry`). ``ValueError`` for another mode, or "imu" for a
-        task whose observation does not end with the body entries."""
+        history (:func:`action_history_entry`), then where ``error_integral`` (its bound [m s])
+        is above 0 the integral of the goal error (:func:`error_integral_entry`). ``ValueError``
+        for another mode, "imu" for a task whose observation does not end with the body entries,
+        or an error integral for a task that declares no goal error (``evaluation``)."""
         entries = tuple(self.observation)
         if observation_mode == "imu":
             body = len(BODY_ENTRIES)
@@ -543,6 +578,14 @@ class Task:
             entries += (LAST_ACTION,)
         if actions > 1:
             entries += (action_history_entry(actions),)
+        if error_integral > 0.0:
+            evaluation = type(self).evaluation
+            if evaluation is None:
+                raise ValueError(
+                    f"error_integral integrates the goal error entry that a task's evaluation"
+                    f" names (Evaluation.goal_error); {type(self).__name__} declares no evaluation"
+                )
+            entries += (error_integral_entry(evaluation.goal_error, error_integral),)
         return entries
 
     def check_limits(self) -> None:

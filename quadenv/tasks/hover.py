@@ -185,8 +185,8 @@ CARD = """
 
     ``gymnasium.make("quadenv/Hover-v0", action_mode="thrust_torque", params=None, dt=0.01,
     substeps=1, integrator="rk4", include_last_action=False, action_history=0,
-    observation_mode="state", disturbances=None, rate_loop=None, drag=True, gyroscopic=True,
-    render_mode=None, **task)``
+    error_integral=0.0, error_integral_radius=None, observation_mode="state", disturbances=None,
+    rate_loop=None, drag=True, gyroscopic=True, render_mode=None, **task)``
 
     * ``action_mode``: ``"rotor_speeds"``, ``"thrust_torque"`` or ``"thrust_rates"``.
     * ``params``: :class:`quadenv.QuadParams`, a mapping of its fields, or a preset's name:
@@ -208,6 +208,16 @@ CARD = """
       ``include_last_action`` says, which is K = 1): ``last_action``, then ``action_history``, the
       K - 1 actions before it, the latest first; a new episode's are the hover action. What a
       policy needs to estimate the lagging rotors and the latency it flies through.
+    * ``error_integral``: L > 0 (up to 100) ends the observation, after the actions, with the
+      integral of ``target_error`` over the episode (``error_integral``, 3, m s; on Checkpoint and
+      Track of their goal error, ``checkpoint_error`` and ``position_error``): each
+      observation adds the control period times the ``target_error`` it holds (as observed:
+      after the observation delay and noise) and clips each axis to +-L; a new episode starts it
+      at 0 before its first observation. With it a policy can cancel a steady force it does not
+      observe (a wind, a vehicle heavier than nominal), as a PID's integral does; 0 (the
+      default): none. ``error_integral_radius`` r [m] (None: everywhere) adds only the
+      observations whose goal error is within r of the goal, so that the approach from a far
+      start does not wind the integral up.
     * task keywords (:class:`quadenv.tasks.HoverTask`): ``target``, ``start``,
       ``arena_half_extent``, ``tilt_limit_deg``, ``reward``; or ``task=HoverTask(...)``.
     * ``render_mode``: ``"rgb_array"``, or ``"human"``: a pygame window (``pip install
