@@ -147,8 +147,11 @@ def losses_block(results: dict) -> str:
                 and m["final_error_mean"] > 0.005
             ):
                 off = 1000 * m["final_error_mean"]
+                others = [ran[p]["final_error_mean"] for p in ran if p not in agents]
+                least = min((f for f in others if f is not None), default=None)
+                beside = "" if least is None else f"; the baselines' least: {1000 * least:.1f} mm"
                 lines.append(f"- {describe_suite(suite)}: `{agent}` ends {off:.1f} mm off the target"
-                             " on average (the aim: under 5 mm).")  # fmt: skip
+                             f" on average (the aim: under 5 mm{beside}).")  # fmt: skip
     if not lines:
         return "Every shipped agent is the best policy on every suite of its task.\n"
     return "\n".join(lines) + "\n"
@@ -160,7 +163,7 @@ def _figure(m: dict, headline: str) -> str:
         time = m["completion_time_mean"]
         return (f"{100 * m['success_rate']:.0f} % success, completion"
                 f" {'-' if time is None else f'{time:.2f} s'}{crashes}")  # fmt: skip
-    return f"{m['rms_error_mean']:.3f} m RMS{crashes}"
+    return f"{m['rms_error_mean']:.4f} m RMS{crashes}"
 
 
 def training_block(data: dict) -> str:

@@ -28,7 +28,8 @@ from quadenv.train.policies import resolve
 
 SHIPPED = agents.shipped_agents()["ppo-hover"]
 PAYLOAD = "quadenv_agent_payload"  # a module whose import leaves a mark: it must never run
-N_OBS = 22  # ppo-hover's observation
+# ppo-hover's observation size, as its agent.json declares it
+N_OBS = json.loads((SHIPPED / "agent.json").read_text())["observation_space"]["shape"][0]
 
 
 def copy_agent(tmp_path: Path) -> Path:
@@ -277,7 +278,7 @@ CASES = {
     "observation_space_bounds_length": (
         set_space("observation_space", "low", ["-inf"] * 3),
         "agent.json",
-        r"observation_space\.low must be a list of 22 bounds",
+        rf"observation_space\.low must be a list of {N_OBS} bounds",
     ),
     "observation_space_dtype": (
         set_space("observation_space", "dtype", "object"),
@@ -377,7 +378,7 @@ CASES = {
     "npz_wrong_shape": (
         statistics(mean=np.zeros(3)),
         "normalization.npz",
-        r"mean is float64 of shape \(3,\), expected float32 or float64 of shape \(22,\)",
+        rf"mean is float64 of shape \(3,\), expected float32 or float64 of shape \({N_OBS},\)",
     ),
     "npz_declared_huge_shape": (
         huge_npy_header,

@@ -342,7 +342,7 @@ def variants(tmp_path_factory):
 @pytest.mark.parametrize("name", list(VARIANTS))
 def test_every_policy_structure_exports_exactly(name, variants, observations, tmp_path):
     agent = load_agent(variants[name])
-    obs = observations["ppo-hover"]  # the same interface: 22 entries
+    obs = observations["sac"]  # the variants' interface: the tiny agents' (22 entries)
     expected, _ = agent.predict(obs, deterministic=True)
     if name == "sac-gsde":  # the action space's own bounds reach the actions
         assert np.all(expected >= BOUNDS[0] - 1e-6) and np.all(expected <= BOUNDS[1] + 1e-6)
@@ -454,10 +454,11 @@ def test_numpy_policy_stands_in_for_the_agent_in_the_benchmark(tmp_path):
 def test_numpy_policy_refuses_bad_input(tmp_path):
     export("ppo-hover", "numpy", tmp_path)
     policy = NumpyPolicy(tmp_path)
-    with pytest.raises(ValueError, match=r"shape \(22,\) or \(N, 22\)"):
-        policy.predict(np.zeros(21, dtype=np.float32))
+    n = load_agent("ppo-hover").policy.observation_space.shape[0]
+    with pytest.raises(ValueError, match=rf"shape \({n},\) or \(N, {n}\)"):
+        policy.predict(np.zeros(n - 1, dtype=np.float32))
     with pytest.raises(ValueError, match="deterministic"):
-        policy.predict(np.zeros(22, dtype=np.float32), deterministic=False)
+        policy.predict(np.zeros(n, dtype=np.float32), deterministic=False)
     with pytest.raises(ValueError, match="no exported numpy policy"):
         NumpyPolicy(tmp_path / "missing")
 
@@ -510,7 +511,8 @@ def test_benchmark_script_prints_its_table(capsys):
     spec.loader.exec_module(module)
     assert module.main(["--quick", "--budget", "0.001", "--repeats", "1", "--warmup", "0"]) == 0
     out = capsys.readouterr().out
-    assert "ppo-hover: ppo, quadenv/Hover-v0, actor 22 -> 64 -> 64 -> 4" in out
+    n = load_agent("ppo-hover").policy.observation_space.shape[0]
+    assert f"ppo-hover: ppo, quadenv/Hover-v0, actor {n} -> 64 -> 64 -> 4" in out
     for row in ("torch (SB3 predict)", "numpy", "numpy (policy.npz)"):
         assert row in out
 

@@ -2,6 +2,8 @@ env_id: quadenv/Hover-v0
 env_kwargs:
   action_mode: thrust_rates
   include_last_action: true
+  error_integral: 0.2
+  error_integral_radius: 0.1
   disturbances:
     mass_range: 0.3
     inertia_range: 0.2

@@ -1,11 +1,14 @@
 # PPO on quadenv/Hover-v0: the shipped agent agents/ppo-hover (quadenv train --config train/ppo-hover).
-# The policy starts as a clone of the MPC (behaviour cloning, docs/training.md), which PPO then
+# The policy starts as a clone of the MPC (behaviour cloning, docs/training.md; with the integral
+# action that the observation's error_integral gives it), which PPO then
 # fine-tunes on randomised vehicles and disturbances with the task's own reward (its env card), and
 # evolution strategies then tune on the benchmark's metric, the RMS position error.
 env_id: quadenv/Hover-v0
 env_kwargs:
   action_mode: thrust_rates        # body-rate set-points: the inner rate loop damps, PPO steers
   include_last_action: true        # the policy sees what it commanded last
+  error_integral: 0.2              # m s: and the integral of its position error, which cancels a
+  error_integral_radius: 0.1       #   steady force; summed within 0.1 m of the target only
   disturbances:                    # trained for the vehicle it may meet, not the nominal one alone
     mass_range: 0.3                # mass within +-30 % per episode, so the benchmark's +-20 %
     inertia_range: 0.2             #   vehicles lie inside it; inertia within +-20 %
