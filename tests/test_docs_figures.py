@@ -1,8 +1,9 @@
 """The docs' figures against the committed outputs they come from (docs/results/README.md).
 
-Each figure that docs/reliability.md, docs/integration.md, docs/paper-reproduction.md and
-docs/model.md quote from a file of docs/results/ is formatted here from that file, as the doc
-quotes it, inside its sentence or table row; the doc must contain that phrase (whitespace aside).
+Each figure that docs/reliability.md, docs/integration.md, docs/paper-reproduction.md,
+docs/model.md and docs/baselines.md quote from a file of docs/results/ is formatted here from
+that file, as the doc quotes it, inside its sentence or table row; the doc must contain that
+phrase (whitespace aside).
 A doc edited by hand, or a result regenerated without its doc, fails here, naming the phrase.
 """
 
@@ -375,7 +376,50 @@ def model_phrases() -> list[str]:
     ]
 
 
+def integral_study() -> dict:
+    """(suite, variant) -> (RMS error [m], crash rate [%], final error [mm]) of
+    ``integral_study.txt`` (fixed-width columns: suite, variant, then the figures)."""
+    rows = {}
+    for line in result_text("integral_study.txt").splitlines():
+        if not line.startswith("hover"):
+            continue
+        rms, crashes, final = line[43:].split()
+        rows[line[:13].strip(), line[13:43].strip()] = (rms, crashes.rstrip("%"), final)
+    return rows
+
+
+def baselines_phrases() -> list[str]:
+    study = integral_study()
+    suites = ("hover", "hover_wind", "hover_heavy", "hover_light")
+
+    def row(label: str, variant: str) -> str:
+        cells = []
+        for suite in suites:
+            rms, crashes, _ = study[suite, variant]
+            cells.append(rms if crashes == "0" else f"{rms} ({crashes} % crash)")
+        return f"| {label} | " + " | ".join(cells) + " |"
+
+    mpc = [study[suite, "mpc, L 0.2, r 0.1 (shipped)"][0] for suite in suites]
+    plain = [study[suite, "mpc, none"][0] for suite in suites]
+    shipped = "L 0.2, r 0.1 (shipped)"
+    wind = float(study["hover_wind", shipped][0]) / float(study["hover_wind", "none"][0]) - 1
+    wind_final = [float(study["hover_wind", v][2]) for v in ("none", shipped)]
+    return [
+        row("none", "none"),
+        row("L 0.2 m s, everywhere", "L 0.2, everywhere"),
+        row("L 0.2 m s, within 0.1 m (shipped)", shipped),
+        f"| the same, the MPC | {mpc[0]} (none: {plain[0]}) | {mpc[1]} (none: {plain[1]}) |"
+        f" {mpc[2]} ({plain[2]}) | {mpc[3]} ({plain[3]}) |",
+        f"removes the mass offset ({study['hover_heavy', 'none'][2]} mm to"
+        f" {study['hover_heavy', shipped][2]} mm)",
+        f"cuts the RMS error by {-100 * wind:.0f} % and the final error from"
+        f" {wind_final[0]:.0f} to {wind_final[1]:.0f} mm",
+        f"({study['hover_wind', 'L 0.2, r 0.05'][0]} m in wind)",
+    ]
+
+
 PHRASES = {
+    "baselines.md": baselines_phrases,
     "reliability.md": reliability_phrases,
     "integration.md": integration_phrases,
     "paper-reproduction.md": paper_reproduction_phrases,
