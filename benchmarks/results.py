@@ -24,8 +24,10 @@ and rewrites the README's generated blocks, between ``<!-- results:NAME -->`` an
 not the best, with both figures), ``agents`` (the shipped agents' training records, from their
 ``agent.json``), ``training`` (the fast configs' times per seed) and ``throughput`` (the vector
 and single env rates). ``tests/test_results.py`` checks that the README's blocks are what the
-committed files give, so a figure in them is never typed by hand. Run it on a quiet machine: the
-files record the machine, the versions and its load.
+committed files give, so a figure in them is never typed by hand. docs/training.md's
+``variants`` block and docs/baselines.md's ``baselines`` block (the baselines' RMS errors on Table
+1's vehicle, from ``benchmark.json``) are rebuilt and checked the same way. Run it on a quiet
+machine: the files record the machine, the versions and its load.
 """
 
 from __future__ import annotations
@@ -45,6 +47,7 @@ ROOT = Path(__file__).resolve().parent.parent
 RESULTS = ROOT / "docs" / "results"
 README = ROOT / "README.md"
 TRAINING_DOC = ROOT / "docs" / "training.md"
+BASELINES_DOC = ROOT / "docs" / "baselines.md"
 
 
 def block(text: str, name: str) -> str | None:
@@ -235,6 +238,41 @@ def throughput_block(text: str) -> str:
     return "\n".join(lines) + "\n"
 
 
+# docs/baselines.md's results table: its suites of Table 1's vehicle and its policies, in order
+BASELINE_SUITES = ("hover", "hover_wind", "hover_heavy", "hover_light", "track", "track_wind")
+BASELINE_COLUMNS = ("cascade", "lqr", "mpc", "lqr_integral", "mpc_integral", "track_pd")
+
+
+def baselines_block(data: dict) -> str:
+    """docs/baselines.md's results table: the RMS error of each model-based baseline, the cascade,
+    track_pd and the optimal-control bound on the suites of Table 1's vehicle, from
+    ``benchmark.json`` ("-" where a policy does not fly a suite; the bound where it is cached)."""
+    from quadenv.train.benchmark import describe_suite
+
+    lines = [
+        "| suite | " + " | ".join(BASELINE_COLUMNS) + " | bound |",
+        "|---|" + "---|" * (len(BASELINE_COLUMNS) + 1),
+    ]
+    for name in BASELINE_SUITES:
+        suite = data["suites"].get(name)
+        if suite is None:
+            continue
+        cells = []
+        for policy in BASELINE_COLUMNS:
+            m = suite["policies"].get(policy)
+            cells.append("-" if m is None or "skipped" in m else f"{m['rms_error_mean']:.4f}")
+        bound = suite.get("bound")
+        cells.append("-" if not bound else f"**{bound['rms_error_mean']:.4f}**")
+        lines.append(f"| {describe_suite(suite)} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def baselines_doc_text(text: str, results: Path = RESULTS) -> str:
+    """docs/baselines.md with its results block rebuilt from ``results/benchmark.json``."""
+    data = json.loads((results / "benchmark.json").read_text())
+    return replace_block(text, "baselines", baselines_block(data))
+
+
 def readme_text(readme: str, results: Path = RESULTS) -> str:
     """The README with its generated blocks rebuilt from the files in ``results``."""
     data = json.loads((results / "benchmark.json").read_text())
@@ -390,11 +428,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     args, extra = p.parse_known_args(argv)
     if args.check:
         current, doc = README.read_text(), TRAINING_DOC.read_text()
-        if readme_text(current) != current or training_doc_text(doc) != doc:
-            print("README.md's generated blocks differ from docs/results/:"
-                  " python benchmarks/results.py --readme", file=sys.stderr)  # fmt: skip
+        baselines = BASELINES_DOC.read_text()
+        if (
+            readme_text(current) != current
+            or training_doc_text(doc) != doc
+            or baselines_doc_text(baselines) != baselines
+        ):
+            print("README.md's, docs/training.md's or docs/baselines.md's generated blocks"
+                  " differ from docs/results/: python benchmarks/results.py --readme",
+                  file=sys.stderr)  # fmt: skip
             return 1
-        print("README.md matches docs/results/")
+        print("README.md, docs/training.md and docs/baselines.md match docs/results/")
         return 0
     if not args.readme:
         RESULTS.mkdir(parents=True, exist_ok=True)
@@ -408,7 +452,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             run_throughput(extra)
     README.write_text(readme_text(README.read_text()))
     TRAINING_DOC.write_text(training_doc_text(TRAINING_DOC.read_text()))
-    print(f"README.md and docs/training.md rebuilt from {RESULTS.relative_to(ROOT)}/")
+    BASELINES_DOC.write_text(baselines_doc_text(BASELINES_DOC.read_text()))
+    print(f"README.md, docs/training.md and docs/baselines.md rebuilt from {RESULTS.relative_to(ROOT)}/")
     return 0
 
 

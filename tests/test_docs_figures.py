@@ -399,6 +399,29 @@ def baselines_phrases() -> list[str]:
             cells.append(rms if crashes == "0" else f"{rms} ({crashes} % crash)")
         return f"| {label} | " + " | ".join(cells) + " |"
 
+    bench = result_json("benchmark.json")["suites"]
+
+    def span(policies, suites_, key, digits=2):
+        values = [bench[x]["policies"][p][key] for p in policies for x in suites_]
+        return f"{min(values):.{digits}f}-{max(values):.{digits}f}"
+
+    masses = ("hover_heavy", "hover_light")
+    checkpoints = ("checkpoint_L", "checkpoint_random", "checkpoint_wind")
+    final = {p: span([p], masses, "final_error_mean", 4) for p in
+             ("lqr", "mpc", "cascade", "lqr_integral", "mpc_integral")}  # fmt: skip
+    assert final["lqr"] == final["mpc"] and final["lqr_integral"] == final["mpc_integral"]
+    one = {p: 1000 * float(final[p].split("-")[0]) for p in final}
+    hover = bench["hover"]["policies"]
+    quoted = [
+        f"they end {one['lqr']:.1f} mm off the target where the cascade ends {one['cascade']:.1f} mm"
+        f" off, and with integral action (`lqr_integral`, `mpc_integral`) {one['lqr_integral']:.1f}"
+        " mm off",
+        f"complete every course in {span(['lqr', 'mpc'], checkpoints, 'completion_time_mean')} s,"
+        f" against the cascade's {span(['cascade'], checkpoints, 'completion_time_mean')} s and"
+        f" ppo-checkpoint's {span(['ppo-checkpoint'], checkpoints, 'completion_time_mean')} s",
+        f"({hover['lqr']['effort_mean']:.1f} against {hover['cascade']['effort_mean']:.1f} rad/s on"
+        " hover)",
+    ]
     mpc = [study[suite, "mpc, L 0.2, r 0.1 (shipped)"][0] for suite in suites]
     plain = [study[suite, "mpc, none"][0] for suite in suites]
     shipped = "L 0.2, r 0.1 (shipped)"
@@ -415,6 +438,7 @@ def baselines_phrases() -> list[str]:
         f"cuts the RMS error by {-100 * wind:.0f} % and the final error from"
         f" {wind_final[0]:.0f} to {wind_final[1]:.0f} mm",
         f"({study['hover_wind', 'L 0.2, r 0.05'][0]} m in wind)",
+        *quoted,
     ]
 
 

@@ -46,6 +46,15 @@ def test_the_training_doc_variants_and_the_readme_training_table_are_the_committ
     assert results.block(readme, "training") == results.training_block(training)
 
 
+def test_the_baselines_doc_table_is_the_committed_benchmark_json():
+    results = results_module()
+    doc = (ROOT / "docs" / "baselines.md").read_text()
+    data = json.loads((RESULTS / "benchmark.json").read_text())
+    table = results.block(doc, "baselines")
+    assert table == results.baselines_block(data)
+    assert "| hover | " in table and "mpc_integral" in table
+
+
 def test_the_readme_throughput_table_is_the_committed_throughput_output():
     results = results_module()
     readme = (ROOT / "README.md").read_text()
