@@ -15,6 +15,8 @@ import os
 import tempfile
 from pathlib import Path
 
+import pytest
+
 from quadenv._aot import source_digest  # imports no numba
 
 # render_mode="human" opens its pygame window on SDL's dummy driver: the tests show no window
@@ -25,3 +27,31 @@ if "NUMBA_CACHE_DIR" not in os.environ:
     os.environ["NUMBA_CACHE_DIR"] = str(
         Path(tempfile.gettempdir()) / "quadenv-numba-cache" / f"{source_digest() % 2**64:016x}"
     )
+
+
+def _fly(sequence, env_id="quadenv/Hover-v0", seed=3, **kwargs):
+    """One episode of ``env_id`` (``gymnasium.make(env_id, **kwargs)``) from ``reset(seed=seed)``
+    under the actions ``sequence``, none of which may end it: (observations (T + 1, n), states
+    (T + 1, 12), the observation layout, the control period)."""
+    import gymnasium as gym
+    import numpy as np
+
+    import quadenv  # noqa: F401  (registers the envs)
+
+    env = gym.make(env_id, **kwargs)
+    obs, info = env.reset(seed=seed)
+    observations, states = [obs], [info["state"]]
+    for action in sequence:
+        obs, _, terminated, truncated, info = env.step(action)
+        assert not (terminated or truncated)
+        observations.append(obs)
+        states.append(info["state"])
+    layout, dt = env.unwrapped.observation_layout, env.unwrapped.dt
+    env.close()
+    return np.array(observations), np.array(states), layout, dt
+
+
+@pytest.fixture
+def fly():
+    """:func:`_fly`: an episode's observations, states, observation layout and control period."""
+    return _fly

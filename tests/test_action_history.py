@@ -38,26 +38,12 @@ def expected_history(sequence: np.ndarray, t: int, k: int, hover: np.ndarray) ->
     return np.concatenate(rows)
 
 
-def fly(sequence, env_id="quadenv/Hover-v0", seed=3, **kwargs):
-    env = gym.make(env_id, **kwargs)
-    obs, info = env.reset(seed=seed)
-    observations, states = [obs], [info["state"]]
-    for action in sequence:
-        obs, _, terminated, truncated, info = env.step(action)
-        assert not (terminated or truncated)
-        observations.append(obs)
-        states.append(info["state"])
-    layout = env.unwrapped.observation_layout
-    env.close()
-    return np.array(observations), np.array(states), layout
-
-
 @pytest.mark.parametrize("mode", ["rotor_speeds", "thrust_torque", "thrust_rates"])
 @pytest.mark.parametrize("k", [2, 5, 40])
-def test_the_observation_ends_with_the_last_k_actions_latest_first(mode, k):
+def test_the_observation_ends_with_the_last_k_actions_latest_first(mode, k, fly):
     sequence = given_actions(scale=0.3 if mode == "rotor_speeds" else 1.3)
-    obs, states, layout = fly(sequence, action_mode=mode, action_history=k)
-    plain, plain_states, plain_layout = fly(sequence, action_mode=mode)
+    obs, states, layout, _ = fly(sequence, action_mode=mode, action_history=k)
+    plain, plain_states, plain_layout, _ = fly(sequence, action_mode=mode)
     base = max(s.stop for s in plain_layout.values())
     assert obs.shape[1] == base + 4 * k
     assert layout["last_action"] == slice(base, base + 4)
@@ -70,21 +56,21 @@ def test_the_observation_ends_with_the_last_k_actions_latest_first(mode, k):
     np.testing.assert_array_equal(obs[:, :base], plain)
 
 
-def test_include_last_action_is_a_history_of_one():
+def test_include_last_action_is_a_history_of_one(fly):
     sequence = given_actions()
-    last, _, last_layout = fly(sequence, include_last_action=True)
-    one, _, one_layout = fly(sequence, action_history=1)
-    both, _, both_layout = fly(sequence, include_last_action=True, action_history=3)
+    last, _, last_layout, _ = fly(sequence, include_last_action=True)
+    one, _, one_layout, _ = fly(sequence, action_history=1)
+    both, _, both_layout, _ = fly(sequence, include_last_action=True, action_history=3)
     np.testing.assert_array_equal(last, one)
     assert last_layout == one_layout and "action_history" not in one_layout
     np.testing.assert_array_equal(both[:, : last.shape[1]], last)
     assert both.shape[1] == last.shape[1] + 8
 
 
-def test_the_history_is_the_actions_as_given_under_latency_and_free_of_noise():
+def test_the_history_is_the_actions_as_given_under_latency_and_free_of_noise(fly):
     sequence = given_actions()
     k = 6
-    late, _, layout = fly(
+    late, _, layout, _ = fly(
         sequence,
         action_mode="thrust_rates",
         action_history=k,

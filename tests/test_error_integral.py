@@ -27,20 +27,6 @@ def actions(seed=0, steps=T, scale=0.1):
     return np.random.default_rng(seed).uniform(-scale, scale, (steps, 4)).astype(np.float32)
 
 
-def fly(sequence, env_id="quadenv/Hover-v0", seed=3, **kwargs):
-    env = gym.make(env_id, **kwargs)
-    obs, info = env.reset(seed=seed)
-    observations, states = [obs], [info["state"]]
-    for action in sequence:
-        obs, _, terminated, truncated, info = env.step(action)
-        assert not (terminated or truncated)
-        observations.append(obs)
-        states.append(info["state"])
-    layout, dt = env.unwrapped.observation_layout, env.unwrapped.dt
-    env.close()
-    return np.array(observations), np.array(states), layout, dt
-
-
 def expected_integral(errors: np.ndarray, dt: float, limit: float, radius=np.inf) -> np.ndarray:
     """The clipped running sum of dt times each observed goal error within ``radius`` of the goal
     (T + 1, 3), in the step's float64 arithmetic, then as the observation's float32."""
@@ -63,7 +49,7 @@ def expected_integral(errors: np.ndarray, dt: float, limit: float, radius=np.inf
     ],
     ids=["plain", "history", "noise-delay", "imu"],
 )
-def test_the_entry_is_the_clipped_sum_of_the_observed_goal_error(env_id, kwargs):
+def test_the_entry_is_the_clipped_sum_of_the_observed_goal_error(env_id, kwargs, fly):
     limit = 0.02  # small enough that the clip shows within the episode
     kwargs = dict(kwargs)  # the parameter's own dict is shared by the env ids' cases
     radius = kwargs.pop("error_integral_radius", None)
