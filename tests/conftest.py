@@ -55,3 +55,23 @@ def _fly(sequence, env_id="quadenv/Hover-v0", seed=3, **kwargs):
 def fly():
     """:func:`_fly`: an episode's observations, states, observation layout and control period."""
     return _fly
+
+
+def _hover_action(action_mode: str):
+    """The action that holds the paper's vehicle at hover in ``action_mode``, float32 as the env
+    keeps it: what the latency queue and the action history start with."""
+    import numpy as np
+
+    from quadenv import QuadParams
+    from quadenv.sim.actions import encode_rotor_speeds, encode_thrust_torque
+
+    params = QuadParams()
+    if action_mode == "rotor_speeds":
+        return encode_rotor_speeds(np.full(4, params.hover_omega), params).astype(np.float32)
+    return encode_thrust_torque([params.hover_thrust, 0.0, 0.0, 0.0], params).astype(np.float32)
+
+
+@pytest.fixture
+def hover_action():
+    """:func:`_hover_action`: the hover action of an action mode."""
+    return _hover_action

@@ -11,23 +11,14 @@ import numpy as np
 import pytest
 
 import quadenv  # noqa: F401
-from quadenv import QuadParams
-from quadenv.sim.actions import encode_rotor_speeds, encode_thrust_torque
 from quadenv.sim.rows import MAX_ACTION_HISTORY
 
-P = QuadParams()
 T = 30  # steps per episode compared
 
 
 def given_actions(seed=0, steps=T, scale=1.3):
     """Actions that reach beyond the action space, so that clipping shows."""
     return np.random.default_rng(seed).uniform(-scale, scale, (steps, 4)).astype(np.float32)
-
-
-def hover_action(action_mode: str) -> np.ndarray:
-    if action_mode == "rotor_speeds":
-        return encode_rotor_speeds(np.full(4, P.hover_omega), P).astype(np.float32)
-    return encode_thrust_torque([P.hover_thrust, 0.0, 0.0, 0.0], P).astype(np.float32)
 
 
 def expected_history(sequence: np.ndarray, t: int, k: int, hover: np.ndarray) -> np.ndarray:
@@ -40,7 +31,7 @@ def expected_history(sequence: np.ndarray, t: int, k: int, hover: np.ndarray) ->
 
 @pytest.mark.parametrize("mode", ["rotor_speeds", "thrust_torque", "thrust_rates"])
 @pytest.mark.parametrize("k", [2, 5, 40])
-def test_the_observation_ends_with_the_last_k_actions_latest_first(mode, k, fly):
+def test_the_observation_ends_with_the_last_k_actions_latest_first(mode, k, fly, hover_action):
     sequence = given_actions(scale=0.3 if mode == "rotor_speeds" else 1.3)
     obs, states, layout, _ = fly(sequence, action_mode=mode, action_history=k)
     plain, plain_states, plain_layout, _ = fly(sequence, action_mode=mode)
@@ -67,7 +58,7 @@ def test_include_last_action_is_a_history_of_one(fly):
     assert both.shape[1] == last.shape[1] + 8
 
 
-def test_the_history_is_the_actions_as_given_under_latency_and_free_of_noise(fly):
+def test_the_history_is_the_actions_as_given_under_latency_and_free_of_noise(fly, hover_action):
     sequence = given_actions()
     k = 6
     late, _, layout, _ = fly(
@@ -96,7 +87,7 @@ def test_the_space_bounds_the_history():
 
 
 @pytest.mark.parametrize("env_id", ["quadenv/Hover-v0", "quadenv/Checkpoint-v0", "quadenv/Track-v0"])
-def test_the_vector_env_is_the_single_env_across_autoresets(env_id):
+def test_the_vector_env_is_the_single_env_across_autoresets(env_id, hover_action):
     # short episodes, so that every env autoresets: its new episode's history is the hover action
     n, steps, k = 5, 3 * T, 7
     kw = {"action_mode": "thrust_rates", "action_history": k, "max_episode_steps": 20}

@@ -10,7 +10,6 @@ import pytest
 
 import quadenv  # noqa: F401
 from quadenv import QuadParams
-from quadenv.sim.actions import encode_rotor_speeds, encode_thrust_torque
 from quadenv.sim.disturbances import MAX_DELAY, Disturbances
 
 P = QuadParams()
@@ -38,17 +37,9 @@ def fly(sequence, env_id="quadenv/Hover-v0", seed=3, **kwargs):
     return np.array(observations), np.array(states), np.array(rotors), terms
 
 
-def hover_action(action_mode: str) -> np.ndarray:
-    """The action that holds hover (float32, as the env keeps it): what the latency queue starts
-    with."""
-    if action_mode == "rotor_speeds":
-        return encode_rotor_speeds(np.full(4, P.hover_omega), P)
-    return encode_thrust_torque([P.hover_thrust, 0.0, 0.0, 0.0], P)
-
-
 @pytest.mark.parametrize("mode", ["rotor_speeds", "thrust_torque", "thrust_rates"])
 @pytest.mark.parametrize("delay", [1, 3, MAX_DELAY])
-def test_action_latency_flies_the_action_given_d_steps_ago(mode, delay):
+def test_action_latency_flies_the_action_given_d_steps_ago(mode, delay, hover_action):
     kw = {"action_mode": mode, "include_last_action": True}
     given = actions()
     shifted = np.vstack([np.tile(hover_action(mode), (delay, 1)), given[:-delay]])
