@@ -3,10 +3,13 @@
 Each side is a Python interpreter with its own quadenv installed (a worktree of the other commit
 with its own virtual environment, built with ``pip install -e .``). Both are started once as
 persistent children; the cases take turns, A then B, one timed run of about ``--budget`` seconds
-each per round, so that a change of load on the machine falls on both alike. Printed per case:
-the median env-steps/s of each side over the rounds, the spread ((max - min) / median) and the
-ratio B / A. ``--cartpole`` adds CartPole-v1 (``gymnasium.make``) as a case on side B, against
-which the single env is compared.
+each per round, so that a change of load on the machine falls on both alike. Printed first: the
+machine, each side's quadenv (its source folder, the commit checked out there, ``+changes`` where
+the package's files differ from it) and versions, and the load. Per case: the median env-steps/s
+of each side over the rounds, the spread ((max - min) / median), the ratio of the medians B / A,
+and the paired ratio, the median over the rounds of B / A within a round (A and B ran one after
+the other, so a burst of load that falls on one round moves it less). ``--cartpole`` adds
+CartPole-v1 (``gymnasium.make``) as a case on side B, against which the single env is compared.
 
     python benchmarks/ab.py --a ../old/.venv/bin/python --b .venv/bin/python
 """
@@ -15,12 +18,13 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import statistics
 import subprocess
 import sys
 
 sys.path.insert(0, __import__("os").path.dirname(__import__("os").path.abspath(__file__)))
-from machine import cpu_name
+from machine import MachineLoad, cpu_name
 
 CHILD = r"""
 import json, sys, time
@@ -55,6 +59,13 @@ def build(case):
 
 for line in sys.stdin:
     case = json.loads(line)
+    if case == "about":  # what this side runs
+        import platform
+        from importlib.metadata import version
+        about = {"quadenv": quadenv.__file__, "python": platform.python_version()}
+        about.update({p: version(p) for p in ("numpy", "numba", "gymnasium")})
+        print(json.dumps(about), flush=True)
+        continue
     key = json.dumps(case, sort_keys=True)
     if case["id"] not in gym.registry:
         print(json.dumps(None), flush=True)
@@ -96,6 +107,35 @@ CASES = (
 )  # fmt: skip
 
 
+def ask(proc: subprocess.Popen, request):
+    """One request to a side's child and its answer (None: the side has no such env)."""
+    proc.stdin.write(json.dumps(request) + "\n")
+    proc.stdin.flush()
+    return json.loads(proc.stdout.readline())
+
+
+def source_commit(package_file: str) -> str:
+    """The commit checked out where a side's quadenv lives, ``+changes`` where the package's files
+    differ from it; the folder where it is not a git checkout."""
+    folder = os.path.dirname(os.path.dirname(os.path.abspath(package_file)))
+    try:
+        commit = subprocess.run(
+            ["git", "-C", folder, "rev-parse", "--short", "HEAD"],
+            capture_output=True,
+            text=True,
+            check=True,
+        ).stdout.strip()
+        changes = subprocess.run(
+            ["git", "-C", folder, "status", "--porcelain", "--", "quadenv"],
+            capture_output=True,
+            text=True,
+            check=True,
+        ).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return folder
+    return f"{commit}{' +changes' if changes else ''} ({folder})"
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--a", required=True, help="the reference side's python")
@@ -112,27 +152,29 @@ def main() -> None:
     sides = {name: subprocess.Popen([python, "-P", "-c", CHILD], stdin=subprocess.PIPE,
                                     stdout=subprocess.PIPE, text=True)
              for name, python in (("A", args.a), ("B", args.b))}  # fmt: skip
+    about = {side: ask(proc, "about") for side, proc in sides.items()}
+    load = MachineLoad()
     rates = {(name, side): [] for name, _ in cases for side in sides}
     for _ in range(args.rounds):
         for name, case in cases:
             for side, proc in sides.items():
-                proc.stdin.write(json.dumps({**case, "budget": args.budget}) + "\n")
-                proc.stdin.flush()
-                value = json.loads(proc.stdout.readline())
-                if value is not None:
-                    rates[name, side].append(value)
+                rates[name, side].append(ask(proc, {**case, "budget": args.budget}))
     for proc in sides.values():
         proc.stdin.close()
         proc.wait()
-    print(f"machine: {cpu_name()}; A = {args.a}, B = {args.b}; {args.rounds} rounds of {args.budget} s")
-    print(
-        f"{'case':34s} {'A steps/s':>11s} {'spread':>7s} {'B steps/s':>11s} {'spread':>7s} {'B/A':>6s}"
-    )
+    print(f"machine: {cpu_name()}, {os.cpu_count()} cores; {args.rounds} rounds of {args.budget} s")
+    for side, python in (("A", args.a), ("B", args.b)):
+        info = about[side]
+        versions = ", ".join(f"{p} {info[p]}" for p in ("python", "numpy", "numba", "gymnasium"))
+        print(f"{side} = {python}: quadenv {source_commit(info['quadenv'])}, {versions}")
+    print(f"load: {load.report()}")
+    print(f"{'case':34s} {'A steps/s':>11s} {'spread':>7s} {'B steps/s':>11s} {'spread':>7s}"
+          f" {'B/A':>6s} {'paired':>6s}")  # fmt: skip
     for name, _ in cases:
         row = f"{name:34s}"
         medians = {}
         for side in sides:
-            values = rates[name, side]
+            values = [v for v in rates[name, side] if v is not None]
             if values:
                 med = statistics.median(values)
                 medians[side] = med
@@ -140,7 +182,9 @@ def main() -> None:
             else:
                 row += f" {'-':>11s} {'':>7s}"
         if len(medians) == 2:
-            row += f" {medians['B'] / medians['A']:6.3f}"
+            pairs = zip(rates[name, "A"], rates[name, "B"])
+            paired = [b / a for a, b in pairs if a is not None and b is not None]
+            row += f" {medians['B'] / medians['A']:6.3f} {statistics.median(paired):6.3f}"
         print(row, flush=True)
 
 
