@@ -3,6 +3,8 @@ env_kwargs:
   params: crazyflie21
   action_mode: thrust_rates
   action_history: 16
+  error_integral: 0.2
+  error_integral_radius: 0.1
   disturbances:
     action_delay:
     - 0

@@ -2,14 +2,17 @@
 # (quadenv train --config train/ppo-hover-crazyflie21). Trained across the gap to the real vehicle
 # (docs/model.md): a command latency of 0-2 control steps, a motor lag drawn per episode, a
 # randomised vehicle, gusts and sensor noise. The policy starts as a clone of the Crazyflie's LQR
-# (behaviour cloning, docs/training.md), which PPO then fine-tunes on those envs, and evolution
-# strategies then tune on the benchmark's metric, the RMS position error.
+# (behaviour cloning, docs/training.md; with the integral action that the observation's
+# error_integral gives it), which PPO then fine-tunes on those envs, and evolution strategies then
+# tune on the benchmark's metric, the RMS position error.
 env_id: quadenv/Hover-v0
 env_kwargs:
   params: crazyflie21              # Bitcraze's Crazyflie 2.1 (docs/model.md)
   action_mode: thrust_rates        # body-rate set-points, as the Crazyflie's firmware takes them
   action_history: 16               # the policy sees its last 16 commands (160 ms): what the lagging
                                    # rotors and the latency are doing, as the LQR's motor model knows
+  error_integral: 0.2              # m s: and the integral of its position error, which cancels a
+  error_integral_radius: 0.1       #   steady force (a battery's weight); summed within 0.1 m only
   disturbances:
     action_delay: [0, 2]           # 0-20 ms from the policy's output to the motors, per episode
     motor_tau_range: [0.055, 0.09] # s: the motor lag around the identified 72 ms, per episode
@@ -34,7 +37,7 @@ pretrain:
 finetune:                          # evolution strategies on the exported model (docs/training.md)
   iterations: 600                  # x 128 policies x 32 episodes of 1000 steps: 2458 M env steps
   pairs: 64                        # antithetic pairs of directions per iteration
-  episodes: 32                     # the same 32 starts for all 64 policies of an iteration
+  episodes: 32                     # the same 32 starts for all 128 policies of an iteration
   sigma: 0.003                     # the directions' scale in the actor's parameters
   learning_rate: lin_8e-4          # Adam's step on the parameters, decaying linearly to 0
   tilt_limit_deg: 60               # scored as a crash beyond 60 degrees: a margin to the task's 75

@@ -5,18 +5,20 @@
  * env keywords: {"action_history": 16, "action_mode": "thrust_rates", "disturbances":
  *       {"action_delay": [0, 2], "b_range": 0.05, "gust_std": 0.3, "gust_timescale": 3.0,
  *       "inertia_range": 0.1, "k_range": 0.05, "mass_range": 0.1, "motor_tau_range": [0.055,
- *       0.09], "observation_noise_std": 0.005}, "params": "crazyflie21"}
- *   (the interface the observation and action follow: params, action_mode, action_history;
- *       disturbances: its training env's)
- * observation: 82 float32 entries, raw from the env:
+ *       0.09], "observation_noise_std": 0.005}, "error_integral": 0.2, "error_integral_radius":
+ *       0.1, "params": "crazyflie21"}
+ *   (the interface the observation and action follow: params, action_mode, action_history,
+ *       error_integral, error_integral_radius; disturbances: its training env's)
+ * observation: 85 float32 entries, raw from the env:
  *   [ 0: 3]  target_error
  *   [ 3: 6]  velocity
  *   [ 6:15]  rotation
  *   [15:18]  rates
  *   [18:22]  last_action
  *   [22:82]  action_history
+ *   [82:85]  error_integral
  * normalisation: none (trained without observation normalisation)
- * network: 82 -> 64 Tanh -> 64 Tanh -> 4
+ * network: 85 -> 64 Tanh -> 64 Tanh -> 4
  * action: 4 float32 entries, the Gaussian's mean, clipped to [-1, 1]
  *
  * Usage: float action[QUADENV_POLICY_ACT_DIM]; quadenv_policy(observation, action);
@@ -26,7 +28,7 @@
 #ifndef QUADENV_POLICY_H
 #define QUADENV_POLICY_H
 
-#define QUADENV_POLICY_OBS_DIM 82
+#define QUADENV_POLICY_OBS_DIM 85
 #define QUADENV_POLICY_ACT_DIM 4
 
 #ifdef __cplusplus
