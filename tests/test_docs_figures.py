@@ -1,9 +1,9 @@
 """The docs' figures against the committed outputs they come from (docs/results/README.md).
 
 Each figure that docs/reliability.md, docs/integration.md, docs/paper-reproduction.md,
-docs/model.md and docs/baselines.md quote from a file of docs/results/ is formatted here from
-that file, as the doc quotes it, inside its sentence or table row; the doc must contain that
-phrase (whitespace aside).
+docs/model.md, docs/baselines.md and docs/export.md quote from a file of docs/results/ is
+formatted here from that file, as the doc quotes it, inside its sentence or table row; the doc
+must contain that phrase (whitespace aside).
 A doc edited by hand, or a result regenerated without its doc, fails here, naming the phrase.
 """
 
@@ -442,12 +442,59 @@ def baselines_phrases() -> list[str]:
     ]
 
 
+def export_table() -> dict:
+    """export.txt (benchmarks/export.py): the agreement line, the sizes [bytes] and the times,
+    (case, batch) -> (us/call, us/obs, x torch), as printed."""
+    text = result_text("export.txt")
+    agreement = re.search(r"^max \|action - torch's\| on \d+ observations: (.+)$", text, re.M)
+    sizes = {name.strip(): value for name, value in
+             re.findall(r"^(\S.*?\))\s+([\d,]+)$", text, flags=re.M)}  # fmt: skip
+    times = {}
+    for name, batch, call, per, ratio in re.findall(
+        r"^(\S.*?)\s+(1|1000)\s+([\d.]+)\s+([\d.]+)\s+([\d.]+)$", text, flags=re.M
+    ):
+        times[name.strip(), int(batch)] = (float(call), float(per), float(ratio))
+    actor = re.search(r"^ppo-hover: .*, actor (.+) \((\d+) parameters\)$", text, re.M)
+    return {"agreement": agreement.group(1), "sizes": sizes, "times": times,
+            "actor": actor.group(1), "parameters": actor.group(2)}  # fmt: skip
+
+
+def export_phrases() -> list[str]:
+    table = export_table()
+    sizes, times = table["sizes"], table["times"]
+
+    def cells(case: str) -> str:
+        (call, _, one), (_, per, many) = times[case, 1], times[case, 1000]
+        first = f"{call:.0f}" if call >= 10 else f"{call:.1f}"
+        return f"{first} | {one:g} | {per:.2f} | {many:g}" if per < 1 else \
+            f"{first} | {one:g} | {per:.1f} | {many:g}"  # fmt: skip
+
+    c_time = times["C, timed in C", 1]
+    ratios = [times[case, 1][2] for case in ("numpy", "onnx (onnxruntime)", "C, timed in C")]
+    return [
+        f"`ppo-hover` ({table['actor']}, {table['parameters']} parameters) on this project's",
+        f"the largest differences from the torch agent's actions are {table['agreement']}",
+        f"| torch (SB3 `predict`), `policy.safetensors` | {sizes['torch (policy.safetensors)']}"
+        f" (with the value network) | {cells('torch (SB3 predict)')} |",
+        f"| numpy, `policy.npz` | {sizes['numpy (policy.npz)']} | {cells('numpy')} |",
+        f"| ONNX (onnxruntime), `policy.onnx` | {sizes['onnx (policy.onnx)']} |"
+        f" {cells('onnx (onnxruntime)')} |",
+        f"| C, through ctypes | {sizes['C object (-O2)']} (object, `-O2`; source"
+        f" {sizes['C source (.h + .c)']}) | {cells('C, ctypes')} |",
+        f"| C, timed in C | | {c_time[0]:.1f} | {c_time[2]:g} | {times['C, timed in C', 1000][1]:.1f}"
+        f" | {times['C, timed in C', 1000][2]:g} |",
+        f"every export is {math.floor(min(ratios) + 0.5)}-{math.floor(max(ratios) + 0.5)} times"
+        " faster than SB3's `predict`",
+    ]
+
+
 PHRASES = {
     "baselines.md": baselines_phrases,
     "reliability.md": reliability_phrases,
     "integration.md": integration_phrases,
     "paper-reproduction.md": paper_reproduction_phrases,
     "model.md": model_phrases,
+    "export.md": export_phrases,
 }
 
 
