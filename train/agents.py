@@ -78,10 +78,15 @@ def _mlp_parameters(sizes: list[int]) -> int:
 
 def _actor_critic_parameters(pi: list[int], vf: list[int], kwargs: dict, n_obs: int,
                              n_act: int) -> int:  # fmt: skip
-    # the policy MLP with its action head, log_std (a (latent, action) matrix under gSDE), the
-    # value MLP with its head; the features extractor (Flatten) has none
+    # the policy MLP with its action head, log_std, the value MLP with its head; the features
+    # extractor (Flatten) has none. log_std is (action,) for a Gaussian, and under gSDE a
+    # (latent, action) matrix, or (latent, 1) without full_std
     latent = pi[-1] if pi else n_obs
-    return _mlp_parameters([n_obs, *pi, n_act]) + n_act * (latent + 1) + _mlp_parameters([n_obs, *vf, 1])
+    if kwargs.get("use_sde", False):
+        log_std = latent * (n_act if kwargs.get("full_std", True) else 1)
+    else:
+        log_std = n_act
+    return _mlp_parameters([n_obs, *pi, n_act]) + log_std + _mlp_parameters([n_obs, *vf, 1])
 
 
 def _sac_parameters(pi: list[int], qf: list[int], kwargs: dict, n_obs: int, n_act: int) -> int:
