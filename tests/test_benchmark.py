@@ -367,10 +367,10 @@ FAST_EPISODES, FULL_EPISODES = 8, 100  # the first 8 of the benchmark's seeds, a
 # (agent, baseline, episodes) where the agent loses today: strict xfails, which fail once it wins
 KNOWN_LOSSES = {
     ("ppo-hover", "mpc", FAST_EPISODES): "ppo-hover, the MPC's clone tuned by evolution strategies, "
-    "beats the MPC over the benchmark's 100 hover episodes (0.1781 m RMS against 0.1791 m) but "
-    "not over the first 8: 0.2108 m against 0.2100 m",
+    "beats the MPC over the benchmark's 100 hover episodes (0.1777 m RMS against 0.1791 m) but "
+    "not over the first 8: 0.2107 m against 0.2100 m",
     ("ppo-hover", "mpc_integral", FAST_EPISODES): "on the plain hover suite mpc_integral flies as "
-    "the MPC (no force acts, so its integral stays near 0): 0.2108 m against 0.2100 m over the "
+    "the MPC (no force acts, so its integral stays near 0): 0.2107 m against 0.2100 m over the "
     "first 8 episodes",
 }
 

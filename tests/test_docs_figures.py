@@ -453,7 +453,7 @@ def export_table() -> dict:
     for name, batch, call, per, ratio in re.findall(
         r"^(\S.*?)\s+(1|1000)\s+([\d.]+)\s+([\d.]+)\s+([\d.]+)$", text, flags=re.M
     ):
-        times[name.strip(), int(batch)] = (float(call), float(per), float(ratio))
+        times[name.strip(), int(batch)] = (float(call), float(per), ratio)  # x torch as printed
     actor = re.search(r"^ppo-hover: .*, actor (.+) \((\d+) parameters\)$", text, re.M)
     return {"agreement": agreement.group(1), "sizes": sizes, "times": times,
             "actor": actor.group(1), "parameters": actor.group(2)}  # fmt: skip
@@ -465,12 +465,12 @@ def export_phrases() -> list[str]:
 
     def cells(case: str) -> str:
         (call, _, one), (_, per, many) = times[case, 1], times[case, 1000]
-        first = f"{call:.0f}" if call >= 10 else f"{call:.1f}"
-        return f"{first} | {one:g} | {per:.2f} | {many:g}" if per < 1 else \
-            f"{first} | {one:g} | {per:.1f} | {many:g}"  # fmt: skip
+        first = f"{call:.0f}" if call >= 10 else f"{call:.1f}"  # two or three digits, as the doc
+        second = f"{per:.2f}" if per < 1 else f"{per:.1f}"
+        return f"{first} | {one} | {second} | {many}"
 
     c_time = times["C, timed in C", 1]
-    ratios = [times[case, 1][2] for case in ("numpy", "onnx (onnxruntime)", "C, timed in C")]
+    ratios = [float(times[case, 1][2]) for case in ("numpy", "onnx (onnxruntime)", "C, timed in C")]
     return [
         f"`ppo-hover` ({table['actor']}, {table['parameters']} parameters) on this project's",
         f"the largest differences from the torch agent's actions are {table['agreement']}",
@@ -481,8 +481,8 @@ def export_phrases() -> list[str]:
         f" {cells('onnx (onnxruntime)')} |",
         f"| C, through ctypes | {sizes['C object (-O2)']} (object, `-O2`; source"
         f" {sizes['C source (.h + .c)']}) | {cells('C, ctypes')} |",
-        f"| C, timed in C | | {c_time[0]:.1f} | {c_time[2]:g} | {times['C, timed in C', 1000][1]:.1f}"
-        f" | {times['C, timed in C', 1000][2]:g} |",
+        f"| C, timed in C | | {c_time[0]:.1f} | {c_time[2]} | {times['C, timed in C', 1000][1]:.1f}"
+        f" | {times['C, timed in C', 1000][2]} |",
         f"every export is {math.floor(min(ratios) + 0.5)}-{math.floor(max(ratios) + 0.5)} times"
         " faster than SB3's `predict`",
     ]

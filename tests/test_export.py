@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import importlib.util
 import json
+import re
 import shutil
 import subprocess
 from pathlib import Path
@@ -539,3 +540,49 @@ def test_the_committed_crazyflie_exports_act_as_the_shipped_agent(fmt, agents, o
             shutil.copy(committed / name, tmp_path / name)
         got = run_c(build_c(tmp_path), obs, 4, tmp_path)
     np.testing.assert_allclose(got, expected, rtol=0, atol=ACTION_TOLERANCE)
+
+
+DOC = Path(__file__).resolve().parent.parent / "docs" / "export.md"
+
+
+def doc_blocks(language: str) -> list[str]:
+    """The fenced blocks of docs/export.md in ``language`` ('' for the unnamed ones), in order."""
+    blocks = re.findall(r"^```(\w*)\n(.*?)^```$", DOC.read_text(), flags=re.M | re.S)
+    return [body for lang, body in blocks if lang == language]
+
+
+def test_the_docs_c_example_is_ppo_hover_s_export_and_prints_what_the_doc_says(agents, tmp_path):
+    # docs/export.md quotes ppo-hover's header comment, a main.c calling it and that program's
+    # output: each is checked against the export of the shipped agent, the output by running it
+    agent = agents["ppo-hover"]
+    export(agent, "c", tmp_path)
+    header = (tmp_path / "quadenv_policy.h").read_text()
+    quoted = next(b for b in doc_blocks("") if "quadenv policy 'ppo-hover'" in b)
+    assert quoted.strip() in header
+    dims = next(b for b in doc_blocks("c") if "void quadenv_policy" in b and "main" not in b)
+    assert all(line in header for line in dims.strip().splitlines() if line.startswith("#define"))
+    program = next(b for b in doc_blocks("c") if b.startswith("/* main.c */"))
+    (tmp_path / "main.c").write_text(program)
+    exe = tmp_path / "hover_policy"
+    result = subprocess.run(
+        [compiler(), *C_FLAGS, "-I", str(tmp_path), "-o", str(exe), str(tmp_path / "main.c"),
+         str(tmp_path / "quadenv_policy.c"), "-lm"], capture_output=True, text=True,
+    )  # fmt: skip
+    assert result.returncode == 0 and not result.stderr, result.stderr
+    printed = [float(v) for v in subprocess.run([str(exe)], capture_output=True, text=True,
+                                                check=True).stdout.split()]  # fmt: skip
+    build = next(b for b in doc_blocks("bash") if "./hover_policy" in b)
+    said = build.split("./hover_policy", 1)[1].split("#", 1)[1].split(",")[0].split()
+    assert [f"{v:f}" for v in printed] == said
+    # the observation main.c builds, for the agent's predict: its commands are a new episode's
+    env = gym.make(agent.env_id, **agent.env_kwargs)
+    start, _ = env.reset(seed=0)
+    layout = env.unwrapped.observation_layout
+    commands = start[layout["last_action"].start : layout["action_history"].stop]
+    thrust = float(re.search(r"#define HOVER_THRUST (\S+)f$", program, flags=re.M).group(1))
+    assert np.float32(thrust) == commands[0] and np.all(commands.reshape(-1, 4)[:, 1:] == 0)
+    obs = np.zeros_like(start)
+    obs[0] = 0.1
+    obs[[6, 10, 14]] = 1.0
+    obs[layout["last_action"].start : layout["action_history"].stop] = commands
+    np.testing.assert_allclose(printed, agent.predict(obs)[0], atol=ACTION_TOLERANCE)

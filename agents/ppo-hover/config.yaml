@@ -1,7 +1,7 @@
 env_id: quadenv/Hover-v0
 env_kwargs:
   action_mode: thrust_rates
-  include_last_action: true
+  action_history: 16
   error_integral: 0.2
   error_integral_radius: 0.1
   disturbances:

@@ -6,7 +6,8 @@
 env_id: quadenv/Hover-v0
 env_kwargs:
   action_mode: thrust_rates        # body-rate set-points: the inner rate loop damps, PPO steers
-  include_last_action: true        # the policy sees what it commanded last
+  action_history: 16               # the policy sees its last 16 commands (160 ms): with its error, how
+                                   #   the vehicle answers them (its mass, its lag)
   error_integral: 0.2              # m s: and the integral of its position error, which cancels a
   error_integral_radius: 0.1       #   steady force; summed within 0.1 m of the target only
   disturbances:                    # trained for the vehicle it may meet, not the nominal one alone
