@@ -202,8 +202,9 @@ def plot(studies: list[dict], path: Path) -> None:
             curves.append(np.interp(grid, t, v, left=np.nan, right=v[-1]))
         if curves:
             curves = np.array(curves)
-            ax.fill_between(grid, np.nanmin(curves, 0), np.nanmax(curves, 0), color="C0", alpha=0.15,
-                            label="seeds' range")  # fmt: skip
+            seen = ~np.all(np.isnan(curves), axis=0)  # the band from the first evaluation on
+            ax.fill_between(grid[seen], np.nanmin(curves[:, seen], 0), np.nanmax(curves[:, seen], 0),
+                            color="C0", alpha=0.15, label="seeds' range")  # fmt: skip
         ax.axhline(result["reference_on_evaluation"], color="k", ls="--", lw=1,
                    label=f"{result['reference']} (same episodes)")  # fmt: skip
         if result["env_id"] == "quadenv/Hover-v0":
