@@ -137,22 +137,21 @@ def compiler() -> str:
     return CC
 
 
-def build_c(folder) -> str:
-    """Compile the C export in ``folder`` with the driver; the executable's path."""
-    (folder / "driver.c").write_text(C_DRIVER)
-    exe = folder / "driver"
-    command = [
-        compiler(),
-        *C_FLAGS,
-        "-o",
-        str(exe),
-        str(folder / "driver.c"),
-        str(folder / "quadenv_policy.c"),
-        "-lm",
-    ]
+def compile_with_export(folder, program: str, name: str) -> str:
+    """Compile ``program`` (C source) with the C export in ``folder``, warnings as errors; the
+    executable's path."""
+    (folder / f"{name}.c").write_text(program)
+    exe = folder / name
+    command = [compiler(), *C_FLAGS, "-I", str(folder), "-o", str(exe), str(folder / f"{name}.c"),
+               str(folder / "quadenv_policy.c"), "-lm"]  # fmt: skip
     result = subprocess.run(command, capture_output=True, text=True, cwd=folder)
     assert result.returncode == 0 and not result.stderr, result.stderr
     return str(exe)
+
+
+def build_c(folder) -> str:
+    """Compile the C export in ``folder`` with the driver; the executable's path."""
+    return compile_with_export(folder, C_DRIVER, "driver")
 
 
 class CPolicy:
@@ -562,14 +561,8 @@ def test_the_docs_c_example_is_ppo_hover_s_export_and_prints_what_the_doc_says(a
     dims = next(b for b in doc_blocks("c") if "void quadenv_policy" in b and "main" not in b)
     assert all(line in header for line in dims.strip().splitlines() if line.startswith("#define"))
     program = next(b for b in doc_blocks("c") if b.startswith("/* main.c */"))
-    (tmp_path / "main.c").write_text(program)
-    exe = tmp_path / "hover_policy"
-    result = subprocess.run(
-        [compiler(), *C_FLAGS, "-I", str(tmp_path), "-o", str(exe), str(tmp_path / "main.c"),
-         str(tmp_path / "quadenv_policy.c"), "-lm"], capture_output=True, text=True,
-    )  # fmt: skip
-    assert result.returncode == 0 and not result.stderr, result.stderr
-    printed = [float(v) for v in subprocess.run([str(exe)], capture_output=True, text=True,
+    exe = compile_with_export(tmp_path, program, "main")
+    printed = [float(v) for v in subprocess.run([exe], capture_output=True, text=True,
                                                 check=True).stdout.split()]  # fmt: skip
     build = next(b for b in doc_blocks("bash") if "./hover_policy" in b)
     said = build.split("./hover_policy", 1)[1].split("#", 1)[1].split(",")[0].split()
@@ -577,12 +570,14 @@ def test_the_docs_c_example_is_ppo_hover_s_export_and_prints_what_the_doc_says(a
     # the observation main.c builds, for the agent's predict: its commands are a new episode's
     env = gym.make(agent.env_id, **agent.env_kwargs)
     start, _ = env.reset(seed=0)
+    env.close()
     layout = env.unwrapped.observation_layout
-    commands = start[layout["last_action"].start : layout["action_history"].stop]
+    commands = slice(layout["last_action"].start, layout["action_history"].stop)
     thrust = float(re.search(r"#define HOVER_THRUST (\S+)f$", program, flags=re.M).group(1))
-    assert np.float32(thrust) == commands[0] and np.all(commands.reshape(-1, 4)[:, 1:] == 0)
+    hover = start[commands].reshape(-1, 4)
+    assert np.all(hover[:, 0] == np.float32(thrust)) and np.all(hover[:, 1:] == 0)
     obs = np.zeros_like(start)
-    obs[0] = 0.1
-    obs[[6, 10, 14]] = 1.0
-    obs[layout["last_action"].start : layout["action_history"].stop] = commands
+    obs[layout["target_error"].start] = 0.1  # x
+    obs[layout["rotation"].start + np.array([0, 4, 8])] = 1.0  # R_IB = I, row-major
+    obs[commands] = start[commands]
     np.testing.assert_allclose(printed, agent.predict(obs)[0], atol=ACTION_TOLERANCE)
